@@ -1,0 +1,58 @@
+#!/usr/bin/env python3
+"""Set up forcetrace from nothing and run its main job or its tests.
+
+Needs only python3 (>= 3.11): creates ``.venv`` beside this file, installs the package
+with its test extras into it (once, and again when pyproject.toml changes), then runs
+
+    python3 dev.py demo   # a TRACE on the simulated workstation, writes out/trace.png
+    python3 dev.py test   # the whole test suite
+"""
+
+from __future__ import annotations
+
+import hashlib
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / ".venv"
+BIN = VENV / ("Scripts" if sys.platform == "win32" else "bin")
+STAMP = VENV / "forcetrace-installed"
+
+
+def _pyproject_digest() -> str:
+    return hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
+
+
+def ensure_venv() -> None:
+    """Create .venv and install forcetrace[test] into it unless already current."""
+    if STAMP.exists() and STAMP.read_text() == _pyproject_digest():
+        return
+    if not (BIN / "python").exists():
+        print(f"dev.py: creating {VENV}", flush=True)
+        venv.create(VENV, with_pip=True)
+    pip = [str(BIN / "python"), "-m", "pip", "--disable-pip-version-check", "-q"]
+    subprocess.run(pip + ["install", "--upgrade", "pip"], check=True)
+    print("dev.py: installing forcetrace[test] (first run takes a minute)", flush=True)
+    subprocess.run(pip + ["install", "-e", f"{ROOT}[test]"], check=True)
+    STAMP.write_text(_pyproject_digest())
+
+
+def run(argv: list[str]) -> int:
+    """Dispatch ``demo`` or ``test``; extra arguments go to the command."""
+    if not argv or argv[0] not in ("demo", "test"):
+        print("usage: python3 dev.py demo|test [args...]", file=sys.stderr)
+        return 2
+    ensure_venv()
+    (ROOT / "out").mkdir(exist_ok=True)
+    if argv[0] == "demo":
+        cmd = [str(BIN / "forcetrace"), "workspace", "-o", str(ROOT / "out" / "workspace.png")]
+    else:
+        cmd = [str(BIN / "python"), "-m", "pytest", "-n", "2", "-q", str(ROOT / "tests")]
+    return subprocess.run(cmd + argv[1:], cwd=ROOT).returncode
+
+
+if __name__ == "__main__":
+    sys.exit(run(sys.argv[1:]))

@@ -1,0 +1,50 @@
+"""The `forcetrace` command line: one subcommand per module in `forcetrace.commands`.
+
+Every error forcetrace raises on purpose is printed as one line on stderr with exit code 2;
+argparse's own usage errors also exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from forcetrace import __version__
+from forcetrace.errors import ForcetraceError
+
+COMMANDS = (
+    "workspace",
+)
+"""Subcommand modules under forcetrace.commands; each has ``register(subparsers)``."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every subcommand registered."""
+    parser = argparse.ArgumentParser(
+        prog="forcetrace",
+        description="Robot contour tracing with force feedback (Purdue TR-EE 87-8) on a "
+        "simulated or real workstation.",
+    )
+    parser.add_argument("--version", action="version", version=f"forcetrace {__version__}")
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"forcetrace.commands.{name}").register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one subcommand; returns the process exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except ForcetraceError as error:
+        print(f"forcetrace: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("forcetrace: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""One module per `forcetrace` subcommand: each defines ``register(subparsers)``."""

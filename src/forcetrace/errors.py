@@ -1,0 +1,35 @@
+"""The package's error classes: one base class, every error says what was valid."""
+
+from __future__ import annotations
+
+
+class ForcetraceError(Exception):
+    """Base class of every error forcetrace raises on purpose."""
+
+
+class Unreachable(ForcetraceError, ValueError):
+    """A Cartesian point the arm cannot reach (|C3| > 1, eq 29) or a joint limit."""
+
+
+class FixedPointOverflow(ForcetraceError, OverflowError):
+    """A scaled-integer result does not fit the 16-bit single or 32-bit double width."""
+
+
+class ControllerLocked(ForcetraceError):
+    """The robot controller has locked up (jammed) and answers nothing until reset."""
+
+
+class SensorNotInitialised(ForcetraceError):
+    """The force controller was read before it was initialised (OP, FT)."""
+
+
+class ShapeError(ForcetraceError, ValueError):
+    """An object outline that cannot be used: unknown name, malformed, self-intersecting."""
+
+
+class StoreError(ForcetraceError):
+    """The part library (SQLite) cannot be opened, read or written."""
+
+
+class UsageError(ForcetraceError, ValueError):
+    """A command-line argument or typed input that is not valid."""

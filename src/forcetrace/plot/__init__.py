@@ -1,0 +1,1 @@
+"""Plots (matplotlib): data first, plot second; every function returns the figure."""
