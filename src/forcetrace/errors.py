@@ -33,3 +33,12 @@ class StoreError(ForcetraceError):
 
 class UsageError(ForcetraceError, ValueError):
     """A command-line argument or typed input that is not valid."""
+
+
+class ProtocolError(ForcetraceError):
+    """A serial device sent something the protocol does not allow (docs/protocol.md), or the
+    host asked for something it cannot encode (an overlong line, a set point out of range)."""
+
+
+class SerialTimeout(ForcetraceError, TimeoutError):
+    """A serial device did not answer within the timeout (and a lock-up is not the explanation)."""
