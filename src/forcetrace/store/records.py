@@ -1,0 +1,120 @@
+"""What the part library hands back: frozen records of traces, parts and events."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from shapely.affinity import translate
+from shapely.geometry import Polygon
+
+from forcetrace.contour import TraceStatus
+
+
+@dataclass(frozen=True)
+class TraceRecord:
+    """One stored trace's metadata (not its points).
+
+    Attributes:
+        trace_id: The library's id of the trace.
+        part: Name of the part the trace belongs to, or None.
+        shape: Name (or file) of the traced shape.
+        outline_table_m: True object outline, vertices [[x, y], ...] in [m] in the table frame.
+        table_origin_m: (x, y) of the force-table frame in the base frame [m].
+        probe_radius_m: Radius of the probe tip [m].
+        profile: Workstation profile ("ideal", "paper", ...).
+        algorithm: Tracing algorithm ("paper", ...).
+        parameters: The tracer's configuration, as given to ``begin_trace``.
+        seed: Random seed of the run, or None.
+        status: How the trace ended; RUNNING if it is still running or its process died.
+        started_utc: Start time, ISO 8601 in UTC.
+        finished_utc: Finish time, ISO 8601 in UTC, or None while running.
+        metrics: Metrics given to ``finish_trace`` (empty until then).
+        points: Number of recorded points.
+    """
+
+    trace_id: int
+    part: str | None
+    shape: str
+    outline_table_m: list[list[float]]
+    table_origin_m: tuple[float, float]
+    probe_radius_m: float
+    profile: str
+    algorithm: str
+    parameters: dict[str, Any]
+    seed: int | None
+    status: TraceStatus
+    started_utc: str
+    finished_utc: str | None
+    metrics: dict[str, Any] = field(default_factory=dict)
+    points: int = 0
+
+    def outline_base(self) -> Polygon:
+        """The true object outline placed in the base frame, coordinates in [m]."""
+        polygon = Polygon(self.outline_table_m)
+        return translate(polygon, xoff=self.table_origin_m[0], yoff=self.table_origin_m[1])
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict; non-finite floats become None (JSON has no NaN)."""
+        data = asdict(self)
+        data["status"] = str(self.status)
+        data["table_origin_m"] = list(self.table_origin_m)
+        return finite_json(data)
+
+
+@dataclass(frozen=True)
+class PartRecord:
+    """A named part and how many traces it groups.
+
+    Attributes:
+        name: The part's name.
+        traces: Number of traces assigned to it.
+        created_utc: When the part was first named, ISO 8601 in UTC.
+    """
+
+    name: str
+    traces: int
+    created_utc: str
+
+
+@dataclass(frozen=True)
+class EventRecord:
+    """One event of a trace (contact, loss, recovery, band_correction, fault, ...).
+
+    Attributes:
+        kind: What happened.
+        t_s: Workstation time of the event [s].
+        detail: Free text.
+        recorded_utc: Wall-clock time it was stored, ISO 8601 in UTC.
+    """
+
+    kind: str
+    t_s: float
+    detail: str
+    recorded_utc: str
+
+
+def finite_json(value: Any) -> Any:
+    """Replace NaN and infinities in a JSON-like structure by None."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: finite_json(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(item) for item in value]
+    return value
+
+
+def dumps(value: Any) -> str:
+    """JSON text of a parameters/metrics dict; numpy scalars and arrays become plain numbers."""
+    return json.dumps(value, default=_plain, sort_keys=True)
+
+
+def _plain(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if hasattr(value, "value") and isinstance(value.value, (str, int, float)):
+        return value.value
+    raise TypeError(f"cannot store {type(value).__name__} {value!r} as JSON")
