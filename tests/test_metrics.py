@@ -1,0 +1,55 @@
+"""Metrics against the ground truth on synthetic contours with known errors."""
+
+import numpy as np
+import pytest
+from shapely import affinity
+from shapely.geometry import box
+
+from forcetrace.contour import Contour, ContourPoint
+from forcetrace.metrics import contour_metrics, largest_gap_m
+from forcetrace.truth import probe_centre_path
+
+OUTLINE = affinity.translate(box(-0.02, -0.02, 0.02, 0.02), 0.3, 0.0)
+R = 0.003
+
+
+def contour_on(path, *, spacing_m=0.0005, inset_m=0.0, force_n=3.0):
+    s = np.arange(0, path.length, spacing_m)
+    pts = np.array([path.interpolate(d).coords[0] for d in s])
+    centre = np.array(OUTLINE.centroid.coords[0])
+    pts = centre + (pts - centre) * (1 - inset_m / np.linalg.norm(pts - centre, axis=1))[:, None]
+    c = Contour()
+    for p in pts:
+        c.append(ContourPoint(np.zeros(5), np.array([*p, 0.02]), np.array([force_n, 0, 0]), 0.0))
+    return c
+
+
+def metrics(c):
+    return contour_metrics(c, outline_base=OUTLINE, probe_radius_m=R, f_low_n=2.78, f_high_n=4.17)
+
+
+def test_points_on_the_true_path_have_zero_error():
+    m = metrics(contour_on(probe_centre_path(OUTLINE, R)))
+    assert m.rms_error_mm < 1e-6 and m.max_error_mm < 1e-6
+    assert m.largest_gap_mm == 0.0
+    assert abs(m.x_extent_error_mm) < 0.01 and abs(m.area_error_fraction) < 1e-3
+    assert m.band_fraction == 1.0
+
+
+def test_an_inset_contour_reads_as_shrunk():
+    m = metrics(contour_on(probe_centre_path(OUTLINE, R), inset_m=0.0004))
+    assert m.mean_signed_error_mm < -0.3
+    assert m.x_extent_error_mm < -0.5 and m.area_error_mm2 < 0
+
+
+def test_a_missing_stretch_is_reported_as_a_gap():
+    path = probe_centre_path(OUTLINE, R)
+    c = contour_on(path)
+    c.points = c.points[:40] + c.points[60:]  # drop 20 points * 0.5 mm = 10 mm
+    gap = largest_gap_m(c.p_base_m[:, :2], path) * 1e3
+    assert gap == pytest.approx(10.0 - 2 * 1.0, abs=0.6)  # the chord stays within 1 mm near its ends
+
+
+def test_force_outside_the_band_is_counted():
+    m = metrics(contour_on(probe_centre_path(OUTLINE, R), force_n=5.0))
+    assert m.band_fraction == 0.0

@@ -1,0 +1,104 @@
+"""The paper's tracing algorithm on the plain reference workstation (tests/fakes.py).
+
+These check the algorithm's logic in milliseconds; the MuJoCo workstation is tested in
+test_trace_sim.py.
+"""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from shapely import affinity
+from shapely.geometry import Polygon, box
+
+from fakes import FakeWorkstation
+from forcetrace.contour import TraceStatus
+from forcetrace.hardware.interfaces import ForceSensor
+from forcetrace.metrics import contour_metrics
+from forcetrace.retrace import retrace
+from forcetrace.trace import PAPER_CONFIG, bisect_towards, paper_step_sensor_frame, right_angle_step, trace
+
+SQUARE = affinity.translate(box(-0.025, -0.025, 0.025, 0.025), 0.30, 0.0)
+L_NOTCH = affinity.translate(
+    Polygon([(-0.025, -0.025), (0.025, -0.025), (0.025, 0.0), (0.0, 0.0), (0.0, 0.025), (-0.025, 0.025)]),
+    0.30, 0.0)
+START, DIRECTION = (0.30 - 0.036, 0.001), (1.0, 0.0)
+forces = st.tuples(st.floats(-50, 50), st.floats(-50, 50)).filter(lambda f: np.hypot(*f) > 1e-3)
+
+
+@given(forces)
+def test_step_is_at_right_angles_to_the_force_and_dr_long(f_xy):
+    step = right_angle_step(np.array(f_xy), 0.0005)
+    assert abs(np.dot(step, f_xy)) < 1e-12 * np.hypot(*f_xy)
+    assert np.isclose(np.linalg.norm(step), 0.0005, rtol=1e-12)
+    assert step[0] * f_xy[1] - step[1] * f_xy[0] > 0  # force (object) on the left: the probe goes "to the right"
+
+
+@given(forces)
+def test_printed_eqs_72_73_in_the_swapped_sensor_frame_are_the_same_move(f_xy):
+    f_base = np.array([*f_xy, 0.0])
+    f_sensor = ForceSensor.R_base_sensor.T @ f_base
+    assert np.allclose(paper_step_sensor_frame(f_sensor, 1.0), right_angle_step(f_base, 1.0), atol=1e-12)
+
+
+def test_bisection_halves_the_angle():
+    d = bisect_towards(np.array([1.0, 0.0]), np.array([0.0, 1.0]))
+    assert np.allclose(d, [np.sqrt(0.5), np.sqrt(0.5)], atol=1e-12)
+    assert np.isclose(np.degrees(np.arctan2(*bisect_towards(d, np.array([0.0, 1.0]))[::-1])), 67.5)
+
+
+@pytest.mark.parametrize("outline", [SQUARE, L_NOTCH], ids=["square", "l-notch"])
+def test_closes_round_convex_and_concave_outlines(outline):
+    ws = FakeWorkstation(outline, k_n_per_m=5000.0)
+    recorded = []
+    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION,
+                   on_point=recorded.append)
+    assert result.contour.status is TraceStatus.COMPLETE, result.message
+    assert len(recorded) == len(result.contour)
+    assert result.events["unrecovered_loss"] == 0 and result.events["jam"] == 0
+    m = contour_metrics(result.contour, outline_base=outline, probe_radius_m=0.003,
+                        f_low_n=PAPER_CONFIG.f_band_low_n, f_high_n=PAPER_CONFIG.f_jam_n)
+    # exact kinematics: the only error is the spring deflection F/K, 10-15 oz at 5 N/mm
+    assert -0.85 < m.mean_signed_error_mm < -0.5
+    assert m.largest_gap_mm < 1.0
+    assert m.band_fraction > 0.9
+
+
+def test_aborting_keeps_the_points_recorded_so_far():
+    ws = FakeWorkstation(SQUARE)
+    calls = iter(range(10**6))
+    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION,
+                   should_abort=lambda: next(calls) > 40)
+    assert result.contour.status is TraceStatus.ABORTED
+    assert 10 < len(result.contour) < 41
+
+
+def test_no_object_in_the_way_fails_with_a_message():
+    ws = FakeWorkstation(SQUARE)
+    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=(-1.0, 0.0))
+    assert result.contour.status is TraceStatus.FAILED
+    assert "no contact" in result.message
+
+
+def test_a_jam_stops_the_trace_and_is_counted():
+    ws = FakeWorkstation(SQUARE, f_jam_max_n=1.5)  # jams as soon as it touches
+    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION)
+    assert result.contour.status is TraceStatus.FAILED
+    assert result.events["jam"] == 1 and "locked" in result.message
+
+
+def test_sharp_corners_lose_contact_and_recover_by_bisection():
+    ws = FakeWorkstation(SQUARE, probe_radius_m=0.0005, k_n_per_m=5000.0)
+    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION)
+    assert result.contour.status is TraceStatus.COMPLETE, result.message
+    assert result.events["loss"] >= 3  # the sharp corners cost contact
+    assert result.events["recovery"] == result.events["loss"]
+
+
+def test_retrace_replays_the_joint_angles_in_less_time():
+    ws = FakeWorkstation(SQUARE)
+    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION)
+    replay = retrace(ws.arm, ws.clock, result.contour)
+    assert replay.completed and replay.moves == len(result.contour)
+    assert np.allclose(ws.q, result.contour.q_rad[-1])
+    assert replay.sim_time_s < result.sim_time_s  # no sensor reads, no band corrections
