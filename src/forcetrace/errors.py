@@ -42,3 +42,7 @@ class ProtocolError(ForcetraceError):
 
 class SerialTimeout(ForcetraceError, TimeoutError):
     """A serial device did not answer within the timeout (and a lock-up is not the explanation)."""
+
+
+class ArrayError(ForcetraceError, ValueError):
+    """An array argument with the wrong shape or dtype (says which shape and dtype are valid)."""
