@@ -1,0 +1,64 @@
+"""The named shape library (JSON files in shapes/library/) and `load_shape`."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from forcetrace.errors import ShapeError
+from forcetrace.shapes.jsonfile import shape_from_json_text
+from forcetrace.shapes.shape import Shape
+from forcetrace.shapes.svg import shape_from_svg_text
+
+_LIBRARY = "library"
+_FILE_KINDS = (".json", ".svg")
+
+
+def named_shapes() -> list[str]:
+    """Names of the library's shapes, sorted ("circle", "ellipse", "l-notch", ...)."""
+    folder = resources.files(__package__) / _LIBRARY
+    return sorted(entry.name[: -len(".json")] for entry in folder.iterdir()
+                  if entry.name.endswith(".json"))
+
+
+def load_shape(spec: str) -> Shape:
+    """A shape by library name, or from a .json or .svg file.
+
+    Args:
+        spec: A name from `named_shapes()`, or a path to a .json file (see
+            forcetrace.shapes.jsonfile for the format, metres in the table frame) or to a .svg
+            file (see forcetrace.shapes.svg for how SVG units map to metres).
+
+    Returns:
+        The validated Shape.
+
+    Raises:
+        ShapeError: Unknown name, missing or unreadable file, or an invalid outline.
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise ShapeError(f"shape spec {spec!r} is not valid; {_valid_specs()}")
+    if spec in named_shapes():
+        text = (resources.files(__package__) / _LIBRARY / f"{spec}.json").read_text("utf-8")
+        return shape_from_json_text(text, default_name=spec)
+    path = Path(spec)
+    if path.suffix.lower() not in _FILE_KINDS:
+        raise ShapeError(f"unknown shape {spec!r}; {_valid_specs()}")
+    return _load_file(path)
+
+
+def _load_file(path: Path) -> Shape:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ShapeError(f"shape file {str(path)!r} does not exist; {_valid_specs()}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ShapeError(f"shape file {str(path)!r} cannot be read ({exc})") from None
+    if not text.strip():
+        raise ShapeError(f"shape file {str(path)!r} is empty; valid: a JSON or SVG outline")
+    if path.suffix.lower() == ".svg":
+        return shape_from_svg_text(text, name=path.stem)
+    return shape_from_json_text(text, default_name=path.stem)
+
+
+def _valid_specs() -> str:
+    return f"valid: one of {', '.join(named_shapes())}, or a path to a .json or .svg file"
