@@ -1,0 +1,60 @@
+"""`forcetrace retrace TRACE_ID [--db FILE] [--json]`: replay a stored contour (RETRACE).
+
+The workstation is rebuilt as the trace had it (shape, profile, seed, probe), so the simulated
+arm is the same arm; the stored joint angles are replayed without force control.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from forcetrace.commands.common import add_db_option, non_negative_int, print_summary
+from forcetrace.errors import ForcetraceError
+from forcetrace.kinematics import forward, inverse
+from forcetrace.retrace import retrace
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `retrace` subcommand."""
+    parser = subparsers.add_parser("retrace", help="replay a stored contour (RETRACE)")
+    parser.add_argument("trace_id", type=non_negative_int, metavar="TRACE_ID")
+    add_db_option(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the trace, rebuild its workstation, replay, report time and moves."""
+    from forcetrace.shapes import shape_from_outline
+    from forcetrace.sim import Workstation
+    from forcetrace.store import Library
+
+    with Library.open(args.db, readonly=True) as library:
+        record, contour = library.trace(args.trace_id), library.contour(args.trace_id)
+    if len(contour) == 0:
+        raise ForcetraceError(f"trace {args.trace_id} has no recorded points to retrace")
+    shape = shape_from_outline(record.shape, record.outline_table_m)
+    probe = record.parameters.get("probe")
+    with Workstation.from_profile(record.profile, shape=shape, seed=record.seed or 0, probe=probe,
+                                  table_origin_m=record.table_origin_m) as ws:
+        result = retrace(ws.arm, ws.clock, contour, **_approach_and_lift(contour, record, ws))
+    summary = {"trace_id": args.trace_id, "moves": result.moves, "sim_time_s": result.sim_time_s,
+               "completed": result.completed, "trace_sim_time_s": record.metrics.get("sim_time_s")}
+    if args.json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+    else:
+        print_summary(f"retrace of trace {args.trace_id}", summary)
+    return 0
+
+
+def _approach_and_lift(contour, record, ws) -> dict:
+    """Joint angles above the first point (approach) and the SAFE position (lift-off)."""
+    safe = np.asarray(record.parameters.get("safe_p_base_m", (0.22, 0.0, 0.09)), dtype=float)
+    above_first = forward(contour.q_rad[0], ws.nominal_geometry)
+    above_first[2] = safe[2]
+    return {"approach_q_rad": inverse(above_first, ws.nominal_geometry),
+            "lift_q_rad": inverse(safe, ws.nominal_geometry)}

@@ -1,0 +1,110 @@
+"""`forcetrace trace`: learn an object's outline by touch on the simulated workstation.
+
+    forcetrace trace --shape NAME|FILE [--profile ideal|paper] [--seed N] [--algorithm paper]
+                     [--probe compliant|stiff] [--db FILE] [--plot FILE.png] [--json]
+
+Stores the contour in the part library (every point committed as it is recorded) and prints a
+summary; with --json one JSON object on the last stdout line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from forcetrace.commands.common import add_db_option, non_negative_int, print_summary
+from forcetrace.contour import TraceStatus
+from forcetrace.runner import TraceOutcome, prepare_approach, run_trace
+from forcetrace.trace import PAPER_CONFIG
+
+ALGORITHMS = ("paper",)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `trace` subcommand."""
+    parser = subparsers.add_parser("trace", help="trace an object's contour by touch (TRACE)")
+    parser.add_argument("--shape", required=True, help="a named shape or a .json/.svg outline file")
+    parser.add_argument("--profile", default="ideal", choices=("ideal", "paper"),
+                        help="simulated workstation conditions (default ideal)")
+    parser.add_argument("--seed", type=non_negative_int, default=0,
+                        help="seed of noise and parametric errors (default 0)")
+    parser.add_argument("--algorithm", default="paper", choices=ALGORITHMS, help="tracing algorithm")
+    parser.add_argument("--probe", choices=("compliant", "stiff"), default=None,
+                        help="probe type (default: the profile's)")
+    add_db_option(parser)
+    parser.add_argument("--plot", metavar="FILE.png", help="write the outline plot here")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Trace on the simulated workstation, store, measure, report."""
+    from forcetrace.shapes import load_shape
+    from forcetrace.sim import Workstation
+    from forcetrace.store import Library
+
+    shape = load_shape(args.shape)
+    config = PAPER_CONFIG
+    with Library.open(args.db) as library, \
+            Workstation.from_profile(args.profile, shape=shape, seed=args.seed, probe=args.probe) as ws:
+        outline_base = shape.placed(ws.table_origin_m)
+        outcome = _trace_and_store(ws, library, args, outline_base, config, shape)
+    _report(args, outcome, ws)
+    if args.plot:
+        _plot(args.plot, outcome, outline_base, ws.probe_radius_m)
+    return 0
+
+
+def _trace_and_store(ws, library, args, outline_base, config, shape) -> TraceOutcome:
+    """Run the trace with every point and event committed to the library as it happens."""
+    approach = prepare_approach(outline_base, ws.probe_radius_m, config=config,
+                                geometry=ws.nominal_geometry)
+    trace_id = library.begin_trace(
+        shape=shape.name, outline_table_m=[list(p) for p in shape.outline.exterior.coords],
+        table_origin_m=tuple(float(v) for v in ws.table_origin_m), probe_radius_m=ws.probe_radius_m,
+        profile=args.profile, algorithm=args.algorithm, parameters=_parameters(config, args),
+        seed=args.seed)
+    try:
+        outcome = run_trace(
+            ws.arm, ws.sensor, ws.clock, outline_base=outline_base, probe_radius_m=ws.probe_radius_m,
+            approach=approach, config=config, geometry=ws.nominal_geometry,
+            on_point=lambda point: library.add_point(trace_id, point),
+            on_event=lambda kind, t_s, detail: library.add_event(trace_id, kind, t_s=t_s, detail=detail))
+    except BaseException:
+        library.finish_trace(trace_id, TraceStatus.ABORTED, {"message": "interrupted"})
+        raise
+    library.finish_trace(trace_id, outcome.result.contour.status, outcome.metrics)
+    outcome.trace_id = trace_id
+    return outcome
+
+
+def _parameters(config, args) -> dict:
+    from dataclasses import asdict
+
+    return {**asdict(config), "probe": args.probe}
+
+
+def _report(args, outcome: TraceOutcome, ws) -> None:
+    summary = {
+        "trace_id": outcome.trace_id,
+        "points": len(outcome.result.contour),
+        **outcome.metrics,
+        "probe_radius_m": ws.probe_radius_m,
+        "table_origin_m": [float(v) for v in ws.table_origin_m],
+    }
+    if args.json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+    else:
+        print_summary(f"trace {outcome.trace_id} of {args.shape} ({args.profile})", summary)
+
+
+def _plot(path: str, outcome: TraceOutcome, outline_base, probe_radius_m: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from forcetrace.plot.combined import trace_figure
+
+    figure = trace_figure("all", outcome.result.contour, outline_base, probe_radius_m)
+    figure.savefig(path, dpi=110)
+    print(f"wrote {path}", file=sys.stderr)
