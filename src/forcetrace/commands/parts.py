@@ -1,0 +1,186 @@
+"""`forcetrace parts list|show|export|assign|delete`: the part library on the command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+from pathlib import Path
+
+from forcetrace.errors import StoreError, UsageError
+from forcetrace.store import Library, TraceRecord, export_csv, export_svg
+
+DEFAULT_DB = "forcetrace.db"
+
+
+def add_db_option(parser: argparse.ArgumentParser) -> None:
+    """The common ``--db FILE`` option (default forcetrace.db)."""
+    parser.add_argument("--db", default=DEFAULT_DB, help=f"part library file (default {DEFAULT_DB})")
+
+
+def trace_id_argument(parser: argparse.ArgumentParser) -> None:
+    """The positional TRACE_ID, checked by ``parse_trace_id`` (one-line error, exit 2)."""
+    parser.add_argument("trace_id", metavar="TRACE_ID", help="trace id (see `forcetrace parts list`)")
+
+
+def parse_trace_id(text: str) -> int:
+    """A trace id typed by the user: a positive whole number."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise UsageError(f"trace id must be a whole number like 3, got {text!r}") from None
+    if value < 1:
+        raise UsageError(f"trace id must be 1 or more, got {value}")
+    return value
+
+
+def open_existing(path: str | Path, *, readonly: bool = True) -> Library:
+    """Open a part library that must already exist (never creates an empty one)."""
+    if not Path(path).exists():
+        raise StoreError(f"{path}: no such part library (run `forcetrace trace` first or give "
+                         "--db FILE)")
+    return Library.open(path, readonly=readonly)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `parts` subcommand and its actions."""
+    parser = subparsers.add_parser("parts", help="list, show, export or delete stored traces")
+    actions = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
+    listing = actions.add_parser("list", help="table of the stored traces")
+    listing.add_argument("--part", help="only the traces of this part")
+    show = actions.add_parser("show", help="one trace's metadata, metrics and events")
+    export = actions.add_parser("export", help="write a trace's points as CSV and/or SVG")
+    export.add_argument("--csv", metavar="OUT", help="CSV file (x_m,y_m,z_m,q1..q5,fx_n,fy_n,t_s)")
+    export.add_argument("--svg", metavar="OUT", help="SVG file (top view in mm, with the true outline)")
+    assign = actions.add_parser("assign", help="group a trace under a named part")
+    delete = actions.add_parser("delete", help="delete a trace with its points and events")
+    for action in (show, export, assign, delete):
+        trace_id_argument(action)
+    assign.add_argument("part", metavar="PART", help="part name")
+    for action, run in ((listing, run_list), (show, run_show), (export, run_export),
+                        (assign, run_assign), (delete, run_delete)):
+        add_db_option(action)
+        action.set_defaults(run=run)
+    for action in (listing, show):
+        action.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+
+def run_list(args: argparse.Namespace) -> int:
+    """Print the traces as a table (or a JSON array)."""
+    with open_existing(args.db) as library:
+        records = library.traces(part=args.part)
+    if args.json:
+        print(json.dumps([record.to_json() for record in records], allow_nan=False))
+    elif not records:
+        print(f"no traces in {args.db}")
+    else:
+        _console().print(_trace_table(records, title=str(args.db)))
+    return 0
+
+
+def run_show(args: argparse.Namespace) -> int:
+    """Print one trace's metadata, metrics and events."""
+    trace_id = parse_trace_id(args.trace_id)
+    with open_existing(args.db) as library:
+        record, events = library.trace(trace_id), library.events(trace_id)
+    if args.json:
+        data = record.to_json()
+        data["events"] = [{"kind": e.kind, "t_s": e.t_s, "detail": e.detail} for e in events]
+        print(json.dumps(data, allow_nan=False))
+        return 0
+    console = _console()
+    console.print(_metadata_table(record))
+    if record.metrics:
+        console.print(_mapping_table("metrics", record.metrics))
+    counts = Counter(event.kind for event in events)
+    console.print(_mapping_table("events", dict(sorted(counts.items()))) if counts else "no events")
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    """Write a trace's points to --csv and/or --svg."""
+    trace_id = parse_trace_id(args.trace_id)
+    if not (args.csv or args.svg):
+        raise UsageError("parts export needs --csv OUT and/or --svg OUT")
+    with open_existing(args.db) as library:
+        record, contour = library.trace(trace_id), library.contour(trace_id)
+    if args.csv:
+        export_csv(contour, args.csv)
+        print(f"wrote {len(contour)} points of trace {trace_id} to {args.csv}")
+    if args.svg:
+        export_svg(contour, args.svg, outline_base=record.outline_base())
+        print(f"wrote the top view of trace {trace_id} to {args.svg}")
+    return 0
+
+
+def run_assign(args: argparse.Namespace) -> int:
+    """Put a trace under a named part."""
+    trace_id = parse_trace_id(args.trace_id)
+    with open_existing(args.db, readonly=False) as library:
+        library.assign_part(trace_id, args.part)
+    print(f"trace {trace_id} belongs to part {args.part!r}")
+    return 0
+
+
+def run_delete(args: argparse.Namespace) -> int:
+    """Delete a trace with its points and events."""
+    trace_id = parse_trace_id(args.trace_id)
+    with open_existing(args.db, readonly=False) as library:
+        points = library.trace(trace_id).points
+        library.delete_trace(trace_id)
+    print(f"deleted trace {trace_id} ({points} points) from {args.db}")
+    return 0
+
+
+def _console():
+    from rich.console import Console
+
+    return Console(soft_wrap=False, width=140)
+
+
+def _trace_table(records: list[TraceRecord], *, title: str):
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title=escape(title))
+    for name in ("id", "part", "shape", "profile", "algorithm", "status", "points", "started (UTC)",
+                 "rms_error_mm"):
+        table.add_column(name, justify="right" if name in ("id", "points", "rms_error_mm") else "left")
+    for r in records:
+        rms = r.metrics.get("rms_error_mm")
+        cells = (r.trace_id, r.part or "", r.shape, r.profile, r.algorithm, r.status, r.points,
+                 _short_time(r.started_utc), "" if rms is None else _number(rms))
+        table.add_row(*(escape(str(cell)) for cell in cells))
+    return table
+
+
+def _metadata_table(record: TraceRecord):
+    fields = {"trace id": record.trace_id, "part": record.part or "", "shape": record.shape,
+              "profile": record.profile, "algorithm": record.algorithm, "seed": record.seed,
+              "status": str(record.status), "points": record.points,
+              "started (UTC)": record.started_utc, "finished (UTC)": record.finished_utc or "",
+              "table origin [m]": list(record.table_origin_m),
+              "probe radius [m]": record.probe_radius_m,
+              "outline vertices": len(record.outline_table_m),
+              "parameters": json.dumps(record.parameters, sort_keys=True)}
+    return _mapping_table(f"trace {record.trace_id}", fields)
+
+
+def _mapping_table(title: str, mapping: dict):
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title=escape(title), show_header=False)
+    table.add_column("name", style="bold")
+    table.add_column("value", overflow="fold")
+    for name, value in mapping.items():
+        table.add_row(escape(str(name)), escape(_number(value)))
+    return table
+
+
+def _number(value: object) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def _short_time(iso_utc: str) -> str:
+    return iso_utc[:19].replace("T", " ")

@@ -1,0 +1,99 @@
+"""Data behind the trace plots, computed before anything is drawn.
+
+Errors are measured against the true probe-centre path (the object outline offset by the probe
+radius, ``forcetrace.truth``). For each recorded point p, the nearest point n on the path gives
+the error vector e = p - n with components e_x, e_y in the base frame, and the signed normal
+error: |e|, negative when p lies inside the path (the recorded outline has shrunk there).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from forcetrace.contour import Contour
+from forcetrace.truth import point_errors_m, probe_centre_path
+from forcetrace.units import newtons_to_ozf
+
+
+@dataclass(frozen=True)
+class OutlineData:
+    """Recorded points against the ground truth.
+
+    Attributes:
+        p_xy_m: Recorded tip centres, shape (n, 2), in [m] in the base frame.
+        error_m: Distance of each point to the true path, shape (n,), in [m].
+        signed_error_m: The same, negative inside the path, shape (n,), in [m].
+        error_xy_m: Error vector point minus nearest path point, shape (n, 2), in [m].
+        outline_xy_m: True object outline (closed ring), shape (k, 2), in [m], base frame.
+        path_xy_m: True probe-centre path (closed ring), shape (m, 2), in [m], base frame.
+    """
+
+    p_xy_m: np.ndarray
+    error_m: np.ndarray
+    signed_error_m: np.ndarray
+    error_xy_m: np.ndarray
+    outline_xy_m: np.ndarray
+    path_xy_m: np.ndarray
+
+    @classmethod
+    def from_contour(cls, contour: Contour, outline_base: Polygon, probe_radius_m: float) -> OutlineData:
+        """Measure a contour against the true outline.
+
+        Args:
+            contour: The recorded contour (base frame).
+            outline_base: True object outline, in [m] in the base frame.
+            probe_radius_m: Probe tip radius [m].
+        """
+        path = probe_centre_path(outline_base, probe_radius_m)
+        p_xy = contour.p_base_m[:, :2]
+        points = shapely.points(p_xy)
+        nearest = shapely.get_coordinates(shapely.line_interpolate_point(
+            path, shapely.line_locate_point(path, points))).reshape(-1, 2)
+        error = point_errors_m(p_xy, path)
+        inside = shapely.contains_xy(Polygon(path.coords), p_xy[:, 0], p_xy[:, 1])
+        return cls(p_xy_m=p_xy, error_m=error, signed_error_m=np.where(inside, -error, error),
+                   error_xy_m=p_xy - nearest, outline_xy_m=np.asarray(outline_base.exterior.coords),
+                   path_xy_m=np.asarray(path.coords))
+
+    @property
+    def rms_error_mm(self) -> float:
+        """Root-mean-square distance to the true path [mm] (NaN without points)."""
+        return float(np.sqrt(np.mean(self.error_m**2)) * 1000.0) if len(self.error_m) else float("nan")
+
+
+@dataclass(frozen=True)
+class ForceData:
+    """Contact force magnitude per point and the force band (eqs 70-71).
+
+    Attributes:
+        f_xy_oz: |F_xy| per recorded point, shape (n,), in [oz].
+        f_contact_min_oz: Contact threshold F_contact_min [oz] (paper: 5).
+        f_jam_oz: Upper band limit F_jam [oz] (paper: 15).
+    """
+
+    f_xy_oz: np.ndarray
+    f_contact_min_oz: float = 5.0
+    f_jam_oz: float = 15.0
+
+    @classmethod
+    def from_contour(cls, contour: Contour, *, f_contact_min_oz: float = 5.0,
+                     f_jam_oz: float = 15.0) -> ForceData:
+        """|F_xy| in [oz] of every point of a contour, with the band limits in [oz]."""
+        f = contour.f_base_n
+        return cls(np.asarray(newtons_to_ozf(np.hypot(f[:, 0], f[:, 1])), dtype=float),
+                   f_contact_min_oz, f_jam_oz)
+
+    @property
+    def band_low_oz(self) -> float:
+        """Lower band limit (F_jam + F_contact_min) / 2 (eq 71) [oz]."""
+        return 0.5 * (self.f_jam_oz + self.f_contact_min_oz)
+
+    @property
+    def band_fraction(self) -> float:
+        """Fraction of points strictly inside the band (NaN without points)."""
+        inside = (self.f_xy_oz > self.band_low_oz) & (self.f_xy_oz < self.f_jam_oz)
+        return float(np.mean(inside)) if len(inside) else float("nan")

@@ -1,0 +1,126 @@
+"""`forcetrace parts ...` and `forcetrace plot ...` as a user runs them."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from test_store import SRC, stored_circle
+
+from forcetrace.cli import main
+
+
+@pytest.fixture
+def db(tmp_path):
+    """A library with trace 1 (part "cam", 40 points) and trace 2 (25 points)."""
+    path = tmp_path / "lib.db"
+    stored_circle(path, n=40, part="cam")
+    stored_circle(path, n=25)
+    return path
+
+
+def run(capsys, *argv) -> tuple[int, str, str]:
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_list_table_and_json(db, capsys):
+    code, out, _ = run(capsys, "parts", "list", "--db", db)
+    assert code == 0
+    rows = [line for line in out.splitlines() if "circle" in line]
+    assert len(rows) == 2 and "cam" in rows[0] and "complete" in rows[0] and "40" in rows[0]
+    assert "0.31" in rows[0]  # rms_error_mm from the stored metrics
+    code, out, _ = run(capsys, "parts", "list", "--db", db, "--json")
+    records = json.loads(out)
+    assert [(r["trace_id"], r["points"], r["part"]) for r in records] == [(1, 40, "cam"), (2, 25, None)]
+    code, out, _ = run(capsys, "parts", "list", "--db", db, "--part", "cam", "--json")
+    assert [r["trace_id"] for r in json.loads(out)] == [1]
+
+
+def test_show_json_has_metadata_metrics_and_events(db, capsys):
+    code, out, _ = run(capsys, "parts", "show", "2", "--db", db, "--json")
+    data = json.loads(out)
+    assert code == 0 and data["trace_id"] == 2 and data["status"] == "complete"
+    assert data["metrics"]["rms_error_mm"] == 0.31 and data["table_origin_m"] == [0.30, 0.05]
+    assert data["events"] == [{"kind": "contact", "t_s": 0.0, "detail": "first contact"}]
+    code, out, _ = run(capsys, "parts", "show", "2", "--db", db)
+    assert "probe radius [m]" in out and "rms_error_mm" in out and "contact" in out
+
+
+def test_export_csv_and_svg(db, tmp_path, capsys):
+    csv_path, svg_path = tmp_path / "t1.csv", tmp_path / "t1.svg"
+    code, out, _ = run(capsys, "parts", "export", "1", "--db", db, "--csv", csv_path, "--svg", svg_path)
+    assert code == 0 and "40 points" in out
+    rows = list(csv.reader(csv_path.open()))
+    assert rows[0] == ["x_m", "y_m", "z_m", "q1", "q2", "q3", "q4", "q5", "fx_n", "fy_n", "t_s"]
+    assert np.array(rows[1:], dtype=float).shape == (40, 11)
+    assert ET.parse(svg_path).getroot().get("viewBox")
+
+
+def test_assign_then_delete(db, capsys):
+    assert run(capsys, "parts", "assign", "2", "flange", "--db", db)[0] == 0
+    _, out, _ = run(capsys, "parts", "list", "--db", db, "--part", "flange", "--json")
+    assert [r["trace_id"] for r in json.loads(out)] == [2]
+    code, out, _ = run(capsys, "parts", "delete", "1", "--db", db)
+    assert code == 0 and "40 points" in out
+    _, out, _ = run(capsys, "parts", "list", "--db", db, "--json")
+    assert [r["trace_id"] for r in json.loads(out)] == [2]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["parts", "show", "17"], "no trace 17 in {db}; traces are 1-2"),
+    (["parts", "delete", "x7"], "trace id must be a whole number like 3, got 'x7'"),
+    (["parts", "export", "0", "--csv", "out.csv"], "trace id must be 1 or more, got 0"),
+    (["parts", "export", "1"], "parts export needs --csv OUT and/or --svg OUT"),
+    (["plot", "3", "-o", "out.png"], "no trace 3 in {db}; traces are 1-2"),
+])
+def test_bad_input_one_line_exit_2(db, capsys, argv, message):
+    code, out, err = run(capsys, *argv, "--db", db)
+    assert code == 2 and out == ""
+    assert err == f"forcetrace: error: {message.format(db=db)}\n"
+
+
+@pytest.mark.parametrize("action", [["list"], ["show", "1"], ["export", "1", "--csv", "o.csv"],
+                                    ["delete", "1"]])
+def test_missing_db_is_an_error_not_a_new_file(tmp_path, capsys, action):
+    missing = tmp_path / "absent.db"
+    code, _, err = run(capsys, "parts", *action, "--db", missing)
+    assert code == 2 and "no such part library" in err and err.count("\n") == 1
+    assert not missing.exists()
+
+
+def test_unreadable_db_one_line(tmp_path, capsys):
+    garbage = tmp_path / "garbage.db"
+    garbage.write_bytes(os.urandom(4096))
+    code, _, err = run(capsys, "parts", "list", "--db", garbage)
+    assert code == 2 and err.count("\n") == 1 and "not a database" in err
+
+
+@pytest.mark.parametrize("kind", ["outline", "all"])
+def test_plot_writes_png(db, tmp_path, capsys, kind):
+    out_png = tmp_path / f"{kind}.png"
+    code, out, _ = run(capsys, "plot", "1", "--db", db, "-o", out_png, "--kind", kind, "--dpi", "40")
+    assert code == 0 and out_png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_plot_band_from_stored_parameters():
+    from forcetrace.commands.plot import band_oz
+
+    assert band_oz({}) == {"f_contact_min": 5.0, "f_jam": 15.0}
+    band = band_oz({"f_contact_min_n": 4 * 0.278013851, "f_jam_n": 20 * 0.278013851})
+    assert np.allclose([band["f_contact_min"], band["f_jam"]], [4.0, 20.0], rtol=1e-12)
+
+
+def test_real_process_bad_id_no_traceback(db):
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    result = subprocess.run([sys.executable, "-m", "forcetrace.cli", "parts", "show", "99", "--db",
+                             str(db)], capture_output=True, text=True, env=env, timeout=60)
+    assert result.returncode == 2
+    assert result.stderr == f"forcetrace: error: no trace 99 in {db}; traces are 1-2\n"
