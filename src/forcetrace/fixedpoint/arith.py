@@ -103,47 +103,47 @@ def _out(result: np.ndarray, like: tuple) -> np.ndarray | int:
     return int(result) if all(np.ndim(v) == 0 for v in like) else result
 
 
-def mul(y: ArrayLike, z: ArrayLike) -> np.ndarray | int:
+def mul(y: ArrayLike, z: ArrayLike, *, what: str = "mul") -> np.ndarray | int:
     """Fixed-point product X = (Y * Z) / SCALE, the paper's order.
 
     Args:
         y: Single-width integers, any shape; e.g. a distance in [0.1 mm] or a unit quantity
             scaled by SCALE.
         z: Single-width integers scaled by SCALE (1 LSB = 1e-4), broadcastable with y.
+        what: The quantity computed, for error messages (e.g. "x (eq 13)").
 
     Returns:
         The single-width result in y's unit, truncated toward zero (an int for scalar input).
 
     Raises:
         FixedPointOverflow: An operand or the result does not fit 16 bits, or the product
-            does not fit 32 bits.
+            does not fit 32 bits; the message names ``what`` and the value.
     """
-    y, z = single(as_int_array(y, "mul operand"), "mul operand"), single(
-        as_int_array(z, "mul operand"), "mul operand"
-    )
-    product = double(y * z, "mul product Y*Z")
-    return _out(single(tdiv(product, SCALE, "mul"), "mul result (Y*Z)/SCALE"), (y, z))
+    y = single(as_int_array(y, f"{what}: operand Y"), f"{what}: operand Y")
+    z = single(as_int_array(z, f"{what}: operand Z"), f"{what}: operand Z")
+    product = double(y * z, f"{what}: product Y*Z")
+    return _out(single(tdiv(product, SCALE, what), f"{what}: (Y*Z)/SCALE"), (y, z))
 
 
-def div(w: ArrayLike, x: ArrayLike) -> np.ndarray | int:
+def div(w: ArrayLike, x: ArrayLike, *, what: str = "div") -> np.ndarray | int:
     """Fixed-point quotient V = (W * SCALE) / X, the paper's order.
 
     Args:
         w: Single-width integers, any shape.
         x: Single-width non-zero integers in w's unit, broadcastable with w.
+        what: The quantity computed, for error messages (e.g. "K3 (eq 46)").
 
     Returns:
         The single-width ratio scaled by SCALE (1 LSB = 1e-4), truncated toward zero.
 
     Raises:
         FixedPointOverflow: An operand, the dividend W*SCALE or the result does not fit, or x
-            is zero.
+            is zero; the message names ``what`` and the value.
     """
-    w, x = single(as_int_array(w, "div operand"), "div operand"), single(
-        as_int_array(x, "div operand"), "div operand"
-    )
-    dividend = double(w * SCALE, "div dividend W*SCALE")
-    return _out(single(tdiv(dividend, x, "div"), "div result (W*SCALE)/X"), (w, x))
+    w = single(as_int_array(w, f"{what}: operand W"), f"{what}: operand W")
+    x = single(as_int_array(x, f"{what}: operand X"), f"{what}: operand X")
+    dividend = double(w * SCALE, f"{what}: dividend W*SCALE")
+    return _out(single(tdiv(dividend, x, what), f"{what}: (W*SCALE)/X"), (w, x))
 
 
 def square(a: ArrayLike) -> np.ndarray | int:

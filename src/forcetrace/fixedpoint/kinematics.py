@@ -146,8 +146,9 @@ def _shoulder_angle(k1, k2, c3, s3, g: FixedGeometry) -> np.ndarray:
     """theta2 by eq 60b (S3 != 0) or eq 67 (S3 == 0), in [1/SCALE rad]."""
     straight = s3 == 0
     bent = ~straight
-    link_ratio = div(g.l2, g.l3)  # l2 / l3, scaled by SCALE
-    k3 = div(single(link_ratio + c3, "l2/l3 + C3 (eq 46)"), np.where(bent, s3, 1))  # eq 46
+    link_ratio = div(g.l2, g.l3, what="l2/l3")  # scaled by SCALE
+    numerator = single(link_ratio + c3, "l2/l3 + C3 (eq 46)")
+    k3 = div(numerator, np.where(bent, s3, 1), what="K3 (eq 46), elbow nearly straight")
     k3 = np.where(bent, k3, 0)
     num = double(k1 * SCALE - k2 * k3, "K1 - K2*K3 (eq 60b), times SCALE")
     den = double(-k2 * SCALE - k1 * k3, "-K2 - K1*K3 (eq 60b), times SCALE")
@@ -196,7 +197,8 @@ def forward(q: ArrayLike, *, geometry: FixedGeometry = DEFAULT_FIXED_GEOMETRY) -
     t23 = single(t2 + q[..., 2], "theta2 + theta3")
     radius = _dot(g.l2, cos(t2), g.l3, cos(t23), "R (eq 11)") + g.l4
     height = _dot(g.l2, sin(t2), g.l3, sin(t23), "H (eq 12)") + g.l1 - g.l5
-    x, y = mul(single(radius, "R (eq 11)"), cos(t1)), mul(radius, sin(t1))  # eqs 13-14
+    radius = single(radius, "R (eq 11)")
+    x, y = mul(radius, cos(t1), what="x (eq 13)"), mul(radius, sin(t1), what="y (eq 14)")
     return np.stack(np.broadcast_arrays(x, y, single(height, "H (eq 12)")), axis=-1)
 
 
