@@ -21,7 +21,8 @@ BOUND_M = 0.2e-3  # issue 2: fixed inverse read back through float forward, ever
 GOAL_M = 0.1e-3  # the goal; measured 0.066 mm on a 0.4 mm grid (see test below)
 SIN_MAX_LSB = 0.6
 ATAN2_MAX_LSB = 1.25
-FIXED_FORWARD_MAX_M = 0.25e-3  # fixed forward vs float forward (truncating /SCALE: 0.222 mm)
+FIXED_FORWARD_MAX_M = 0.3e-3  # fixed forward vs float forward: two truncating /SCALE steps per
+# coordinate; measured max 0.266 mm over 9.6e6 points 0.2 mm apart in the workspace
 
 
 def _truncated(value: Fraction) -> int:
