@@ -1,0 +1,217 @@
+"""The device servers byte by byte over pseudo-terminals, and `forcetrace emulate` as a process.
+
+The servers run in threads behind a pty; the test writes raw bytes on the other side and checks
+the documented replies (docs/protocol.md). Silence is checked with a 0.3 s wait.
+"""
+
+import json
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import serial
+
+from forcetrace.hardware import protocol as p
+from forcetrace.hardware.interfaces import ForceReading, ForceSensor
+from forcetrace.kinematics import DEFAULT_GEOMETRY
+from forcetrace.sim.emulator import ArmControllerServer, ForceControllerServer, PseudoTerminal
+from test_serial_drivers import TinyArm, TinyClock
+
+READY_UNITS = DEFAULT_GEOMETRY.to_controller([0.1, 0.6, -1.2, 0.6, -0.1])
+MJ_READY = b"MJ " + " ".join(map(str, READY_UNITS)).encode() + b"\n"
+
+
+class StepArm(TinyArm):
+    """TinyArm that also raises RuntimeError on theta1 < -1 rad (a broken drive)."""
+
+    def __init__(self):
+        super().__init__(TinyClock())
+
+    def move(self, q):
+        if q[0] < -1.0:
+            raise RuntimeError("waist drive fault")
+        super().move(q)
+
+
+class LoadSensor(ForceSensor):
+    def __init__(self):
+        self.load, self.ready, self.bias_n = np.array([0.5, -0.25, 3.0, 0.0, 0.01, 0.0]), False, np.zeros(6)
+
+    def initialise(self):
+        self.ready = True
+
+    def bias(self):
+        self.bias_n = self.load.copy()
+
+    def read(self):
+        return ForceReading(self.load - self.bias_n, np.zeros(6, np.int16), 0.0)
+
+
+def talk(fd, data, *, wait_s=0.3, until=None):
+    """Write `data`, collect replies until `until` bytes (default: one whole line) arrived or
+    `wait_s` of silence."""
+    os.write(fd, data)
+    received = b""
+    while len(received) < until if until else not received.endswith(b"\n"):
+        if not select.select([fd], [], [], wait_s)[0]:
+            break
+        received += os.read(fd, 4096)
+    return received
+
+
+def host_side(server):
+    """Serve on a pty and yield the raw fd of its other side (the host's end, raw mode)."""
+    with PseudoTerminal() as pty, server.serving(pty.master_fd):
+        host = os.open(pty.port, os.O_RDWR | os.O_NOCTTY)
+        try:
+            yield host
+        finally:
+            os.close(host)
+
+
+@pytest.fixture
+def arm_line():
+    arm = StepArm()
+    server = ArmControllerServer(arm, clock=type("C", (), {"now": lambda self: 2.5})())
+    for host in host_side(server):
+        yield arm, host, server
+
+
+def test_arm_server_answers_each_documented_command(arm_line):
+    arm, host, _ = arm_line
+    assert talk(host, MJ_READY) == b"OK\n"
+    assert p.parse_reply(talk(host, b"RJ\r\n")).units == tuple(READY_UNITS)
+    assert talk(host, b"ST\n") == b"S READY\n"
+    assert talk(host, b"TM\n") == b"T 2.500000\n"
+    assert talk(host, b"RS\n") == b"OK\n"
+
+
+def test_arm_server_reassembles_lines_sent_byte_by_byte(arm_line):
+    _, host, _ = arm_line
+    for byte in MJ_READY[:-1]:
+        os.write(host, bytes([byte]))
+    assert talk(host, b"\n") == b"OK\n"
+
+
+@pytest.mark.parametrize("line, code", [(b"HELLO\n", 1), (b"\xff\x00\x13\n", 1), (b"MJ 1 2\n", 2),
+                                        (b"MJ 0 9000 -9000 0 99999\n", 3), (b"MJ 0 9000 0 0 30000\n", 3),
+                                        (b"MJ " + b"1 " * 60 + b"\n", 4)])
+def test_arm_server_rejects_bad_lines_with_their_code_and_keeps_serving(arm_line, line, code):
+    _, host, _ = arm_line
+    reply = p.parse_reply(talk(host, line))
+    assert reply.kind == "E" and reply.code == code
+    assert talk(host, b"ST\n") == b"S READY\n"
+
+
+def test_a_locked_controller_is_silent_except_to_reset_and_clock(arm_line):
+    arm, host, server = arm_line
+    jam = DEFAULT_GEOMETRY.to_controller([0.0, 1.6, -1.7, 0.1, 0.0])
+    assert talk(host, b"MJ " + " ".join(map(str, jam)).encode() + b"\n") == b""
+    assert server.locked
+    for line in (b"RJ\n", b"ST\n", MJ_READY, b"X" * 100 + b"\n"):
+        assert talk(host, line) == b""
+    assert talk(host, b"TM\n") == b"T 2.500000\n"
+    assert talk(host, b"RS\n") == b"OK\n"
+    assert talk(host, b"ST\n") == b"S READY\n"
+
+
+def test_a_device_fault_is_reported_and_the_server_survives(arm_line):
+    _, host, _ = arm_line
+    fault = DEFAULT_GEOMETRY.to_controller([-1.2, 0.6, -1.2, 0.6, 1.2])
+    reply = p.parse_reply(talk(host, b"MJ " + " ".join(map(str, fault)).encode() + b"\n"))
+    assert reply.code == p.ErrorCode.DEVICE_FAULT and "waist drive fault" in reply.text
+    assert talk(host, MJ_READY) == b"OK\n"
+
+
+@pytest.fixture
+def sensor_line():
+    sensor = LoadSensor()
+    server = ForceControllerServer(sensor)
+    for host in host_side(server):
+        yield sensor, host, server
+
+
+def test_sensor_server_needs_op_then_ft_before_frames(sensor_line):
+    _, host, _ = sensor_line
+    assert p.parse_reply(talk(host, p.FRAME_REQUEST)).code == p.ErrorCode.NOT_INITIALISED
+    assert p.parse_reply(talk(host, b"FT\r")).code == p.ErrorCode.NOT_INITIALISED
+    assert p.parse_reply(talk(host, b"BI\r")).code == p.ErrorCode.NOT_INITIALISED
+    assert talk(host, b"OP\r") == b"OK\r\n"
+    assert talk(host, b"FT\r") == b"OK\r\n"
+    assert len(talk(host, p.FRAME_REQUEST, until=p.FRAME_SIZE)) == p.FRAME_SIZE
+
+
+def test_sensor_frames_count_up_carry_the_load_and_flag_bias_and_saturation(sensor_line):
+    sensor, host, _ = sensor_line
+    talk(host, b"OP\rFT\r", until=8)
+    frames = [p.decode_frame(talk(host, p.FRAME_REQUEST, until=p.FRAME_SIZE)) for _ in range(3)]
+    assert [f.counter for f in frames] == [0, 1, 2] and frames[0].status == 0
+    assert np.allclose(p.counts_to_wrench(frames[0].counts), sensor.load, atol=p.NEWTONS_PER_COUNT)
+    assert talk(host, b"BI\r") == b"OK\r\n"
+    biased = p.decode_frame(talk(host, p.FRAME_REQUEST, until=p.FRAME_SIZE))
+    assert biased.status == p.STATUS_BIASED and not biased.counts.any()
+    sensor.load = np.array([200.0, 0, 0, 0, 0, 0])  # 719 ozf: beyond the int16 range
+    saturated = p.decode_frame(talk(host, p.FRAME_REQUEST, until=p.FRAME_SIZE))
+    assert saturated.status & p.STATUS_SATURATED and saturated.counts[0] == 32767
+
+
+def test_requests_in_one_burst_get_one_frame_each(sensor_line):
+    _, host, _ = sensor_line
+    talk(host, b"OP\rFT\r", until=8)
+    burst = talk(host, p.FRAME_REQUEST * 5, until=5 * p.FRAME_SIZE)
+    assert [f.counter for f in p.FrameScanner().feed(burst)] == [0, 1, 2, 3, 4]
+
+
+def test_a_server_serves_a_pyserial_port_and_stops_promptly():
+    with PseudoTerminal() as pty:
+        port = serial.serial_for_url(pty.port, timeout=0.1)
+        server = ArmControllerServer(StepArm()).start(port)
+        try:
+            assert talk(pty.master_fd, b"ST\n") == b"S READY\n"
+        finally:
+            start = time.monotonic()
+            server.stop()
+            port.close()
+        assert time.monotonic() - start < 0.5
+
+
+def _emulate_exists() -> bool:
+    source = Path(__file__).parents[1] / "src/forcetrace"
+    return (source / "sim/workstation.py").exists() and (source / "commands/emulate.py").exists()
+
+
+@pytest.mark.skipif(not _emulate_exists(), reason="forcetrace.sim.workstation is not written yet")
+def test_emulate_prints_its_ports_serves_them_and_ends_cleanly_on_sigterm():
+    from forcetrace.hardware.serial_arm import SerialArm
+    from forcetrace.hardware.serial_sensor import SerialForceSensor
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    process = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", "--shape", "square",
+                                "--profile", "ideal", "--seed", "3", "--json"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    try:
+        ports = json.loads(process.stdout.readline())
+        assert set(ports) == {"arm_port", "sensor_port"}
+        with SerialArm.from_url(ports["arm_port"], timeout_s=5.0) as arm, \
+                SerialForceSensor.from_url(ports["sensor_port"], timeout_s=5.0, clock=arm.clock()) as sensor:
+            assert arm.status() == "READY"
+            q = arm.joints()
+            arm.move(q)
+            assert np.allclose(arm.joints(), q, atol=2.0 / DEFAULT_GEOMETRY.units_per_rad[0])
+            sensor.initialise()
+            sensor.bias()
+            reading = sensor.read()
+            assert np.all(np.abs(reading.force) < 0.5)  # biased, not touching: noise only
+            assert reading.t_s >= 0.0
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(timeout=10) == 0, process.stderr.read()
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
