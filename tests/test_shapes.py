@@ -27,6 +27,7 @@ from forcetrace.shapes import (
 from forcetrace.shapes.decompose import is_convex
 from forcetrace.shapes.generate import MIN_NOTCH_M, notch_defect_m
 from forcetrace.shapes.jsonfile import shape_from_json_text
+from forcetrace.shapes.svg import shape_from_svg_text
 
 AREA_TOL_M2 = 1e-12
 """Union of the convex pieces vs the outline, and pairwise overlaps: symmetric-difference area."""
@@ -371,3 +372,63 @@ def test_random_blobs_include_concave_ones():
 def test_random_shape_rejects_unknown_kind():
     with pytest.raises(ValueError, match="blob"):
         random_shape(np.random.default_rng(0), kind="spiky")
+
+
+def test_few_convex_pieces_for_rectilinear_outlines():
+    """An L needs 2 pieces, a U 3 and a plus sign 3 (the minimum in each case)."""
+    u_shape = [[0, 0], [0.05, 0], [0.05, 0.04], [0.035, 0.04], [0.035, 0.015],
+               [0.015, 0.015], [0.015, 0.04], [0, 0.04]]
+    plus = np.array([[-1, -3], [1, -3], [1, -1], [3, -1], [3, 1], [1, 1], [1, 3], [-1, 3],
+                     [-1, 1], [-3, 1], [-3, -1], [-1, -1]]) * 0.008
+    assert len(load_shape("l-notch").convex_pieces()) == 2
+    assert len(shape_from_outline("u", u_shape).convex_pieces()) == 3
+    assert len(assert_pieces_tile(shape_from_outline("plus", plus))) == 3
+
+
+def test_huge_coordinates_say_too_large():
+    with pytest.raises(ShapeError, match="too large"):
+        shape_from_outline("big", [[0, 0], [1e200, 0], [0, 1e200]])
+
+
+svg_tokens = st.sampled_from(list("MmLlHhVvCcSsQqTtAaZz") + [" ", ",", "-", ".", "e", "0", "1"])
+svg_numbers = st.floats(min_value=-100, max_value=100).map(lambda v: f"{v:g}")
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(svg_tokens | svg_numbers, max_size=40))
+def test_random_svg_path_raises_only_shape_error(tokens):
+    svg = f'<svg xmlns="http://www.w3.org/2000/svg"><path d="M 0 0 {" ".join(tokens)}"/></svg>'
+    try:
+        shape = shape_from_svg_text(svg, name="x")
+    except ShapeError:
+        return
+    assert shape.outline.is_valid and shape.outline.exterior.is_ccw
+
+
+_ARGS = {"L": 2, "H": 1, "V": 1, "C": 6, "S": 4, "Q": 4, "T": 2, "A": 7}
+coordinate = st.sampled_from([0.0, 1e-9, 1e-300, 40.0]) | st.floats(min_value=-60, max_value=60)
+
+
+@st.composite
+def well_formed_paths(draw):
+    parts = [f"M {draw(coordinate):g} {draw(coordinate):g}"]
+    for _ in range(draw(st.integers(1, 6))):
+        letter = draw(st.sampled_from(sorted(_ARGS)))
+        values = [draw(coordinate) for _ in range(_ARGS[letter])]
+        if letter == "A":
+            values[3:5] = [draw(st.integers(0, 1)), draw(st.integers(0, 1))]
+        command = letter.lower() if draw(st.booleans()) else letter
+        parts.append(command + " " + " ".join(f"{v:g}" for v in values))
+    return " ".join(parts) + " Z"
+
+
+@settings(max_examples=300, deadline=None)
+@given(well_formed_paths())
+def test_well_formed_svg_path_gives_a_shape_or_shape_error(d):
+    svg = f'<svg xmlns="http://www.w3.org/2000/svg"><path d="{d}"/></svg>'
+    try:
+        shape = shape_from_svg_text(svg, name="x")
+    except ShapeError:
+        return
+    assert shape.outline.is_valid and shape.outline.exterior.is_ccw
+    assert_pieces_tile(shape)

@@ -12,29 +12,43 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-_COLLINEAR_REL = 1e-12
-"""A turn counts as straight when |cross| <= this times the product of the two edge lengths."""
+_REFLEX_TOLERANCE_M = 1e-12
+"""A vertex at most this far [m] inside the chord of its neighbours still counts as convex."""
+
+_STRAIGHT_M = 1e-13
+"""A vertex this close [m] to the chord of its neighbours is dropped from a piece (straight)."""
+
+_RANDOM_ORDERS = 6
+_ORDER_SEED = 0
+"""Hertel-Mehlhorn's result depends on the order in which diagonals are tried: try longest
+first, shortest first and a few fixed pseudo-random orders, and keep the fewest pieces."""
 
 
-def turns(vertices: np.ndarray) -> np.ndarray:
-    """Normalised cross product at each vertex of a closed polygon (sin of the turn angle).
+def bulges_m(vertices: np.ndarray) -> np.ndarray:
+    """Signed height of each vertex above the chord joining its two neighbours.
 
     Args:
-        vertices: Polygon vertices, shape (n, 2), first not repeated.
+        vertices: Polygon vertices, shape (n, 2), first not repeated, in [m].
 
     Returns:
-        shape (n,): > 0 for a left (CCW-convex) turn, < 0 for a right turn, ~0 when straight.
+        shape (n,) in [m]: > 0 where a CCW polygon turns left (convex vertex), < 0 where it
+        turns right (reflex vertex), 0 where it goes straight on.
     """
-    incoming = vertices - np.roll(vertices, 1, axis=0)
-    outgoing = np.roll(vertices, -1, axis=0) - vertices
+    previous = np.roll(vertices, 1, axis=0)
+    following = np.roll(vertices, -1, axis=0)
+    incoming, outgoing = vertices - previous, following - vertices
     cross = incoming[:, 0] * outgoing[:, 1] - incoming[:, 1] * outgoing[:, 0]
-    scale = np.linalg.norm(incoming, axis=1) * np.linalg.norm(outgoing, axis=1)
-    return cross / np.where(scale > 0.0, scale, 1.0)
+    chord = np.linalg.norm(following - previous, axis=1)
+    return cross / np.where(chord > 0.0, chord, 1.0)
 
 
 def is_convex(vertices: np.ndarray) -> bool:
-    """True when the CCW polygon `vertices` (shape (n, 2)) has no right turn."""
-    return bool(np.all(turns(np.asarray(vertices, dtype=float)) >= -_COLLINEAR_REL))
+    """True when the CCW polygon `vertices` (shape (n, 2), [m]) has no reflex vertex.
+
+    A vertex counts as reflex when it lies more than _REFLEX_TOLERANCE_M (1e-12 m) inside the
+    chord of its neighbours.
+    """
+    return bool(np.all(bulges_m(np.asarray(vertices, dtype=float)) >= -_REFLEX_TOLERANCE_M))
 
 
 def convex_pieces(outline: Polygon) -> list[np.ndarray]:
@@ -44,15 +58,27 @@ def convex_pieces(outline: Polygon) -> list[np.ndarray]:
         outline: Simple polygon without holes, exterior CCW, in [m].
 
     Returns:
-        Vertex arrays, each shape (k, 2), CCW, collinear vertices removed, in [m].
+        Vertex arrays, each shape (k, 2), CCW, straight-on vertices removed, in [m].
     """
     vertices = np.asarray(outline.exterior.coords)[:-1]
     if is_convex(vertices):
         return [_drop_straight(vertices)]
     triangles = _triangles(outline, vertices)
-    candidates = [_hertel_mehlhorn(triangles, vertices, order) for order in _ORDERS]
+    diagonals = _diagonals(triangles)
+    candidates = [
+        _hertel_mehlhorn(triangles, diagonals[order], vertices)
+        for order in _orders(diagonals, vertices)
+    ]
     pieces = min(candidates, key=len)
     return [_drop_straight(vertices[piece]) for piece in pieces]
+
+
+def _orders(diagonals: np.ndarray, vertices: np.ndarray) -> list[np.ndarray]:
+    """Index orders of the diagonals to try: longest first, shortest first, fixed shuffles."""
+    length = np.linalg.norm(vertices[diagonals[:, 0]] - vertices[diagonals[:, 1]], axis=1)
+    rng = np.random.default_rng(_ORDER_SEED)
+    orders = [np.argsort(-length, kind="stable"), np.argsort(length, kind="stable")]
+    return orders + [rng.permutation(len(diagonals)) for _ in range(_RANDOM_ORDERS)]
 
 
 def _triangles(outline: Polygon, vertices: np.ndarray) -> list[list[int]]:
@@ -82,22 +108,23 @@ def _signed_area(xy: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
-_ORDERS = (-1.0, 1.0)
-"""Diagonal orders tried: longest first (-1) and shortest first (+1); the fewer pieces win."""
+def _diagonals(triangles: list[list[int]]) -> np.ndarray:
+    """Internal edges (a < b) shared by two triangles, shape (d, 2)."""
+    edges = {edge for triangle in triangles for edge in _edges(triangle)}
+    shared = sorted((a, b) for (a, b) in edges if a < b and (b, a) in edges)
+    return np.array(shared, dtype=int).reshape(-1, 2)
 
 
 def _hertel_mehlhorn(
-    pieces: list[list[int]], vertices: np.ndarray, order: float
+    triangles: list[list[int]], diagonals: np.ndarray, vertices: np.ndarray
 ) -> list[list[int]]:
-    """Merge pieces across shared diagonals, in order of length, while the union stays convex."""
+    """Remove the diagonals in the given order where the merged piece stays convex."""
     owner: dict[tuple[int, int], int] = {}
-    for piece_id, piece in enumerate(pieces):
+    for piece_id, piece in enumerate(triangles):
         for edge in _edges(piece):
             owner[edge] = piece_id
-    alive = dict(enumerate(pieces))
-    diagonals = [(a, b) for (a, b) in owner if (b, a) in owner and a < b]
-    diagonals.sort(key=lambda ab: order * np.linalg.norm(vertices[ab[0]] - vertices[ab[1]]))
-    for a, b in diagonals:
+    alive = dict(enumerate(triangles))
+    for a, b in diagonals.tolist():
         left, right = owner[(a, b)], owner[(b, a)]
         merged = _merge(alive[left], alive[right], a, b)
         if not is_convex(vertices[merged]):
@@ -124,5 +151,5 @@ def _merge(first: list[int], second: list[int], a: int, b: int) -> list[int]:
 
 def _drop_straight(xy: np.ndarray) -> np.ndarray:
     """Vertices without the ones where the boundary goes straight on."""
-    keep = np.abs(turns(xy)) > _COLLINEAR_REL
+    keep = np.abs(bulges_m(xy)) > _STRAIGHT_M
     return np.ascontiguousarray(xy[keep])

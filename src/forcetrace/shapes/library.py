@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from importlib import resources
 from pathlib import Path
 
@@ -16,9 +17,14 @@ _FILE_KINDS = (".json", ".svg")
 
 def named_shapes() -> list[str]:
     """Names of the library's shapes, sorted ("circle", "ellipse", "l-notch", ...)."""
+    return list(_names())
+
+
+@functools.lru_cache(maxsize=1)
+def _names() -> tuple[str, ...]:
     folder = resources.files(__package__) / _LIBRARY
-    return sorted(entry.name[: -len(".json")] for entry in folder.iterdir()
-                  if entry.name.endswith(".json"))
+    files = (entry.name for entry in folder.iterdir() if entry.name.endswith(".json"))
+    return tuple(sorted(name[: -len(".json")] for name in files))
 
 
 def load_shape(spec: str) -> Shape:
@@ -38,12 +44,18 @@ def load_shape(spec: str) -> Shape:
     if not isinstance(spec, str) or not spec.strip():
         raise ShapeError(f"shape spec {spec!r} is not valid; {_valid_specs()}")
     if spec in named_shapes():
-        text = (resources.files(__package__) / _LIBRARY / f"{spec}.json").read_text("utf-8")
-        return shape_from_json_text(text, default_name=spec)
+        return _named(spec)
     path = Path(spec)
     if path.suffix.lower() not in _FILE_KINDS:
         raise ShapeError(f"unknown shape {spec!r}; {_valid_specs()}")
     return _load_file(path)
+
+
+@functools.lru_cache(maxsize=None)
+def _named(name: str) -> Shape:
+    """A library shape (shapes are immutable, so one instance per name is shared)."""
+    text = (resources.files(__package__) / _LIBRARY / f"{name}.json").read_text("utf-8")
+    return shape_from_json_text(text, default_name=name)
 
 
 def _load_file(path: Path) -> Shape:

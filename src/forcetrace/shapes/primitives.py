@@ -14,8 +14,10 @@ CHORD_TOLERANCE_M = 1e-5
 """Largest distance between a true curve and the polygon that stands for it [m] (0.01 mm)."""
 
 
-def arc_segments(radius: float, sweep_rad: float, tolerance: float) -> int:
-    """Number of chords for an arc so that the sagitta r (1 - cos(dphi/2)) < tolerance.
+def arc_segments(radius: float, sweep_rad: float, tolerance: float) -> int | float:
+    """Number of chords for an arc so that the sagitta r (1 - cos(dphi/2)) <= tolerance.
+
+    Uses the stable form dphi = 4 asin(sqrt(tolerance / (2 r))).
 
     Args:
         radius: Arc radius (any length unit, the same as `tolerance`).
@@ -23,12 +25,12 @@ def arc_segments(radius: float, sweep_rad: float, tolerance: float) -> int:
         tolerance: Largest chord error, same unit as `radius`.
 
     Returns:
-        The number of chords, at least 1.
+        The number of chords, at least 1 (inf if the tolerance is negligible against r).
     """
     if radius <= tolerance:
         return max(1, math.ceil(abs(sweep_rad) / (math.pi / 2)))
-    step = 2.0 * math.acos(1.0 - tolerance / radius)
-    return max(1, math.ceil(abs(sweep_rad) / step))
+    step = 4.0 * math.asin(math.sqrt(tolerance / (2.0 * radius)))
+    return max(1, math.ceil(abs(sweep_rad) / step)) if step > 0.0 else math.inf
 
 
 def circle_outline(radius_m: float, *, centre_m=(0.0, 0.0)) -> np.ndarray:

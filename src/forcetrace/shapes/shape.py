@@ -35,6 +35,14 @@ WORKSPACE_HALF_M = 0.08
 DEFAULT_HEIGHT_M = 0.04
 """Prism height above the table top [m]."""
 
+MIN_CLEARANCE_M = 1e-7
+"""Smallest distance [m] from a vertex to a non-adjacent edge (shapely's minimum clearance):
+an outline with features finer than 0.1 um is degenerate for a 3 mm probe and for collision."""
+
+SIMPLIFY_M = 1e-9
+"""Vertices within this distance [m] (1 nm) of the outline without them are dropped (duplicate
+and straight-on points), so no convex piece becomes a sliver."""
+
 MAX_HEIGHT_M = 0.15
 """Tallest prism accepted [m]; the arm's tip works a few centimetres above the table."""
 
@@ -131,8 +139,9 @@ def shape_from_outline(
 ) -> Shape:
     """Validate a closed outline and make a Shape of it.
 
-    Duplicate consecutive points (and a repeated closing point) are dropped; a clockwise
-    outline is reoriented counter-clockwise.
+    Duplicate consecutive points (and a repeated closing point) are dropped, and so are
+    vertices within SIMPLIFY_M (1 nm) of the outline without them; a clockwise outline is
+    reoriented counter-clockwise.
 
     Args:
         name: The shape's name (non-empty).
@@ -150,8 +159,10 @@ def shape_from_outline(
             raise ShapeError(_holes_message(len(points.interiors)))
         points = np.asarray(points.exterior.coords) if not points.is_empty else np.empty((0, 2))
     xy = _as_points(points)
+    _check_size((*xy.min(axis=0), *xy.max(axis=0)))
     polygon = Polygon(xy)
     _check_simple(polygon)
+    polygon = polygon.simplify(SIMPLIFY_M, preserve_topology=True)
     polygon = shapely.geometry.polygon.orient(polygon, sign=1.0)
     return Shape(name=name, outline=polygon, height_m=height_m)
 
@@ -196,29 +207,36 @@ def _check_polygon(outline: Polygon) -> None:
         raise ShapeError(f"outline must be a non-empty shapely Polygon, got {type(outline)}")
     if len(outline.interiors):
         raise ShapeError(_holes_message(len(outline.interiors)))
+    _check_size(outline.bounds)
     _check_simple(outline)
     if not outline.exterior.is_ccw:
         raise ShapeError("outline exterior is clockwise; valid: counter-clockwise")
-    _check_size(outline)
+    clearance = shapely.minimum_clearance(outline)
+    if clearance < MIN_CLEARANCE_M:
+        raise ShapeError(
+            f"outline has a vertex {clearance:.3g} m from a non-adjacent edge; valid: features "
+            f"at least {MIN_CLEARANCE_M:g} m apart"
+        )
 
 
-def _check_size(outline: Polygon) -> None:
-    xmin, ymin, xmax, ymax = outline.bounds
+def _check_size(bounds: tuple[float, float, float, float]) -> None:
+    """Raise unless the bounding box (xmin, ymin, xmax, ymax) [m] is within the limits."""
+    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
     width, depth = xmax - xmin, ymax - ymin
     if max(width, depth) > MAX_EXTENT_M:
         raise ShapeError(
-            f"outline is too large ({width * 1e3:.1f} x {depth * 1e3:.1f} mm); valid: at most "
+            f"outline is too large ({width * 1e3:.4g} x {depth * 1e3:.4g} mm); valid: at most "
             f"{MAX_EXTENT_M * 1e3:.0f} mm on each side"
         )
     if min(width, depth) < MIN_EXTENT_M:
         raise ShapeError(
-            f"outline is too small ({width * 1e3:.2f} x {depth * 1e3:.2f} mm); valid: at least "
+            f"outline is too small ({width * 1e3:.3g} x {depth * 1e3:.3g} mm); valid: at least "
             f"{MIN_EXTENT_M * 1e3:.0f} mm on each side"
         )
     reach = max(abs(xmin), abs(xmax), abs(ymin), abs(ymax))
     if reach > WORKSPACE_HALF_M:
         raise ShapeError(
-            f"outline reaches {reach * 1e3:.1f} mm from the table origin; valid: every vertex "
+            f"outline reaches {reach * 1e3:.4g} mm from the table origin; valid: every vertex "
             f"within |x|, |y| <= {WORKSPACE_HALF_M * 1e3:.0f} mm (the tracing workspace)"
         )
 

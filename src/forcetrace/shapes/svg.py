@@ -38,6 +38,13 @@ _UNIT_M = {
 }
 _LENGTH = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*([a-zA-Z%]*)\s*$")
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_MAX_COORDINATE = 1e6
+"""Largest magnitude of a path number in user units (an outline is at most 120 mm across)."""
+_MAX_SEGMENTS = 100_000
+"""Most chords one curve may be flattened into (more means a curve far too large)."""
+_MIN_RADIUS_RATIO = 1e-9
+"""Arcs whose smaller radius is below this fraction of the larger one are degenerate; an arc
+whose end points are closer than this fraction of its radius is omitted (as for equal ends)."""
 _OTHER_SHAPES = ("rect", "circle", "ellipse", "polygon", "polyline", "line", "text", "use")
 
 
@@ -160,7 +167,10 @@ class _Scanner:
         if match is None:
             raise ShapeError(f"SVG path data: expected a number at {self._where()}")
         self.pos = match.end()
-        return float(match.group())
+        value = float(match.group())
+        if not math.isfinite(value) or abs(value) > _MAX_COORDINATE:
+            raise ShapeError(f"SVG path data: number {match.group()!r} is out of range (|v| <= 1e6)")
+        return value
 
     def flag(self) -> bool:
         self._skip()
@@ -328,7 +338,7 @@ def cubic_points(p0, p1, p2, p3, tolerance: float) -> np.ndarray:
     """
     p = np.array([p0, p1, p2, p3], dtype=float)
     bound = 6 * max(np.linalg.norm(p[0] - 2 * p[1] + p[2]), np.linalg.norm(p[1] - 2 * p[2] + p[3]))
-    n = max(1, math.ceil(math.sqrt(bound / (8 * tolerance))))
+    n = _segments(math.sqrt(bound / (8 * tolerance)))
     t = np.linspace(0.0, 1.0, n + 1)[1:, None]
     u = 1 - t
     return u**3 * p[0] + 3 * u * u * t * p[1] + 3 * u * t * t * p[2] + t**3 * p[3]
@@ -348,29 +358,42 @@ def arc_points(start, end, rx, ry, rotation_deg, large, sweep, tolerance) -> np.
         shape (n, 2), ending at `end`, not including `start`.
     """
     start, end = np.asarray(start, float), np.asarray(end, float)
-    if np.allclose(start, end):
-        return end[None, :]
-    if rx == 0 or ry == 0:
-        return end[None, :]
+    unit = float(np.linalg.norm(start - end)) / 2  # work in units of the half chord
+    if rx == 0 or ry == 0 or unit <= _MIN_RADIUS_RATIO * max(rx, ry):
+        return end[None, :]  # SVG: a zero radius draws a line; no arc to the same point
+    if min(rx, ry) < _MIN_RADIUS_RATIO * max(rx, ry):
+        raise ShapeError(f"SVG arc radii {rx:g}, {ry:g} are degenerate; valid: ratio > 1e-9")
+    grow = max(1.0, unit / max(rx, ry))  # radii too small to reach are scaled up anyway
+    rx, ry = rx / unit * grow, ry / unit * grow
     phi = math.radians(rotation_deg)
     rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
-    x1, y1 = rot.T @ ((start - end) / 2)
-    scale = x1 * x1 / (rx * rx) + y1 * y1 / (ry * ry)
+    x1, y1 = (float(v) for v in rot.T @ ((start - end) / (2 * unit)))
+    scale = (x1 / rx) ** 2 + (y1 / ry) ** 2
     if scale > 1:
         rx, ry = rx * math.sqrt(scale), ry * math.sqrt(scale)
     num = rx * rx * ry * ry - rx * rx * y1 * y1 - ry * ry * x1 * x1
     den = rx * rx * y1 * y1 + ry * ry * x1 * x1
     factor = math.sqrt(max(0.0, num / den)) * (-1 if large == sweep else 1)
     centre_prime = factor * np.array([rx * y1 / ry, -ry * x1 / rx])
-    centre = rot @ centre_prime + (start + end) / 2
+    centre = rot @ centre_prime * unit + (start + end) / 2
     theta1 = math.atan2((y1 - centre_prime[1]) / ry, (x1 - centre_prime[0]) / rx)
     theta2 = math.atan2((-y1 - centre_prime[1]) / ry, (-x1 - centre_prime[0]) / rx)
     delta = (theta2 - theta1) % (2 * math.pi)
     if not sweep:
         delta -= 2 * math.pi
-    n = arc_segments(max(rx, ry), delta, tolerance)
+    n = _segments(arc_segments(max(rx, ry), delta, tolerance / unit))
     theta = theta1 + delta * np.linspace(0.0, 1.0, n + 1)[1:]
-    local = np.column_stack([rx * np.cos(theta), ry * np.sin(theta)])
+    local = np.column_stack([rx * np.cos(theta), ry * np.sin(theta)]) * unit
     points = local @ rot.T + centre
     points[-1] = end
     return points
+
+
+def _segments(count: float) -> int:
+    """A chord count, at least 1; raises when a curve would need more than _MAX_SEGMENTS."""
+    if not count <= _MAX_SEGMENTS:
+        raise ShapeError(
+            "SVG curve needs too many segments at 0.01 mm chord error; valid: an outline at "
+            "most 120 mm across"
+        )
+    return max(1, math.ceil(count))
