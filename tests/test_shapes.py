@@ -397,12 +397,18 @@ svg_numbers = st.floats(min_value=-100, max_value=100).map(lambda v: f"{v:g}")
 @settings(max_examples=300, deadline=None)
 @given(st.lists(svg_tokens | svg_numbers, max_size=40))
 def test_random_svg_path_raises_only_shape_error(tokens):
-    svg = f'<svg xmlns="http://www.w3.org/2000/svg"><path d="M 0 0 {" ".join(tokens)}"/></svg>'
+    assert_shape_or_shape_error(f"M 0 0 {' '.join(tokens)}")
+
+
+def assert_shape_or_shape_error(d: str) -> None:
+    """Path data `d` either gives a valid shape whose pieces tile it, or raises ShapeError."""
+    svg = f'<svg xmlns="http://www.w3.org/2000/svg"><path d="{d}"/></svg>'
     try:
         shape = shape_from_svg_text(svg, name="x")
     except ShapeError:
         return
     assert shape.outline.is_valid and shape.outline.exterior.is_ccw
+    assert_pieces_tile(shape)
 
 
 _ARGS = {"L": 2, "H": 1, "V": 1, "C": 6, "S": 4, "Q": 4, "T": 2, "A": 7}
@@ -425,10 +431,4 @@ def well_formed_paths(draw):
 @settings(max_examples=300, deadline=None)
 @given(well_formed_paths())
 def test_well_formed_svg_path_gives_a_shape_or_shape_error(d):
-    svg = f'<svg xmlns="http://www.w3.org/2000/svg"><path d="{d}"/></svg>'
-    try:
-        shape = shape_from_svg_text(svg, name="x")
-    except ShapeError:
-        return
-    assert shape.outline.is_valid and shape.outline.exterior.is_ccw
-    assert_pieces_tile(shape)
+    assert_shape_or_shape_error(d)
