@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcetrace.errors import Unreachable
+from forcetrace.errors import ArrayError, Unreachable
 
 JOINT_NAMES = ("waist", "shoulder", "elbow", "wrist pitch", "wrist roll")
 
@@ -83,16 +83,14 @@ DEFAULT_GEOMETRY = ArmGeometry()
 def _joint_array(q: ArrayLike) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     if q.shape[-1:] != (5,):
-        raise ValueError(f"joint angles must have shape (..., 5), got {q.shape}")
+        raise ArrayError(f"joint angles must have shape (..., 5), got {q.shape}")
     return q
 
 
 def _point_array(p: ArrayLike) -> np.ndarray:
     p = np.asarray(p, dtype=float)
     if p.shape[-1:] != (3,):
-        raise ValueError(f"points must have shape (..., 3), got {p.shape}")
-    if not np.all(np.isfinite(p)):
-        raise Unreachable(f"point {p[~np.isfinite(p).all(axis=-1)][0].tolist()} is not finite")
+        raise ArrayError(f"points must have shape (..., 3), got {p.shape}")
     return p
 
 
@@ -117,10 +115,19 @@ def forward(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarra
     return np.stack([radius * np.cos(t1), radius * np.sin(t1), height], axis=-1)  # eqs 13-14
 
 
+_CHUNK = 16384
+"""Poses per pass of `inverse`: the temporaries stay in cache and malloc reuses them."""
+_FEW = 64
+"""Below this many poses the joint limits are checked by one mask (fewer numpy calls)."""
+
+
 def inverse(p: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarray:
     """Joint angles that put the tool tip at p, approach vector down, shoulder up.
 
-    Implements eqs 16-20, 29-31, 46, 60b, 67-69.
+    Implements eqs 16-20, 29-31, 46, 60b, 67-69. Written for speed (about 2x the time of the
+    arctan2/hypot/sqrt calls it cannot avoid, see benchmarks/kinematics.py): poses are
+    solved in blocks of _CHUNK with contiguous, reused temporaries, and the checks are
+    min/max reductions, the full masks being built only to name an offending point.
 
     Args:
         p: Tip positions, shape (..., 3), in [m] in the base frame.
@@ -130,46 +137,91 @@ def inverse(p: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarra
         Joint angles theta1..theta5, shape (..., 5), in [rad].
 
     Raises:
-        Unreachable: |C3| > 1 (eq 29) or a joint limit, naming the first such point.
+        Unreachable: |C3| > 1 (eq 29), a non-finite coordinate or a joint limit, naming the
+            first such point (block by block).
     """
     p = _point_array(p)
-    g = geometry
-    x, y, z = p[..., 0], p[..., 1], p[..., 2]
+    flat = p.reshape(-1, 3)
+    q = np.empty((flat.shape[0], 5))
+    for start in range(0, flat.shape[0], _CHUNK):
+        _inverse_block(flat[start : start + _CHUNK], q[start : start + _CHUNK], geometry)
+    return q.reshape(p.shape[:-1] + (5,))
+
+
+def _inverse_block(p: np.ndarray, q: np.ndarray, g: ArmGeometry) -> None:
+    """`inverse` for points p of shape (n, 3), written into q of shape (n, 5)."""
+    x, y, z = p.T.copy()  # contiguous
     theta1 = np.arctan2(y, x)  # eq 18
-    k1 = np.hypot(x, y) - g.l4  # eqs 16, 19
-    k2 = z - g.l1 + g.l5  # eqs 17, 20
-    c3 = (k1 * k1 + k2 * k2 - g.l2**2 - g.l3**2) / (2 * g.l2 * g.l3)  # eq 29
+    k1 = np.hypot(x, y, out=x)  # eqs 16, 19
+    if g.l4:
+        k1 -= g.l4
+    k2 = np.subtract(z, g.l1, out=z)
+    k2 += g.l5  # eqs 17, 20
+    c3 = np.multiply(k1, k1, out=y)
+    c3 += k2 * k2
+    c3 -= g.l2**2
+    c3 -= g.l3**2
+    c3 /= 2 * g.l2 * g.l3  # eq 29
     _check_reach(p, c3)
-    s3 = -np.sqrt(1.0 - c3 * c3)  # eq 30, shoulder up
+    s3 = np.multiply(c3, c3)
+    np.subtract(1.0, s3, out=s3)
+    np.sqrt(s3, out=s3)
+    np.negative(s3, out=s3)  # eq 30, shoulder up
     theta3 = np.arctan2(s3, c3)  # eq 31
     theta2 = _shoulder_angle(k1, k2, c3, s3, g)
-    q = np.stack([theta1, theta2, theta3, -(theta2 + theta3), -theta1], axis=-1)  # eqs 68-69
-    _check_limits(p, q, g)
-    return q
+    theta4 = np.add(theta2, theta3)
+    np.negative(theta4, out=theta4)  # eq 68
+    q[:, 0], q[:, 1], q[:, 2], q[:, 3] = theta1, theta2, theta3, theta4
+    np.negative(theta1, out=q[:, 4])  # eq 69
+    if len(p) < _FEW:
+        _check_limits(p, q, g)
+    else:
+        _check_block_limits(p, (theta1, theta2, theta3, theta4), g)
 
 
 def _shoulder_angle(k1, k2, c3, s3, g: ArmGeometry) -> np.ndarray:
-    """theta2 by eq 60b (S3 != 0) or eq 67 (S3 == 0, arm stretched)."""
+    """theta2 by eq 60b (S3 != 0) or eq 67 (S3 == 0, arm stretched).
+
+    Reuses the storage of k2, c3 and s3 (the caller is done with them); k1 is only read.
+    """
+    if s3.size == 0 or s3.max() < 0.0:  # S3 <= 0 everywhere: no zero means all bent
+        k3 = np.multiply(c3, g.l3, out=c3)
+        k3 += g.l2
+        k3 /= g.l3 * s3  # eq 46
+        across = np.multiply(k2, k3, out=s3)
+        np.subtract(k1, across, out=across)  # K1 - K2 K3
+        k3 *= k1
+        np.subtract(np.negative(k2, out=k2), k3, out=k3)  # -K2 - K1 K3
+        return np.arctan2(across, k3, out=across)  # eq 60b
     straight = s3 == 0.0
-    if not np.any(straight):
-        k3 = (g.l2 + g.l3 * c3) / (g.l3 * s3)  # eq 46
-        return np.arctan2(k1 - k2 * k3, -k2 - k1 * k3)  # eq 60b
     with np.errstate(divide="ignore", invalid="ignore"):
         k3 = (g.l2 + g.l3 * c3) / (g.l3 * s3)
         bent = np.arctan2(k1 - k2 * k3, -k2 - k1 * k3)
     return np.where(straight, np.arctan2(k2, k1), bent)  # eq 67
 
 
+def _check_block_limits(p: np.ndarray, thetas: tuple, g: ArmGeometry) -> None:
+    """Limits of theta1..theta4 (contiguous) and theta5 = -theta1 by min/max reductions."""
+    ranges = [(float(t.min()), float(t.max())) for t in thetas]
+    ranges.append((-ranges[0][1], -ranges[0][0]))  # theta5 = -theta1
+    limits = zip(ranges, g.lower_rad, g.upper_rad)
+    if all(low <= lo and hi <= high for (lo, hi), low, high in limits):
+        return
+    _check_limits(p, np.stack([*thetas, -thetas[0]], axis=-1), g)
+
+
 def _check_reach(p: np.ndarray, c3: np.ndarray) -> None:
-    bad = ~(np.abs(c3) <= 1.0)
-    if np.any(bad):
-        index = np.argwhere(bad)[0]
-        point = p[tuple(index)] if p.ndim > 1 else p
-        reach = "beyond the arm's reach" if c3[tuple(index)] > 1 else "too close to the shoulder"
-        raise Unreachable(
-            f"point ({point[0]:.4f}, {point[1]:.4f}, {point[2]:.4f}) m is unreachable: "
-            f"|C3| = {abs(float(c3[tuple(index)])):.4f} > 1 (eq 29), {reach}"
-        )
+    if c3.size == 0 or (c3.min() >= -1.0 and c3.max() <= 1.0):  # NaN fails both
+        return
+    index = tuple(np.argwhere(~(np.abs(c3) <= 1.0))[0])
+    point = p[index]
+    if not np.all(np.isfinite(point)):
+        raise Unreachable(f"point {point.tolist()} is not finite")
+    reach = "beyond the arm's reach" if c3[index] > 1 else "too close to the shoulder"
+    raise Unreachable(
+        f"point ({point[0]:.4f}, {point[1]:.4f}, {point[2]:.4f}) m is unreachable: "
+        f"|C3| = {abs(float(c3[index])):.4f} > 1 (eq 29), {reach}"
+    )
 
 
 def _check_limits(p: np.ndarray, q: np.ndarray, g: ArmGeometry) -> None:
