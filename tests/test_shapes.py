@@ -370,7 +370,7 @@ def test_random_blobs_include_concave_ones():
 
 
 def test_random_shape_rejects_unknown_kind():
-    with pytest.raises(ValueError, match="blob"):
+    with pytest.raises(ShapeError, match="blob"):
         random_shape(np.random.default_rng(0), kind="spiky")
 
 

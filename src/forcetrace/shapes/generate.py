@@ -14,6 +14,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from forcetrace.errors import ShapeError
 from forcetrace.shapes.shape import Shape, shape_from_outline
 
 RANDOM_KINDS = ("blob", "convex")
@@ -43,10 +44,11 @@ def random_shape(rng: np.random.Generator, *, kind: str = "blob", name: str | No
         A validated Shape, centred on the table origin, outline in [m] in the table frame.
 
     Raises:
-        ValueError: `kind` is not one of RANDOM_KINDS.
+        ShapeError: `kind` is not one of RANDOM_KINDS.
     """
     if kind not in RANDOM_KINDS:
-        raise ValueError(f"random shape kind {kind!r} is not valid; valid: {', '.join(RANDOM_KINDS)}")
+        valid = ", ".join(RANDOM_KINDS)
+        raise ShapeError(f"random shape kind {kind!r} is not valid; valid: {valid}")
     draw = _blob_unit if kind == "blob" else _convex_unit
     for _ in range(_ATTEMPTS):
         xy = _scaled(draw(rng), rng)
