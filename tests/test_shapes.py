@@ -95,7 +95,9 @@ def test_named_shape_area(name, area_m2):
     assert shape.area_m2 == pytest.approx(area_m2, abs=shape.outline.length * 1e-5)
 
 
-@pytest.mark.parametrize(("name", "radius_m"), [("circle", (0.025, 0.025)), ("ellipse", (0.03, 0.02))])
+@pytest.mark.parametrize(
+    ("name", "radius_m"), [("circle", (0.025, 0.025)), ("ellipse", (0.03, 0.02))]
+)
 def test_curves_have_chord_error_below_a_hundredth_mm(name, radius_m):
     shape = load_shape(name)
     t = np.linspace(0.0, 2 * math.pi, 20000)

@@ -169,7 +169,9 @@ class _Scanner:
         self.pos = match.end()
         value = float(match.group())
         if not math.isfinite(value) or abs(value) > _MAX_COORDINATE:
-            raise ShapeError(f"SVG path data: number {match.group()!r} is out of range (|v| <= 1e6)")
+            raise ShapeError(
+                f"SVG path data: number {match.group()!r} is out of range; valid: |v| <= 1e6"
+            )
         return value
 
     def flag(self) -> bool:
