@@ -207,3 +207,19 @@ def test_wrong_shapes_are_refused():
         inverse([0.3, 0.0])
     with pytest.raises(ValueError, match=r"\(\.\.\., 5\)"):
         forward([0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("bad_index", [5, 700, 16383, 16384, 20000 - 1])
+def test_large_batches_are_solved_and_checked_in_every_block(bad_index):
+    rng = np.random.default_rng(bad_index)
+    p = np.stack([rng.uniform(0.22, 0.38, 20000), rng.uniform(-0.08, 0.08, 20000),
+                  rng.uniform(0.005, 0.04, 20000)], axis=-1)
+    q = inverse(p)  # more poses than one block of inverse
+    assert np.max(np.linalg.norm(forward(q) - p, axis=-1)) <= ROUND_TRIP_M
+    np.testing.assert_allclose(q[bad_index], inverse(p[bad_index]), rtol=0, atol=1e-14)
+    p[bad_index] = [-0.3, 0.01, 0.02]  # waist beyond its limit
+    with pytest.raises(Unreachable, match=r"\(-0.3000, 0.0100, 0.0200\).*joint 1"):
+        inverse(p)
+    p[bad_index] = [0.3, np.nan, 0.02]
+    with pytest.raises(Unreachable, match="not finite"):
+        inverse(p)

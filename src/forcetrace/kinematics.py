@@ -119,6 +119,7 @@ _CHUNK = 16384
 """Poses per pass of `inverse`: the temporaries stay in cache and malloc reuses them."""
 _FEW = 64
 """Below this many poses the joint limits are checked by one mask (fewer numpy calls)."""
+_LANES = 64
 
 
 def inverse(p: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarray:
@@ -151,7 +152,7 @@ def inverse(p: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarra
 def _inverse_block(p: np.ndarray, q: np.ndarray, g: ArmGeometry) -> None:
     """`inverse` for points p of shape (n, 3), written into q of shape (n, 5)."""
     x, y, z = p.T.copy()  # contiguous
-    theta1 = np.arctan2(y, x)  # eq 18
+    np.arctan2(y, x, out=q[:, 0])  # eq 18
     k1 = np.hypot(x, y, out=x)  # eqs 16, 19
     if g.l4:
         k1 -= g.l4
@@ -167,20 +168,19 @@ def _inverse_block(p: np.ndarray, q: np.ndarray, g: ArmGeometry) -> None:
     np.subtract(1.0, s3, out=s3)
     np.sqrt(s3, out=s3)
     np.negative(s3, out=s3)  # eq 30, shoulder up
-    theta3 = np.arctan2(s3, c3)  # eq 31
-    theta2 = _shoulder_angle(k1, k2, c3, s3, g)
-    theta4 = np.add(theta2, theta3)
-    np.negative(theta4, out=theta4)  # eq 68
-    q[:, 0], q[:, 1], q[:, 2], q[:, 3] = theta1, theta2, theta3, theta4
-    np.negative(theta1, out=q[:, 4])  # eq 69
+    np.arctan2(s3, c3, out=q[:, 2])  # eq 31
+    _shoulder_angle(k1, k2, c3, s3, g, out=q[:, 1])
+    np.add(q[:, 1], q[:, 2], out=q[:, 3])
+    np.negative(q[:, 3], out=q[:, 3])  # eq 68
+    np.negative(q[:, 0], out=q[:, 4])  # eq 69
     if len(p) < _FEW:
         _check_limits(p, q, g)
     else:
-        _check_block_limits(p, (theta1, theta2, theta3, theta4), g)
+        _check_block_limits(p, q, g)
 
 
-def _shoulder_angle(k1, k2, c3, s3, g: ArmGeometry) -> np.ndarray:
-    """theta2 by eq 60b (S3 != 0) or eq 67 (S3 == 0, arm stretched).
+def _shoulder_angle(k1, k2, c3, s3, g: ArmGeometry, *, out: np.ndarray) -> None:
+    """theta2 by eq 60b (S3 != 0) or eq 67 (S3 == 0, arm stretched), written into out.
 
     Reuses the storage of k2, c3 and s3 (the caller is done with them); k1 is only read.
     """
@@ -192,22 +192,31 @@ def _shoulder_angle(k1, k2, c3, s3, g: ArmGeometry) -> np.ndarray:
         np.subtract(k1, across, out=across)  # K1 - K2 K3
         k3 *= k1
         np.subtract(np.negative(k2, out=k2), k3, out=k3)  # -K2 - K1 K3
-        return np.arctan2(across, k3, out=across)  # eq 60b
+        np.arctan2(across, k3, out=out)  # eq 60b
+        return
     straight = s3 == 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
         k3 = (g.l2 + g.l3 * c3) / (g.l3 * s3)
         bent = np.arctan2(k1 - k2 * k3, -k2 - k1 * k3)
-    return np.where(straight, np.arctan2(k2, k1), bent)  # eq 67
+    out[...] = np.where(straight, np.arctan2(k2, k1), bent)  # eq 67
 
 
-def _check_block_limits(p: np.ndarray, thetas: tuple, g: ArmGeometry) -> None:
-    """Limits of theta1..theta4 (contiguous) and theta5 = -theta1 by min/max reductions."""
-    ranges = [(float(t.min()), float(t.max())) for t in thetas]
-    ranges.append((-ranges[0][1], -ranges[0][0]))  # theta5 = -theta1
-    limits = zip(ranges, g.lower_rad, g.upper_rad)
-    if all(low <= lo and hi <= high for (lo, hi), low, high in limits):
+def _check_block_limits(p: np.ndarray, q: np.ndarray, g: ArmGeometry) -> None:
+    """Joint limits of a block q, shape (n, 5), by min/max reductions.
+
+    numpy reduces an (n, 5) array along axis 0 slowly (inner loops of 5); viewed as
+    (n/64, 320) the same reduction runs in long vector loops, then 64 x 5 values remain.
+    """
+    m = len(q) - len(q) % _LANES
+    lows, highs = [q[m:]], [q[m:]]
+    if m:
+        head = q[:m].reshape(-1, 5 * _LANES)
+        lows.append(head.min(axis=0).reshape(-1, 5))
+        highs.append(head.max(axis=0).reshape(-1, 5))
+    low, high = np.concatenate(lows).min(axis=0), np.concatenate(highs).max(axis=0)
+    if np.all(low >= g.lower_rad) and np.all(high <= g.upper_rad):
         return
-    _check_limits(p, np.stack([*thetas, -thetas[0]], axis=-1), g)
+    _check_limits(p, q, g)
 
 
 def _check_reach(p: np.ndarray, c3: np.ndarray) -> None:
