@@ -1,0 +1,42 @@
+"""`forcetrace model --mjcf FILE`: write the simulated workstation's MuJoCo model.
+
+The file opens in MuJoCo's own viewer: ``python -m mujoco.viewer --mjcf FILE``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `model` subcommand."""
+    from forcetrace.sim.profile import PROBE_KINDS, PROFILE_NAMES
+
+    parser = subparsers.add_parser("model", help="write the workstation's MuJoCo model (MJCF)")
+    parser.add_argument("--mjcf", required=True, metavar="FILE", help="MJCF file to write")
+    parser.add_argument("--shape", default="square",
+                        help="object on the force table: a library name or a file (default square)")
+    parser.add_argument("--profile", default="ideal", choices=PROFILE_NAMES,
+                        help="workstation conditions (default ideal)")
+    parser.add_argument("--probe", choices=PROBE_KINDS, default=None,
+                        help="probe kind (default: the profile's)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of the parametric errors (default 0)")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build the MJCF for the shape and profile, check that MuJoCo compiles it, write it."""
+    import mujoco
+
+    from forcetrace.shapes import load_shape
+    from forcetrace.sim import Workstation
+
+    ws = Workstation.from_profile(args.profile, shape=load_shape(args.shape), seed=args.seed,
+                                  probe=args.probe)
+    xml = ws.mjcf()
+    mujoco.MjModel.from_xml_string(xml)
+    with open(args.mjcf, "w", encoding="utf-8") as handle:
+        handle.write(xml)
+    print(f"wrote {args.mjcf} (view: python -m mujoco.viewer --mjcf {args.mjcf})")
+    return 0

@@ -1,0 +1,135 @@
+"""The robot controller: step-input, independent joint position control over the serial line.
+
+The paper's NNK controller accepts joint set points only, treats each as a step input to every
+joint independently, and accepts the next one only when the motion has come to zero velocity and
+the position error is zero; pushed past its torque limits it stalls and "locks up" until reset.
+
+Set points arrive as equation angles, are converted to integer controller units with the NOMINAL
+geometry (the quantisation of one unit is the controller's resolution) and reach the motors as
+TRUE angles through the true geometry: the difference is the arm's parametric error. Each joint's
+servo is a torque-limited PD position servo (MuJoCo `position` actuator) with an integral term
+run here at the control period; its step response decays with 2 I / damping, so it follows the
+joint's effective inertia and changes with the arm's configuration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from forcetrace.errors import ControllerLocked
+from forcetrace.hardware.interfaces import Arm
+from forcetrace.kinematics import ArmGeometry, check_limits
+from forcetrace.sim.clock import SimClock
+from forcetrace.sim.plant import Plant
+from forcetrace.sim.profile import Profile
+
+LOCKED_MESSAGE = "controller locked up; reset() it"
+
+
+class SimArm(Arm):
+    """The Arm interface over the MuJoCo plant.
+
+    Args:
+        plant: The compiled workstation.
+        profile: Servo gains, timing, thresholds.
+        nominal: Geometry the controller software converts with.
+        true: Geometry of the simulated arm.
+        clock: Workstation time (serial latency and motion time are added here).
+    """
+
+    def __init__(self, plant: Plant, profile: Profile, *, nominal: ArmGeometry, true: ArmGeometry,
+                 clock: SimClock) -> None:
+        self._plant, self._p, self._clock = plant, profile, clock
+        self.nominal, self.true = nominal, true
+        self._steps = max(1, round(profile.control_period_s / profile.timestep_s))
+        kp = np.asarray(profile.servo_kp_nm_per_rad)
+        self._integral_max_rad = plant.torque_limit_nm / kp
+        self._half_unit_rad = 0.5 / np.asarray(true.units_per_rad)
+        self._v_max_rad_s = plant.torque_limit_nm / np.asarray(profile.back_emf_nms_per_rad)
+        self._integral_rad = np.zeros(5)
+        self._integral_gain = profile.control_period_s / profile.servo_integral_time_s
+        self._target_rad = plant.motor_rad()
+        self.locked = False
+        self.jams = 0
+        self.move_count = 0
+        self.last_path_m = np.empty((0, 3))
+        """True probe-centre positions during the last move, one per control period, (n, 3) [m]."""
+
+    def move(self, q: np.ndarray) -> None:
+        """Send set points (equation angles (5,) [rad]); block until at rest at them.
+
+        Raises:
+            ControllerLocked: the controller is locked, or a joint stalled (jam) and it locked now.
+            Unreachable: a set point outside the nominal joint limits (the controller refuses it).
+        """
+        self._check_unlocked()
+        q = np.asarray(q, dtype=float).reshape(5)
+        check_limits(q, self.nominal)
+        self._clock.serial(sum(self._p.move_bytes), self._p.serial_bytes_per_s)
+        units = self.nominal.to_controller(q)
+        self.move_count += 1
+        self._drive(self.true.from_controller(units))
+
+    def joints(self) -> np.ndarray:
+        """Read the joint sensors: motor angles as the controller reports them, (5,) [rad].
+
+        The encoders count true controller units; the reading converts them back with the
+        nominal geometry, quantised to one unit.
+
+        Raises:
+            ControllerLocked: the controller is locked up.
+        """
+        self._check_unlocked()
+        self._clock.serial(sum(self._p.joints_bytes), self._p.serial_bytes_per_s)
+        return self.nominal.from_controller(self._encoder_units())
+
+    def reset(self) -> None:
+        """Clear a lock-up: the set points become the current motor angles (the arm stays put)."""
+        self._clock.serial(sum(self._p.move_bytes), self._p.serial_bytes_per_s)
+        self._target_rad = self.true.from_controller(self._encoder_units())
+        self.locked = False
+
+    def _encoder_units(self) -> np.ndarray:
+        """Motor angles in true controller units, rounded (the encoder count)."""
+        return np.rint(self.true.to_controller(self._plant.motor_rad())).astype(np.int64)
+
+    def _check_unlocked(self) -> None:
+        if self.locked:
+            raise ControllerLocked(LOCKED_MESSAGE)
+
+    def _drive(self, target_rad: np.ndarray) -> None:
+        """Step the physics until every motor is at target_rad and all is at rest, or lock up."""
+        plant, p = self._plant, self._p
+        travel_s = np.max(np.abs(target_rad - self._target_rad) / self._v_max_rad_s)
+        self._target_rad = target_rad
+        start = plant.time_s
+        deadline = start + p.motion_timeout_s + travel_s
+        path = []
+        while True:
+            plant.step(self._target_rad + self._integral_rad, self._steps)
+            path.append(plant.tip_lagging_m())
+            if self._servo_update() and plant.at_rest(p.settle_speed_rad_s, p.settle_speed_m_s):
+                break
+            if plant.time_s >= deadline:
+                self._lock_up()
+                break
+        self.last_path_m = np.array(path)
+        self._clock.advance(plant.time_s - start)
+        self._check_unlocked()
+
+    def _servo_update(self) -> bool:
+        """One control period's integral action; True when every motor is within half a unit.
+
+        The integral only runs while a joint is within its linear range (anti-windup) and is
+        limited to what saturates the motor.
+        """
+        error = self._target_rad - self._plant.motor_rad()
+        linear = np.abs(error) < self._integral_max_rad
+        self._integral_rad += linear * self._integral_gain * error
+        np.clip(self._integral_rad, -self._integral_max_rad, self._integral_max_rad,
+                out=self._integral_rad)
+        return bool(np.all(np.abs(error) < self._half_unit_rad))
+
+    def _lock_up(self) -> None:
+        self.locked = True
+        self.jams += 1

@@ -1,0 +1,77 @@
+"""The compiled MuJoCo model and data, with the addresses the controller and sensor need."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from forcetrace.sim.model import ARM_JOINTS, MOTOR_JOINTS, PROBE_SLIDES
+
+
+class Plant:
+    """MuJoCo model + data of the workstation and named views into them.
+
+    Args:
+        xml: The MJCF document (see `forcetrace.sim.model.mjcf`).
+    """
+
+    def __init__(self, xml: str) -> None:
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.motor_qpos = np.array([m.joint(n).qposadr[0] for n in MOTOR_JOINTS])
+        self.motor_dof = np.array([m.joint(n).dofadr[0] for n in MOTOR_JOINTS])
+        self.spring_qpos = np.array([m.joint(n).qposadr[0] for n in ARM_JOINTS])
+        slides = [n for n in PROBE_SLIDES if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) >= 0]
+        self.probe_dof = np.array([m.joint(n).dofadr[0] for n in slides], dtype=int)
+        self.hinge_dof = np.setdiff1d(np.arange(m.nv), self.probe_dof)
+        self.actuators = np.array([m.actuator(n).id for n in ARM_JOINTS])
+        self.torque_limit_nm = m.actuator_forcerange[self.actuators, 1].copy()
+        self.tip_site = m.site("probe_tip").id
+        self.force_adr = m.sensor("table_force").adr[0]
+        self.torque_adr = m.sensor("table_torque").adr[0]
+
+    @property
+    def time_s(self) -> float:
+        """Physics time [s]."""
+        return float(self.data.time)
+
+    def motor_rad(self) -> np.ndarray:
+        """Motor angles (true equation angles), shape (5,), in [rad]."""
+        return self.data.qpos[self.motor_qpos].copy()
+
+    def set_motor_rad(self, q_rad: np.ndarray) -> None:
+        """Place the arm at rest with motor angles q_rad (5,) [rad], springs unwound, servos there."""
+        self.data.qpos[:] = 0.0
+        self.data.qvel[:] = 0.0
+        self.data.qpos[self.motor_qpos] = q_rad
+        self.data.ctrl[self.actuators] = q_rad
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, ctrl_rad: np.ndarray, n_steps: int) -> None:
+        """Hold the servo set points ctrl_rad (5,) [rad] for n_steps physics steps."""
+        self.data.ctrl[self.actuators] = ctrl_rad
+        mujoco.mj_step(self.model, self.data, n_steps)
+
+    def at_rest(self, speed_rad_s: float, speed_m_s: float) -> bool:
+        """True if every hinge is slower than speed_rad_s and every probe slide than speed_m_s."""
+        v = np.abs(self.data.qvel)
+        return bool(np.all(v[self.hinge_dof] < speed_rad_s) and np.all(v[self.probe_dof] < speed_m_s))
+
+    def tip_m(self) -> np.ndarray:
+        """True probe-ball centre, shape (3,), in [m] in the base frame (current positions)."""
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.data.site_xpos[self.tip_site].copy()
+
+    def tip_lagging_m(self) -> np.ndarray:
+        """Probe-ball centre as of the last step's start, (3,) [m] (no recomputation: cheap)."""
+        return self.data.site_xpos[self.tip_site].copy()
+
+    def table_load(self) -> np.ndarray:
+        """Load on the force table in the sensor frame: Fx, Fy, Fz [N], Tx, Ty, Tz [N m], (6,).
+
+        MuJoCo's force/torque sensor reports what the parent (the world) exerts on the table;
+        the load on the table (what a sensor under it carries) is its negative.
+        """
+        s = self.data.sensordata
+        return -np.concatenate([s[self.force_adr:self.force_adr + 3], s[self.torque_adr:self.torque_adr + 3]])

@@ -1,0 +1,187 @@
+"""Every number of the simulated workstation in one place: named, seedable profiles.
+
+A `Profile` holds the physical and timing parameters of the MuJoCo workstation. Two are named:
+
+* ``ideal``: no sensor noise, no parametric error, compliant probe, drive trains five times
+  stiffer than the paper's arm. A correct tracer must be accurate to a few tenths of a mm here.
+* ``paper``: the 1987 workstation as the paper describes it: sensor noise, compliant drives
+  (more compliance radially, x, than tangentially, y), seeded parametric errors in link lengths,
+  zero offsets and gear ratios.
+
+Per-joint tuples are ordered waist, shoulder, elbow, wrist pitch, wrist roll. The figures in the
+comments (tip stiffness, time constants) are for the default geometry at the tracing reference
+pose x = 0.30 m, y = 0, z = 0.02 m and are measured by ``benchmarks/sim.py`` and the tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from forcetrace.errors import UsageError
+from forcetrace.units import NEWTONS_PER_OZF
+
+_DEG = 0.017453292519943295
+_INCH_M = 0.0254
+
+PROBE_KINDS = ("compliant", "stiff")
+"""Probe kinds: a ball on two sprung slides (compliant) or a ball rigid on the tool (stiff)."""
+
+
+@dataclass(frozen=True)
+class Profile:
+    """The workstation's numbers, each with its unit and why it is plausible.
+
+    Attributes:
+        name: Profile name.
+        timestep_s: Physics step [s]. 1 ms with the implicitfast integrator is stable for the
+            stiffest mode (probe slide 20 N/mm on 20 g: 1000 rad/s) and fast.
+        control_period_s: The joint controller's update period [s] (integral action, settle
+            checks); 5 ms = 200 Hz, typical of a 1980s microprocessor servo.
+        link_mass_kg: Turret, upper arm, forearm, wrist, tool [kg]: a small table-top arm
+            (the NNK arm weighs a few kg in all).
+        probe_mass_kg: The sprung probe carriage with its ball [kg].
+        armature_kg_m2: Motor rotor inertia reflected through the gear (rotor ~1e-6 kg m^2
+            times a ratio of ~150-200 squared) [kg m^2].
+        servo_kp_nm_per_rad: Position gain of each joint servo [N m/rad].
+        servo_kv_nms_per_rad: Velocity (damping) gain of each servo [N m s/rad]; with the
+            link inertia the step response is slightly underdamped, so its decay time
+            (2 I / damping) follows the joint's effective inertia (paper, section 4 (ii)).
+        servo_integral_time_s: Integral time of the servo [s]: drives the steady position error
+            to zero ("will not accept a new set point until the position error is zero").
+        back_emf_nms_per_rad: Motor back-EMF and gear viscous friction on the motor side
+            [N m s/rad]; with the torque limit it caps the joint speed (limit / this).
+        jam_force_n: F_jam_max [N]: horizontal tip force at which a motor saturates (30 ozf,
+            twice the paper's F_jam of 15 oz which it chose "considerably less" than this).
+        jam_margin: Torque limit of each joint as a multiple of jam_force_n times the joint's
+            largest lever arm over the tracing workspace (x 0.22-0.38 m at z = 0.02 m). The
+            waist and shoulder (margin 1.0) jam first: tangentially at the far edge, radially
+            everywhere at that height. The wrist roll carries no lever (the ball is on its
+            axis); its limit is roll_torque_limit_nm.
+        roll_torque_limit_nm: Torque limit of the wrist roll motor [N m].
+        drive_stiffness_nm_per_rad: Torsional stiffness of each drive train between motor and
+            link (gear and shaft wind-up) [N m/rad]. Paper: tip stiffness about 31 N/mm
+            radially and 89 N/mm tangentially (k_waist / R^2) at the reference pose.
+        drive_damping_nms_per_rad: Structural damping of each drive train [N m s/rad].
+        backlash_rad: Free play between motor and link per joint [rad]; 0 = none (default).
+        probe: "compliant" or "stiff" (PROBE_KINDS).
+        probe_radius_m: Radius of the probe's round tip [m].
+        probe_stiffness_n_per_m: Spring of the compliant probe along each of its two slides
+            [N/m]: 20 N/mm, soft enough that one controller step (about 0.05 mm at the tip)
+            changes the force by well under the band (eqs 76-77).
+        probe_damping_ns_per_m: Damping of the probe slides [N s/m] (about critical on 20 g).
+        friction: Coulomb friction between ball and object (polished steel ball on acrylic,
+            lubricated).
+        contact_timeconst_s: MuJoCo contact solref time constant [s] (twice the time step).
+        contact_impedance: MuJoCo contact solimp impedance (0.99: a hard contact; penetration
+            under 0.02 mm at 15 oz).
+        plate_mass_kg: The force table's top plate with its fixture [kg]: its weight is the
+            sensor bias, with the object's.
+        plate_half_size_m: Half sizes of the table plate (x, y, z) [m].
+        object_density_kg_m3: Density of the traced prisms (acrylic, 1190 kg/m^3).
+        force_noise_n: Standard deviation of the force noise per axis [N] (0.25 ozf: the paper
+            set F_contact_min = 5 oz "sufficiently high to keep sensor noise from falsely
+            causing a valid contact").
+        torque_noise_nm: Standard deviation of the torque noise per axis [N m] (0.25 ozf in).
+        force_lsb_n: One force count [N]: 0.01 ozf, int16 full scale +-327 ozf.
+        torque_lsb_nm: One torque count [N m]: 0.01 ozf in, full scale +-327 ozf in.
+        bias_samples: Readings averaged by ForceSensor.bias().
+        sensor_read_s: Time of one force reading over the parallel port [s].
+        length_sigma_m: Standard deviation of the true link lengths about the nominal ones
+            [m] (measured "using a steel ruler").
+        zero_sigma_units: Standard deviation of the true joint zero offsets [controller units]
+            (10 units = 0.1 deg: zeros "inaccurately measured").
+        gear_sigma_rel: Relative standard deviation of the true gear ratios (units per rad)
+            ("taken for granted from the operator's manual").
+        serial_bytes_per_s: Robot controller serial line throughput [bytes/s] (9600 baud, 10
+            bits a byte).
+        move_bytes: Bytes of a move command and of its reply (five signed joint set points
+            and framing; "done" when the motion has stopped).
+        joints_bytes: Bytes of a joint-read request and of its reply.
+        settle_speed_rad_s: The controller's "at rest" threshold on every joint speed, motor
+            and link side [rad/s] (0.3 mm/s at 0.3 m reach).
+        settle_speed_m_s: The same threshold on the probe slides [m/s].
+        motion_timeout_s: How long the controller waits for a joint to reach its set point
+            beyond the nominal travel time before it declares a stall and locks up [s].
+    """
+
+    name: str = "ideal"
+    timestep_s: float = 0.001
+    control_period_s: float = 0.005
+    link_mass_kg: tuple[float, ...] = (1.5, 1.0, 0.7, 0.3, 0.2)
+    probe_mass_kg: float = 0.02
+    armature_kg_m2: tuple[float, ...] = (0.04, 0.04, 0.02, 0.008, 0.004)
+    servo_kp_nm_per_rad: tuple[float, ...] = (1500.0, 1500.0, 800.0, 300.0, 150.0)
+    servo_kv_nms_per_rad: tuple[float, ...] = (12.0, 12.0, 6.0, 1.5, 0.8)
+    servo_integral_time_s: float = 0.04
+    back_emf_nms_per_rad: tuple[float, ...] = (6.0, 3.5, 8.0, 3.0, 1.0)
+    jam_force_n: float = 30.0 * NEWTONS_PER_OZF
+    jam_margin: tuple[float, ...] = (1.0, 1.0, 1.5, 1.5, 0.0)
+    roll_torque_limit_nm: float = 0.5
+    drive_stiffness_nm_per_rad: tuple[float, ...] = (40000.0, 40000.0, 25000.0, 10000.0, 10000.0)
+    drive_damping_nms_per_rad: tuple[float, ...] = (20.0, 20.0, 10.0, 3.0, 2.0)
+    backlash_rad: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    probe: str = "compliant"
+    probe_radius_m: float = 0.003
+    probe_stiffness_n_per_m: float = 20000.0
+    probe_damping_ns_per_m: float = 30.0
+    friction: float = 0.1
+    contact_timeconst_s: float = 0.002
+    contact_impedance: float = 0.99
+    plate_mass_kg: float = 0.6
+    plate_half_size_m: tuple[float, float, float] = (0.1, 0.1, 0.005)
+    object_density_kg_m3: float = 1190.0
+    force_noise_n: float = 0.0
+    torque_noise_nm: float = 0.0
+    force_lsb_n: float = 0.01 * NEWTONS_PER_OZF
+    torque_lsb_nm: float = 0.01 * NEWTONS_PER_OZF * _INCH_M
+    bias_samples: int = 16
+    sensor_read_s: float = 0.002
+    length_sigma_m: float = 0.0
+    zero_sigma_units: float = 0.0
+    gear_sigma_rel: float = 0.0
+    serial_bytes_per_s: float = 960.0
+    move_bytes: tuple[int, int] = (32, 30)
+    joints_bytes: tuple[int, int] = (4, 32)
+    settle_speed_rad_s: float = 1e-3
+    settle_speed_m_s: float = 3e-4
+    motion_timeout_s: float = 1.5
+
+    @classmethod
+    def named(cls, name: str) -> Profile:
+        """The named profile `name` (one of PROFILE_NAMES).
+
+        Raises:
+            UsageError: an unknown name.
+        """
+        if name not in _NAMED:
+            raise UsageError(f"unknown profile {name!r}; valid: {', '.join(PROFILE_NAMES)}")
+        return _NAMED[name]
+
+    def with_probe(self, probe: str | None) -> Profile:
+        """This profile with the probe kind `probe` ("compliant" or "stiff"; None keeps it)."""
+        if probe is None:
+            return self
+        if probe not in PROBE_KINDS:
+            raise UsageError(f"unknown probe {probe!r}; valid: {', '.join(PROBE_KINDS)}")
+        return replace(self, probe=probe)
+
+
+IDEAL = Profile()
+
+PAPER = replace(
+    IDEAL,
+    name="paper",
+    # The paper's arm: five times more compliant drives than ideal (tip about 31 N/mm radially).
+    drive_stiffness_nm_per_rad=tuple(k / 5.0 for k in IDEAL.drive_stiffness_nm_per_rad),
+    drive_damping_nms_per_rad=tuple(c / 2.2 for c in IDEAL.drive_damping_nms_per_rad),
+    force_noise_n=0.25 * NEWTONS_PER_OZF,
+    torque_noise_nm=0.25 * NEWTONS_PER_OZF * _INCH_M,
+    length_sigma_m=0.0005,
+    zero_sigma_units=10.0,
+    gear_sigma_rel=0.001,
+)
+
+_NAMED = {"ideal": IDEAL, "paper": PAPER}
+
+PROFILE_NAMES = tuple(_NAMED)
+"""Names accepted by Profile.named."""

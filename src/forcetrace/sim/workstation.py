@@ -1,0 +1,127 @@
+"""The simulated workstation: arm, controller, force table and sensor in MuJoCo, as one object.
+
+Example:
+    >>> from forcetrace.shapes import load_shape
+    >>> with Workstation.from_profile("paper", shape=load_shape("square"), seed=3) as ws:
+    ...     ws.sensor.initialise(); ws.sensor.bias()
+    ...     ws.arm.move(q_rad)
+    ...     reading = ws.sensor.read()
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.shapes import Shape
+from forcetrace.sim.clock import SimClock
+from forcetrace.sim.controller import SimArm
+from forcetrace.sim.model import mjcf
+from forcetrace.sim.parametric import true_geometry
+from forcetrace.sim.plant import Plant
+from forcetrace.sim.profile import Profile
+from forcetrace.sim.sensor import SimForceSensor
+
+DEFAULT_TABLE_ORIGIN_M = (0.30, 0.0)
+"""Force table origin in the base frame [m]: in front of the arm, centre of the tracing workspace."""
+
+
+class Workstation:
+    """The MuJoCo workstation behind the Arm, ForceSensor and Clock interfaces.
+
+    Build it with `from_profile` and use it as a context manager: the model is compiled on
+    enter. The arm starts at rest at the software zero (all equation angles 0 as the nominal
+    geometry maps them), the sensor uninitialised.
+    """
+
+    def __init__(self, profile: Profile, *, shape: Shape, seed: int, nominal: ArmGeometry,
+                 table_origin_m: ArrayLike) -> None:
+        self.profile = profile
+        self.shape = shape
+        self.seed = int(seed)
+        self.nominal_geometry = nominal
+        self.true_geometry = true_geometry(nominal, profile, self.seed)
+        self.table_origin_m = np.asarray(table_origin_m, dtype=float).reshape(2)
+        self.table_top_z_m = 0.0
+        self.probe_radius_m = profile.probe_radius_m
+        self.plant: Plant | None = None
+        self.arm: SimArm | None = None
+        self.sensor: SimForceSensor | None = None
+        self.clock: SimClock | None = None
+
+    @classmethod
+    def from_profile(cls, profile: str | Profile = "ideal", *, shape: Shape, seed: int = 0,
+                     probe: str | None = None, nominal: ArmGeometry = DEFAULT_GEOMETRY,
+                     table_origin_m: ArrayLike = DEFAULT_TABLE_ORIGIN_M) -> Workstation:
+        """A workstation with a named (or given) profile; nothing is built until entered.
+
+        Args:
+            profile: A name from PROFILE_NAMES or a Profile.
+            shape: The object on the force table (outline in the table frame).
+            seed: Seeds the parametric errors and the sensor noise.
+            probe: "compliant" or "stiff"; None keeps the profile's.
+            nominal: The geometry the controller software uses.
+            table_origin_m: Table frame origin in the base frame, (2,), in [m].
+
+        Raises:
+            UsageError: unknown profile or probe name.
+        """
+        if isinstance(profile, str):
+            profile = Profile.named(profile)
+        return cls(profile.with_probe(probe), shape=shape, seed=seed, nominal=nominal,
+                   table_origin_m=table_origin_m)
+
+    def mjcf(self) -> str:
+        """The MJCF document of this workstation (true geometry, the shape on the table)."""
+        mass = self.shape.outline.area * self.shape.height_m * self.profile.object_density_kg_m3
+        return mjcf(self.profile, self.true_geometry, self.shape.convex_pieces(),
+                    height_m=self.shape.height_m, table_origin_m=self.table_origin_m,
+                    object_mass_kg=mass, name=f"forcetrace-{self.profile.name}-{self.shape.name}")
+
+    def __enter__(self) -> Workstation:
+        self.plant = Plant(self.mjcf())
+        zero_units = self.nominal_geometry.to_controller(np.zeros(5))
+        self.plant.set_motor_rad(self.true_geometry.from_controller(zero_units))
+        self.clock = SimClock()
+        self.arm = SimArm(self.plant, self.profile, nominal=self.nominal_geometry,
+                          true=self.true_geometry, clock=self.clock)
+        rng = np.random.default_rng([self.seed, 0x4654])  # the sensor's own stream ("FT")
+        self.sensor = SimForceSensor(self.plant.table_load, self.profile, rng, self.clock)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.plant = self.arm = self.sensor = None
+
+    @property
+    def model(self):
+        """The mujoco.MjModel (for rendering and inspection)."""
+        return self._built().model
+
+    @property
+    def data(self):
+        """The mujoco.MjData (for rendering and inspection)."""
+        return self._built().data
+
+    @property
+    def jams(self) -> int:
+        """Number of controller lock-ups so far."""
+        self._built()
+        return self.arm.jams
+
+    @property
+    def move_count(self) -> int:
+        """Number of move commands the controller accepted so far."""
+        self._built()
+        return self.arm.move_count
+
+    def tip_true_base_m(self) -> np.ndarray:
+        """True probe-ball centre, shape (3,), in [m] in the base frame (for tests and metrics)."""
+        return self._built().tip_m()
+
+    def _built(self) -> Plant:
+        if self.plant is None:
+            from forcetrace.errors import UsageError
+
+            raise UsageError("the workstation is not open: use `with Workstation.from_profile(...) as ws:`")
+        return self.plant
