@@ -52,6 +52,8 @@ class SimArm(Arm):
         self.locked = False
         self.jams = 0
         self.move_count = 0
+        self.stall: dict | None = None
+        """Why the last lock-up happened: per-joint position error [units] and top speed."""
         self.last_path_m = np.empty((0, 3))
         """True probe-centre positions during the last move, one per control period, (n, 3) [m]."""
 
@@ -111,7 +113,7 @@ class SimArm(Arm):
             if self._servo_update() and plant.at_rest(p.settle_speed_rad_s, p.settle_speed_m_s):
                 break
             if plant.time_s >= deadline:
-                self._lock_up()
+                self._lock_up(target_rad)
                 break
         self.last_path_m = np.array(path)
         self._clock.advance(plant.time_s - start)
@@ -130,6 +132,10 @@ class SimArm(Arm):
                 out=self._integral_rad)
         return bool(np.all(np.abs(error) < self._half_unit_rad))
 
-    def _lock_up(self) -> None:
+    def _lock_up(self, target_rad: np.ndarray) -> None:
+        """Mark the controller locked; remember why (per-joint error [units], fastest hinge)."""
         self.locked = True
         self.jams += 1
+        error_units = (target_rad - self._plant.motor_rad()) * np.asarray(self.true.units_per_rad)
+        self.stall = {"error_units": np.round(error_units, 2),
+                      "max_speed": float(np.max(np.abs(self._plant.data.qvel)))}

@@ -95,7 +95,7 @@ def mjcf(profile: Profile, geometry: ArmGeometry, pieces: list[np.ndarray], *, h
     assets = "\n".join(_piece_mesh(i, p, height_m) for i, p in enumerate(pieces) if not _is_box(p))
     return f"""<mujoco model="{name}">
   <compiler angle="radian" autolimits="true" fusestatic="false"/>
-  <option timestep="{profile.timestep_s!r}" integrator="discrete" cone="pyramidal"/>
+  <option timestep="{profile.timestep_s!r}" integrator="discrete" cone="elliptic"/>
   <visual><global offwidth="1280" offheight="960"/></visual>
   <default>
     <geom contype="0" conaffinity="0" rgba="0.75 0.75 0.8 1"/>

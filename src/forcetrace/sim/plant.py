@@ -22,6 +22,7 @@ class Plant:
         self.motor_qpos = np.array([m.joint(n).qposadr[0] for n in MOTOR_JOINTS])
         self.motor_dof = np.array([m.joint(n).dofadr[0] for n in MOTOR_JOINTS])
         self.spring_qpos = np.array([m.joint(n).qposadr[0] for n in ARM_JOINTS])
+        self.spring_dof = np.array([m.joint(n).dofadr[0] for n in ARM_JOINTS])
         slides = [n for n in PROBE_SLIDES if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) >= 0]
         self.probe_dof = np.array([m.joint(n).dofadr[0] for n in slides], dtype=int)
         self.hinge_dof = np.setdiff1d(np.arange(m.nv), self.probe_dof)

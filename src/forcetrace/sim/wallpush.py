@@ -1,0 +1,75 @@
+"""Pushing the probe into a wall by set-point steps: how a user measures the tip's stiffness.
+
+Used by the tests and `benchmarks/sim.py`: step the set point along a direction, read the force
+along it; the slope of force over commanded distance is the effective stiffness K of eq 77, and
+the commanded minus the true ball position is the hidden (drive and probe) deflection.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from forcetrace.kinematics import forward, inverse
+
+
+@dataclass(frozen=True)
+class Push:
+    """Samples of a push, one per set point.
+
+    Attributes:
+        commanded_m: Commanded ball position along the push direction, (n,) [m] (the quantised
+            controller set point through the nominal forward kinematics).
+        force_n: Force on the object along the direction, (n,) [N].
+        deflection_m: Commanded minus true ball position along the direction, (n,) [m].
+    """
+
+    commanded_m: np.ndarray
+    force_n: np.ndarray
+    deflection_m: np.ndarray
+
+    def stiffness_n_per_m(self, *, min_force_n: float = 0.5) -> float:
+        """Slope of force over commanded position [N/m], over the samples in contact."""
+        inside = self.force_n > min_force_n
+        return float(np.polyfit(self.commanded_m[inside], self.force_n[inside], 1)[0])
+
+
+def point_q(ws, p_base_m: ArrayLike) -> np.ndarray:
+    """Equation angles (5,) [rad] that put the nominal tip at p_base_m (3,) [m]."""
+    return inverse(np.asarray([p_base_m], dtype=float), ws.nominal_geometry)[0]
+
+
+def find_contact(ws, start_m: ArrayLike, direction: ArrayLike, *, step_m: float = 5e-5,
+                 threshold_n: float = 0.3, max_m: float = 0.02) -> np.ndarray:
+    """Step from start_m (3,) along direction (3,) until the force along it exceeds threshold_n.
+
+    Returns:
+        The first set point in contact, (3,) [m] in the base frame.
+    """
+    u = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    for s in np.arange(0.0, max_m, step_m):
+        p = np.asarray(start_m, dtype=float) + s * u
+        ws.arm.move(point_q(ws, p))
+        if _force_along(ws, u) > threshold_n:
+            return p
+    raise RuntimeError(f"no contact within {max_m} m of {start_m} along {u}")
+
+
+def push(ws, contact_m: ArrayLike, direction: ArrayLike, distances_m: ArrayLike) -> Push:
+    """Set points at contact_m + d * direction for each d; record force and deflection."""
+    u = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    rows = []
+    for d in np.asarray(distances_m, dtype=float):
+        q = point_q(ws, np.asarray(contact_m, dtype=float) + d * u)
+        ws.arm.move(q)
+        commanded = forward(ws.nominal_geometry.from_controller(ws.nominal_geometry.to_controller(q)),
+                            ws.nominal_geometry)
+        rows.append((commanded @ u, _force_along(ws, u), (commanded - ws.tip_true_base_m()) @ u))
+    return Push(*(np.array(column) for column in zip(*rows)))
+
+
+def _force_along(ws, u: np.ndarray) -> float:
+    """Sensor force along u (base frame) [N]."""
+    return float((ws.sensor.R_base_sensor @ ws.sensor.read().force) @ u)
