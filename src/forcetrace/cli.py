@@ -18,6 +18,7 @@ COMMANDS = (
     "model",
     "parts",
     "plot",
+    "shell",
 )
 """Subcommand modules under forcetrace.commands; each has ``register(subparsers)``."""
 

@@ -10,12 +10,11 @@ import argparse
 import json
 import sys
 
-import numpy as np
-
 from forcetrace.commands.common import add_db_option, non_negative_int, print_summary
 from forcetrace.errors import ForcetraceError
-from forcetrace.kinematics import forward, inverse
 from forcetrace.retrace import retrace
+from forcetrace.session import retrace_waypoints
+from forcetrace.trace import PAPER_CONFIG
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -53,8 +52,5 @@ def run(args: argparse.Namespace) -> int:
 
 def _approach_and_lift(contour, record, ws) -> dict:
     """Joint angles above the first point (approach) and the SAFE position (lift-off)."""
-    safe = np.asarray(record.parameters.get("safe_p_base_m", (0.22, 0.0, 0.09)), dtype=float)
-    above_first = forward(contour.q_rad[0], ws.nominal_geometry)
-    above_first[2] = safe[2]
-    return {"approach_q_rad": inverse(above_first, ws.nominal_geometry),
-            "lift_q_rad": inverse(safe, ws.nominal_geometry)}
+    safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
+    return retrace_waypoints(contour, safe, ws.nominal_geometry)

@@ -14,8 +14,8 @@ import json
 import sys
 
 from forcetrace.commands.common import add_db_option, non_negative_int, print_summary
-from forcetrace.contour import TraceStatus
-from forcetrace.runner import TraceOutcome, prepare_approach, run_trace
+from forcetrace.runner import TraceOutcome
+from forcetrace.session import trace_and_store
 from forcetrace.trace import PAPER_CONFIG
 
 ALGORITHMS = ("paper",)
@@ -58,31 +58,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _trace_and_store(ws, library, args, outline_base, config, shape) -> TraceOutcome:
     """Run the trace with every point and event committed to the library as it happens."""
-    approach = prepare_approach(outline_base, ws.probe_radius_m, config=config,
-                                geometry=ws.nominal_geometry)
-    trace_id = library.begin_trace(
-        shape=shape.name, outline_table_m=[list(p) for p in shape.outline.exterior.coords],
-        table_origin_m=tuple(float(v) for v in ws.table_origin_m), probe_radius_m=ws.probe_radius_m,
-        profile=args.profile, algorithm=args.algorithm, parameters=_parameters(config, args),
-        seed=args.seed)
-    try:
-        outcome = run_trace(
-            ws.arm, ws.sensor, ws.clock, outline_base=outline_base, probe_radius_m=ws.probe_radius_m,
-            approach=approach, config=config, geometry=ws.nominal_geometry,
-            on_point=lambda point: library.add_point(trace_id, point),
-            on_event=lambda kind, t_s, detail: library.add_event(trace_id, kind, t_s=t_s, detail=detail))
-    except BaseException:
-        library.finish_trace(trace_id, TraceStatus.ABORTED, {"message": "interrupted"})
-        raise
-    library.finish_trace(trace_id, outcome.result.contour.status, outcome.metrics)
-    outcome.trace_id = trace_id
-    return outcome
-
-
-def _parameters(config, args) -> dict:
-    from dataclasses import asdict
-
-    return {**asdict(config), "probe": args.probe}
+    return trace_and_store(ws, library, shape=shape, outline_base=outline_base, config=config,
+                           profile=args.profile, algorithm=args.algorithm, probe=args.probe,
+                           seed=args.seed)
 
 
 def _report(args, outcome: TraceOutcome, ws) -> None:

@@ -1,0 +1,86 @@
+"""A TRACE or RETRACE run on an open workstation with the part library: shared by the `trace`
+and `retrace` subcommands and the interactive shell, so they record and replay the same way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict
+
+import numpy as np
+from shapely.geometry import Polygon
+
+from forcetrace.contour import Contour, ContourPoint, TraceStatus
+from forcetrace.kinematics import ArmGeometry, forward, inverse
+from forcetrace.runner import TraceOutcome, prepare_approach, run_trace
+from forcetrace.trace import TraceConfig
+
+
+def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceConfig,
+                    profile: str, algorithm: str, probe: str | None, seed: int,
+                    on_point: Callable[[ContourPoint], None] | None = None,
+                    should_abort: Callable[[], bool] | None = None) -> TraceOutcome:
+    """Run a trace with every point and event committed to the library as it happens.
+
+    Args:
+        ws: An open workstation (``arm``, ``sensor``, ``clock``, ``table_origin_m``,
+            ``probe_radius_m``, ``nominal_geometry``).
+        library: An open, writable `forcetrace.store.Library`.
+        shape: The traced `Shape` (its name and outline in the table frame are stored).
+        outline_base: The object outline in [m] in the base frame.
+        config: Tracer parameters.
+        profile, algorithm, probe, seed: Stored as the trace's metadata.
+        on_point: Also called with each point after it is committed (e.g. progress).
+        should_abort: Polled by the tracer; True ends the trace as aborted (kept in the library).
+
+    Returns:
+        The outcome with ``trace_id`` set; the trace is finished with the tracer's status, or
+        as aborted if anything (an exception, Ctrl-C) interrupts it.
+    """
+    approach = prepare_approach(outline_base, ws.probe_radius_m, config=config,
+                                geometry=ws.nominal_geometry)
+    trace_id = library.begin_trace(
+        shape=shape.name, outline_table_m=[list(p) for p in shape.outline.exterior.coords],
+        table_origin_m=tuple(float(v) for v in ws.table_origin_m[:2]),
+        probe_radius_m=ws.probe_radius_m, profile=profile, algorithm=algorithm,
+        parameters={**asdict(config), "probe": probe}, seed=seed)
+    try:
+        outcome = run_trace(
+            ws.arm, ws.sensor, ws.clock, outline_base=outline_base, probe_radius_m=ws.probe_radius_m,
+            approach=approach, config=config, geometry=ws.nominal_geometry,
+            on_point=_committing(library, trace_id, on_point),
+            on_event=lambda kind, t_s, detail: library.add_event(trace_id, kind, t_s=t_s, detail=detail),
+            should_abort=should_abort)
+    except BaseException:
+        library.finish_trace(trace_id, TraceStatus.ABORTED, {"message": "interrupted"})
+        raise
+    library.finish_trace(trace_id, outcome.result.contour.status, outcome.metrics)
+    outcome.trace_id = trace_id
+    return outcome
+
+
+def _committing(library, trace_id: int, then: Callable[[ContourPoint], None] | None):
+    """A point sink that commits the point, then passes it on."""
+    def sink(point: ContourPoint) -> None:
+        library.add_point(trace_id, point)
+        if then is not None:
+            then(point)
+    return sink
+
+
+def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry) -> dict:
+    """Joint angles above the first point (approach) and at SAFE (lift-off) for `retrace`.
+
+    Args:
+        contour: The stored contour (at least one point).
+        safe_p_base_m: The SAFE position, shape (3,), in [m] in the base frame; the approach
+            point is above the first contact point at SAFE's height.
+        geometry: Nominal geometry.
+
+    Returns:
+        ``{"approach_q_rad": (5,), "lift_q_rad": (5,)}`` in [rad], keyword arguments of `retrace`.
+    """
+    safe = np.asarray(safe_p_base_m, dtype=float)
+    above_first = forward(contour.q_rad[0], geometry)
+    above_first[2] = safe[2]
+    return {"approach_q_rad": inverse(above_first, geometry), "lift_q_rad": inverse(safe, geometry)}

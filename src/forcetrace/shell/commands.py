@@ -1,0 +1,242 @@
+"""The shell's commands (paper, "Robot Motion Program"), one function each.
+
+Each takes the session and the text typed after the command name (its data, if given on the
+same line; otherwise it prompts). Errors are raised as ForcetraceError and printed by the loop
+as one line; nothing moves before a target has been checked.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from forcetrace.contour import TraceStatus
+from forcetrace.errors import SensorNotInitialised, Unreachable, UsageError
+from forcetrace.fixedpoint import format_fixed, parse_point_tenths_mm
+from forcetrace.kinematics import check_limits, correct, inverse, wrist_error_rad
+from forcetrace.retrace import retrace as replay
+from forcetrace.session import trace_and_store
+from forcetrace.shell import motion
+from forcetrace.shell.context import ShellContext
+from forcetrace.shell.io import ask, ask_yes_no, parse_trace_id
+from forcetrace.shell.progress import TraceProgress
+from forcetrace.units import NEWTONS_PER_OZF, metres_to_tenths_mm, tenths_mm_to_metres
+
+WRIST_TOLERANCE_RAD = float(np.radians(0.5))
+"""HERE warns when the wrist is further than this from pointing straight down [rad]."""
+
+METRES_PER_INCH = 0.0254
+
+
+def fmt_point(p_base_m: np.ndarray) -> str:
+    """x y z in metres with the paper's formatted output (4 decimals, i.e. 0.1 mm)."""
+    tenths = np.rint(metres_to_tenths_mm(np.asarray(p_base_m, dtype=float))).astype(np.int64)
+    return "  ".join(f"{axis} {format_fixed(int(v))}" for axis, v in zip("xyz", tenths))
+
+
+def move(ctx: ShellContext, rest: str) -> None:
+    """MOVE: prompt for x y z [m] (fixed-point formatted input) and move the tip there."""
+    text = ask("x y z [m]: ", rest)
+    p = np.asarray(tenths_mm_to_metres(parse_point_tenths_mm(text)), dtype=float)
+    q = inverse(p, ctx.geometry)  # Unreachable: an error line, nothing moves
+    if _travel(ctx, q, "MOVE"):
+        print(f"moved to {fmt_point(p)} m")
+
+
+def _travel(ctx: ShellContext, q: np.ndarray, command: str) -> bool:
+    """Travel to q (5,) [rad] with Ctrl-X watched; False (and a message) if aborted."""
+    with ctx.abort:
+        arrived = motion.travel(ctx, q, should_abort=ctx.abort.pressed)
+    if not arrived:
+        print(f"{command} aborted (Ctrl-X): the arm stopped on the way")
+    return arrived
+
+
+def here(ctx: ShellContext, rest: str) -> None:
+    """HERE: joint angles [deg] and the hand's Cartesian position [m]."""
+    q = ctx.ws.arm.joints()
+    print("joints " + "  ".join(f"theta{i + 1} {np.degrees(a):8.2f}" for i, a in enumerate(q))
+          + "  deg")
+    print(f"hand   {fmt_point(motion.tip_position(ctx))} m")
+    error = float(wrist_error_rad(q))
+    if error > WRIST_TOLERANCE_RAD:
+        print(f"warning: the wrist is {np.degrees(error):.1f} deg from pointing straight down; "
+              "the hand position is valid only after CORRECT")
+
+
+def correct_wrist(ctx: ShellContext, rest: str) -> None:
+    """CORRECT: theta4 = -(theta2 + theta3), theta5 = -theta1 (eqs 68-69), then move."""
+    q = correct(ctx.ws.arm.joints())
+    if _travel(ctx, q, "CORRECT"):
+            print(f"wrist corrected: theta4 {np.degrees(q[3]):.2f} deg, "
+              f"theta5 {np.degrees(q[4]):.2f} deg")
+
+
+def force(ctx: ShellContext, rest: str) -> None:
+    """FORCE: raw counts and ounces of Fx..Tz; offers to initialise the controller first."""
+    sensor = ctx.ws.sensor
+    try:
+        reading = sensor.read()
+    except SensorNotInitialised:
+        if not ask_yes_no("Initialise the force controller (OP, FT)? [y/n] "):
+            print("force controller not initialised; FORCE needs it")
+            return
+        sensor.initialise()
+        sensor.bias()
+        print("force controller initialised and biased")
+        reading = sensor.read()
+    _print_reading(reading)
+
+
+def _print_reading(reading) -> None:
+    scale = np.array([NEWTONS_PER_OZF] * 3 + [NEWTONS_PER_OZF * METRES_PER_INCH] * 3)
+    print("        " + "".join(f"{name:>10}" for name in ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")))
+    print("counts  " + "".join(f"{int(c):>10d}" for c in reading.counts))
+    print("oz      " + "".join(f"{v:>10.2f}" for v in np.asarray(reading.wrench) / scale)
+          + "   (forces oz, torques oz*in; sensor frame)")
+
+
+def safe(ctx: ShellContext, rest: str) -> None:
+    """SAFE: up to the safe height first if below it, then to the safe position."""
+    with ctx.abort:
+        arrived = motion.go_safe(ctx, should_abort=ctx.abort.pressed)
+    if not arrived:
+        print("SAFE aborted (Ctrl-X): stopped at the safe height")
+        return
+    print(f"at the safe position {fmt_point(ctx.config.safe_p_base_m)} m")
+
+
+def zero(ctx: ShellContext, rest: str) -> None:
+    """ZERO: the safe position, then the software zero q = 0 (Figure 3) if within limits."""
+    q_zero = np.zeros(5)
+    with ctx.abort:
+        at_safe = motion.go_safe(ctx, should_abort=ctx.abort.pressed)
+    if not at_safe:
+        print("ZERO aborted (Ctrl-X): stopped on the way to the safe position")
+        return
+    try:
+        check_limits(q_zero, ctx.geometry)
+    except Unreachable as error:
+        print(f"at the safe position; the software zero is outside the joint limits: {error}")
+        return
+    if _travel(ctx, q_zero, "ZERO"):
+        print("at the software zero (all joint angles 0)")
+
+
+def trace(ctx: ShellContext, rest: str) -> None:
+    """TRACE: learn the object's outline by touch, with live progress, stored in the library."""
+    from forcetrace.store import Library
+
+    with Library.open(ctx.db) as library:
+        outcome = _run_trace(ctx, library)
+    metrics, status = outcome.metrics, outcome.result.contour.status
+    if status is TraceStatus.ABORTED:
+        print(f"TRACE aborted (Ctrl-X): probe backed off and lifted to the safe height; partial "
+              f"trace {outcome.trace_id} kept in {ctx.db}, marked aborted")
+    print(f"trace {outcome.trace_id} of {ctx.shape.name}: {status}, closed "
+          f"{'yes' if metrics['closed'] else 'no'}, {len(outcome.result.contour)} points, "
+          f"rms error {metrics['rms_error_mm']:.3f} mm ({outcome.result.message})")
+
+
+def _run_trace(ctx: ShellContext, library):
+    """SAFE in short steps (the tracer's own first move to SAFE is then no move), then trace."""
+    motion.go_safe(ctx)
+    try:
+        with ctx.abort, TraceProgress() as progress:
+            outcome = trace_and_store(
+                ctx.ws, library, shape=ctx.shape, outline_base=ctx.outline_base,
+                config=ctx.config, profile=ctx.profile, algorithm="paper", probe=ctx.probe,
+                seed=ctx.seed, on_point=progress.on_point, should_abort=ctx.abort.pressed)
+    finally:
+        motion.retreat(ctx)
+    return outcome
+
+
+def retrace(ctx: ShellContext, rest: str) -> None:
+    """RETRACE: list the stored traces of this object, ask which one, replay its joint angles."""
+    from forcetrace.store import Library
+
+    with Library.open(ctx.db, readonly=True) as library:
+        records = _replayable(ctx, library)
+        if not rest:
+            _list_traces(records)
+        trace_id = parse_trace_id(ask("Trace id: ", rest))
+        if trace_id not in {r.trace_id for r in records}:
+            raise UsageError(f"trace {trace_id} is not one of the listed traces of "
+                             f"{ctx.shape.name}: give one of {sorted(r.trace_id for r in records)}")
+        contour = library.contour(trace_id)
+    with ctx.abort:
+        result = _replay(ctx, contour)
+    if result is None or not result.completed:
+        done = 0 if result is None else result.moves
+        print(f"RETRACE aborted (Ctrl-X) after {done} of {len(contour)} points: probe backed off "
+              "and lifted to the safe height")
+        return
+    print(f"retraced trace {trace_id}: {result.moves} points in {result.sim_time_s:.1f} s "
+          "workstation time")
+
+
+def _replay(ctx: ShellContext, contour):
+    """SAFE, over and down beside the first point, replay, back off and lift.
+
+    Returns the RetraceResult, or None if aborted before the replay began.
+
+    The descent ends BACK_OFF_M from the first point, against its recorded force, so the probe
+    comes down clear of the object; the replay's first move goes into contact.
+    """
+    first = contour.points[0]
+    f_first = np.asarray(first.f_base_n, dtype=float)[:2]
+    beside = np.asarray(first.p_base_m, dtype=float).copy()
+    beside[:2] -= motion.BACK_OFF_M * f_first / max(float(np.hypot(*f_first)), 1e-12)
+    above = np.array([beside[0], beside[1], ctx.config.safe_p_base_m[2]])
+    abort = ctx.abort.pressed
+    if not (motion.go_safe(ctx, should_abort=abort)
+            and motion.travel(ctx, inverse(above, ctx.geometry), should_abort=abort)
+            and motion.line_to(ctx, beside, should_abort=abort)):
+        motion.retreat(ctx)
+        return None
+    result = replay(ctx.ws.arm, ctx.ws.clock, contour, should_abort=abort)
+    motion.retreat(ctx, f_xy_hint=contour.points[max(result.moves - 1, 0)].f_base_n[:2])
+    return result
+
+
+def _replayable(ctx: ShellContext, library) -> list:
+    """Stored traces of this shape, on this table, with points; raises if there are none."""
+    origin = np.asarray(ctx.ws.table_origin_m, dtype=float)[:2]
+    records = [r for r in library.traces() if r.shape == ctx.shape.name and r.points > 0
+               and np.allclose(r.table_origin_m, origin, atol=1e-6)]
+    if not records:
+        raise UsageError(f"{library.path} holds no traces of {ctx.shape.name} to retrace: "
+                         "run TRACE first")
+    return records
+
+
+def _list_traces(records: list) -> None:
+    print(f"{'id':>5}  {'status':<9} {'points':>6}  {'profile':<8} started (UTC)")
+    for r in records:
+        print(f"{r.trace_id:>5}  {r.status.value:<9} {r.points:>6}  {r.profile:<8} {r.started_utc}")
+
+
+def help_(ctx: ShellContext, rest: str) -> None:
+    """HELP / ?: the commands."""
+    for line in HELP_LINES:
+        print(line)
+
+
+HELP_LINES = (
+    "commands (first letter or full name, then return; Ctrl-X aborts a running command):",
+    "  M MOVE     move the tip to x y z [m] (prompts)",
+    "  H HERE     joint angles [deg] and hand position [m]",
+    "  C CORRECT  point the wrist straight down, roll parallel to the base y axis",
+    "  F FORCE    force/torque readings, raw counts and oz (initialises the sensor if needed)",
+    "  S SAFE     move to the safe position above the table",
+    "  Z ZERO     safe position, then the software zero",
+    "  T TRACE    trace the object's contour by touch and store it",
+    "  R RETRACE  replay a stored contour (asks which)",
+    "  ? HELP     this list",
+    "  Q QUIT     leave (also Ctrl-D)",
+)
+
+COMMANDS = {"MOVE": move, "HERE": here, "CORRECT": correct_wrist, "FORCE": force, "SAFE": safe,
+            "ZERO": zero, "TRACE": trace, "RETRACE": retrace, "HELP": help_}
+"""Command name -> function(ctx, rest); QUIT is handled by the loop."""
+

@@ -1,0 +1,47 @@
+"""What a shell session holds: the open workstation, the object's shape, the library file."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from shapely.geometry import Polygon
+
+from forcetrace.kinematics import ArmGeometry
+from forcetrace.shell.abort import AbortKey
+from forcetrace.trace import PAPER_CONFIG, TraceConfig
+
+
+@dataclass
+class ShellContext:
+    """One interactive session.
+
+    Attributes:
+        ws: The open workstation: ``arm``, ``sensor``, ``clock``, ``table_origin_m`` (base frame
+            [m]), ``probe_radius_m`` [m], ``nominal_geometry``.
+        shape: The object on the force table (`forcetrace.shapes.Shape`).
+        profile: Workstation profile name, stored with each trace.
+        seed: Seed of the workstation, stored with each trace.
+        db: Path of the part library file (opened per TRACE / RETRACE).
+        probe: Probe type stored with each trace (None: the profile's).
+        config: Tracer parameters; ``safe_p_base_m`` is the SAFE position.
+        abort: The Ctrl-X watcher.
+    """
+
+    ws: object
+    shape: object
+    profile: str
+    seed: int
+    db: str
+    probe: str | None = None
+    config: TraceConfig = PAPER_CONFIG
+    abort: AbortKey = field(default_factory=AbortKey)
+
+    @property
+    def geometry(self) -> ArmGeometry:
+        """The nominal geometry the controller software uses."""
+        return self.ws.nominal_geometry
+
+    @property
+    def outline_base(self) -> Polygon:
+        """The object's true outline in [m] in the base frame."""
+        return self.shape.placed(self.ws.table_origin_m)

@@ -1,0 +1,81 @@
+"""The command loop: prompt, dispatch, one-line errors, back to the prompt."""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+from forcetrace.errors import ForcetraceError
+from forcetrace.shell.commands import COMMANDS
+from forcetrace.shell.context import ShellContext
+from forcetrace.shell.io import PROMPT, read_line, split_command
+
+
+def run_shell(ctx: ShellContext) -> int:
+    """Read and run commands until QUIT or end of input; returns the exit code (0).
+
+    No error ends the session: a ForcetraceError (bad input, unreachable point, unreadable
+    library, ...) or any other exception is printed as one line and the prompt returns, and so
+    does Ctrl-C. SIGTERM and SIGHUP leave through the normal exit path, so the terminal and the
+    workstation are always restored and closed.
+    """
+    _enable_line_editing()
+    previous = {s: signal.signal(s, _exit_on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        print(f"forcetrace shell: {ctx.shape.name} on the force table, library {ctx.db}. "
+              "Type ? for the commands, Q to quit.")
+        while _one_command(ctx):
+            pass
+    finally:
+        ctx.abort.restore()
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+    return 0
+
+
+def _one_command(ctx: ShellContext) -> bool:
+    """Prompt once and run what was typed; False when the session should end."""
+    try:
+        line = read_line(PROMPT)
+    except KeyboardInterrupt:
+        print()
+        return True
+    if line is None:
+        print()
+        return False
+    if not line:
+        return True
+    return _dispatch(ctx, line)
+
+
+def _dispatch(ctx: ShellContext, line: str) -> bool:
+    try:
+        name, rest = split_command(line)
+        if name == "QUIT":
+            return False
+        COMMANDS[name](ctx, rest)
+    except ForcetraceError as error:
+        print(f"error: {_one_line(error)}")
+    except KeyboardInterrupt:
+        print("\ninterrupted (Ctrl-C); Ctrl-X aborts a running command and parks the arm safely")
+    except Exception as error:  # a defect, but the session and the arm must survive it
+        print(f"error: unexpected {type(error).__name__}: {_one_line(error)}")
+    return True
+
+
+def _one_line(error: BaseException) -> str:
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def _exit_on_signal(number: int, frame: object) -> None:
+    raise SystemExit(128 + number)
+
+
+def _enable_line_editing() -> None:
+    """Arrow keys and history at the prompt when the input is a terminal."""
+    if sys.stdin.isatty():
+        try:
+            import readline  # noqa: F401  (importing it makes input() use it)
+        except ImportError:
+            pass

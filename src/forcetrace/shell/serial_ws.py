@@ -1,0 +1,99 @@
+"""A workstation made of serial devices: the robot and force controllers on their own ports.
+
+It offers what the shell uses of the MuJoCo workstation (``arm``, ``sensor``, ``clock``,
+``table_origin_m``, ``probe_radius_m``, ``nominal_geometry``), so the shell drives either the
+same way. Where the force table and the probe are cannot be read from the devices; they are
+the simulated workstation's, which the emulator fronts.
+"""
+
+from __future__ import annotations
+
+from contextlib import ExitStack
+
+import numpy as np
+
+from forcetrace.errors import UsageError
+from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+
+
+def serial_port(spec: str, option: str) -> str:
+    """The PORT of "serial:PORT" (a device path or a pyserial URL).
+
+    Raises:
+        UsageError: not of that form.
+    """
+    kind, _, port = spec.partition(":")
+    if kind != "serial" or not port:
+        raise UsageError(f"{option} {spec!r}: give sim or serial:PORT (e.g. serial:/dev/ttyUSB0)")
+    return port
+
+
+class SerialWorkstation:
+    """Robot and force controllers over serial ports; a context manager that opens both.
+
+    Args:
+        arm_port: Robot controller's port (device path or pyserial URL).
+        sensor_port: Force controller's port.
+        table_origin_m: Force-table origin in the base frame, shape (2,), in [m].
+        probe_radius_m: Probe tip radius [m].
+        geometry: Nominal geometry (maps angles to controller units).
+    """
+
+    def __init__(self, arm_port: str, sensor_port: str, *, table_origin_m, probe_radius_m: float,
+                 geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None:
+        self.arm_port, self.sensor_port = arm_port, sensor_port
+        self.table_origin_m = np.asarray(table_origin_m, dtype=float)
+        self.probe_radius_m = float(probe_radius_m)
+        self.nominal_geometry = geometry
+        self._stack: ExitStack | None = None
+
+    def __enter__(self) -> SerialWorkstation:
+        """Open both ports.
+
+        Raises:
+            UsageError: a port cannot be opened (the message names it), or no serial drivers.
+        """
+        import serial
+
+        try:
+            self._open()
+        except serial.SerialException as error:
+            raise UsageError(f"cannot open the serial port: {error}") from None
+        return self
+
+    def _open(self) -> None:
+        arm_class, sensor_class = _drivers()
+        with ExitStack() as stack:
+            self.arm = stack.enter_context(arm_class.from_url(self.arm_port,
+                                                              geometry=self.nominal_geometry))
+            self.clock = _clock(self.arm)
+            self.sensor = stack.enter_context(sensor_class.from_url(self.sensor_port,
+                                                                    clock=self.clock))
+            self._stack = stack.pop_all()
+
+    def __exit__(self, *exc_info: object) -> None:
+        if self._stack is not None:
+            self._stack.close()
+            self._stack = None
+
+
+def _clock(arm):
+    """The emulator's workstation clock (TM) if the controller has one, else wall-clock time."""
+    from forcetrace.errors import ProtocolError, SerialTimeout
+    from forcetrace.hardware.serial_sensor import WallClock
+
+    try:
+        arm.workstation_time()
+    except (ProtocolError, SerialTimeout):
+        return WallClock()
+    return arm.clock()
+
+
+def _drivers():
+    """SerialArm and SerialForceSensor, or a one-line UsageError if they are not installed."""
+    try:
+        from forcetrace.hardware.serial_arm import SerialArm
+        from forcetrace.hardware.serial_sensor import SerialForceSensor
+    except ImportError as error:
+        raise UsageError(f"serial drivers not available ({error})") from None
+    return SerialArm, SerialForceSensor

@@ -1,0 +1,57 @@
+"""Long joint moves broken into short set points: the host-side stand-in for the trajectory
+generator the controller lacks (paper, MOVE: "no guarantee as to the path").
+
+The controller drives each joint as a step; a long step saturates the drives and can sweep the
+tip into the table or jam the arm. `SteppedArm` sends any move whose largest joint change
+exceeds `max_step_rad` as a straight line in joint space of equal short steps. Tracing moves
+(fractions of a millimetre) pass through unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from forcetrace.hardware.interfaces import Arm
+
+MAX_STEP_RAD = float(np.radians(5.0))
+"""Largest change of any joint in one set point [rad]; 10 deg steps still jam the simulated
+arm on a 70 mm drop at the tracing start, 5 deg do not."""
+
+
+class SteppedArm(Arm):
+    """An `Arm` that subdivides long moves of another arm.
+
+    Args:
+        arm: The arm that receives the set points.
+        max_step_rad: Largest change of any joint per set point [rad].
+    """
+
+    def __init__(self, arm: Arm, *, max_step_rad: float = MAX_STEP_RAD) -> None:
+        self.inner, self.max_step_rad = arm, float(max_step_rad)
+
+    def move(self, q: np.ndarray) -> None:
+        """Move to q (5,) [rad] through equal joint-space steps of at most max_step_rad."""
+        q = np.asarray(q, dtype=float)
+        q_now = self.inner.joints()
+        steps = max(1, int(np.ceil(np.max(np.abs(q - q_now)) / self.max_step_rad)))
+        for fraction in np.arange(1, steps + 1) / steps:
+            self.inner.move(q_now + fraction * (q - q_now))
+
+    def joints(self) -> np.ndarray:
+        """The inner arm's joint sensors, (5,) [rad]."""
+        return self.inner.joints()
+
+    def reset(self) -> None:
+        """Clear the inner arm's lock-up."""
+        self.inner.reset()
+
+
+class SteppedWorkstation:
+    """A workstation seen through a `SteppedArm`; every other attribute is the original's."""
+
+    def __init__(self, ws: object, *, max_step_rad: float = MAX_STEP_RAD) -> None:
+        self._ws = ws
+        self.arm = SteppedArm(ws.arm, max_step_rad=max_step_rad)
+
+    def __getattr__(self, name: str):
+        return getattr(self._ws, name)
