@@ -4,8 +4,9 @@ The pty tests spawn `python -m forcetrace.cli shell` on the MuJoCo workstation; 
 tests check the commands' safety rules on the plain reference workstation (tests/fakes.py).
 """
 
+import json
 import os
-import re
+import subprocess
 import sys
 import termios
 from pathlib import Path
@@ -166,6 +167,27 @@ def test_unreadable_library_and_bad_options_are_one_line(tmp_path):
                          encoding="utf-8", timeout=30)
     assert result[1] == 2 and result[0].strip().count("\n") == 0
     assert "sim or serial:PORT" in result[0]
+
+
+def test_the_same_shell_drives_emulated_controllers_over_serial_lines(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    emulator = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", "--shape",
+                                 "square", "--json"], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        ports = json.loads(emulator.stdout.readline())
+        child = spawn_shell("--robot", f"serial:{ports['arm_port']}",
+                            "--sensor", f"serial:{ports['sensor_port']}", "--db", str(tmp_path / "l.db"))
+        child.sendline("FORCE")
+        child.expect_exact("Initialise the force controller (OP, FT)? [y/n] ")
+        child.sendline("y")
+        child.expect(r"counts" + r"\s+-?\d+" * 6)
+        child.expect_exact(PROMPT)
+        run(child, "s", r"at the safe position")
+        assert np.allclose(hand_position(child), PAPER_CONFIG.safe_p_base_m, atol=2e-4)
+        assert quit_shell(child) == 0
+    finally:
+        emulator.terminate()
+        emulator.wait(timeout=30)
 
 
 # --- in process, on the reference workstation ----------------------------------------------------
