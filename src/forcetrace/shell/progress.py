@@ -39,6 +39,8 @@ class TraceProgress:
     def __exit__(self, *exc_info: object) -> None:
         self._live.update(self._text(), refresh=True)
         self._live.__exit__(*exc_info)
+        if not self.console.is_terminal:
+            self.console.print()  # a file or pipe gets the final line only, unterminated
 
     def on_point(self, point: ContourPoint) -> None:
         """Count a recorded point and redraw (at most every REFRESH_S)."""
