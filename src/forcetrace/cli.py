@@ -19,6 +19,7 @@ COMMANDS = (
     "parts",
     "plot",
     "shell",
+    "render",
 )
 """Subcommand modules under forcetrace.commands; each has ``register(subparsers)``."""
 

@@ -46,3 +46,8 @@ class SerialTimeout(ForcetraceError, TimeoutError):
 
 class ArrayError(ForcetraceError, ValueError):
     """An array argument with the wrong shape or dtype (says which shape and dtype are valid)."""
+
+
+class RenderError(ForcetraceError):
+    """A picture, video or viewer could not be made (no OpenGL backend, no display, a file type
+    that cannot be written); the message names the missing system package or the valid choice."""

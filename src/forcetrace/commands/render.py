@@ -1,0 +1,94 @@
+"""`forcetrace render`: an offscreen picture of the simulated workstation.
+
+    forcetrace render [--shape S | --trace ID [--db FILE]] [--profile P] [--seed N]
+                      -o FILE.png [--camera NAME] [--size WxH]
+
+Without --trace: the arm at the SAFE position over the force table with the object on it.
+With --trace: the workstation of that stored trace (its shape, table place, profile, seed and
+probe), the arm posed at the last recorded joint angles, the recorded contour drawn on the
+table and the last contact force as an arrow.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from forcetrace.commands.common import add_db_option, non_negative_int
+
+DEFAULT_SHAPE = "square"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `render` subcommand."""
+    parser = subparsers.add_parser("render", help="draw a picture of the workstation (offscreen)")
+    parser.add_argument("--shape", help=f"a named shape or a .json/.svg outline file (default {DEFAULT_SHAPE})")
+    parser.add_argument("--trace", type=non_negative_int, metavar="TRACE_ID",
+                        help="draw this stored trace (its workstation, contour and last force)")
+    add_db_option(parser)
+    parser.add_argument("--profile", choices=("ideal", "paper"), default=None,
+                        help="workstation profile (default: the trace's, else ideal)")
+    parser.add_argument("--seed", type=non_negative_int, default=None,
+                        help="seed of the parametric errors (default: the trace's, else 0)")
+    parser.add_argument("-o", "--output", required=True, metavar="FILE.png", help="picture to write")
+    parser.add_argument("--camera", default="overview",
+                        help="overview (default), top, side, or a camera named in the model")
+    parser.add_argument("--size", default="640x480", metavar="WxH", help="picture size in pixels")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build the workstation, pose it, draw it, write the picture."""
+    from forcetrace.render.offscreen import parse_size
+
+    size = parse_size(args.size)
+    if args.trace is not None:
+        rgb = _render_trace(args, size)
+    else:
+        rgb = _render_shape(args, size)
+    from forcetrace.render import save_picture
+
+    print(f"wrote {save_picture(rgb, args.output)}", file=sys.stderr)
+    return 0
+
+
+def _render_shape(args: argparse.Namespace, size: tuple[int, int]):
+    import forcetrace.render as render
+    from forcetrace.kinematics import inverse
+    from forcetrace.shapes import load_shape
+    from forcetrace.sim import Workstation
+    from forcetrace.trace import PAPER_CONFIG
+
+    shape = load_shape(args.shape or DEFAULT_SHAPE)
+    with Workstation.from_profile(args.profile or "ideal", shape=shape, seed=args.seed or 0) as ws:
+        render.pose_arm(ws, inverse(PAPER_CONFIG.safe_p_base_m, ws.nominal_geometry))
+        return render.render_workstation(ws, camera=args.camera, size=size)
+
+
+def _render_trace(args: argparse.Namespace, size: tuple[int, int]):
+    import forcetrace.render as render
+    from forcetrace.errors import UsageError
+    from forcetrace.sim import Workstation
+    from forcetrace.store import Library
+
+    if args.shape:
+        raise UsageError("give --shape or --trace, not both (a trace knows its shape)")
+    with Library.open(args.db, readonly=True) as library:
+        record, contour = library.trace(args.trace), library.contour(args.trace)
+    probe = (record.parameters or {}).get("probe")
+    with Workstation.from_profile(args.profile or record.profile, shape=_recorded_shape(record),
+                                  seed=args.seed if args.seed is not None else (record.seed or 0),
+                                  probe=probe, table_origin_m=record.table_origin_m) as ws:
+        if len(contour):
+            render.pose_arm(ws, contour.q_rad[-1])
+        overlay = render.contour_overlay(contour.p_base_m, contour.f_base_n)
+        return render.render_workstation(ws, camera=args.camera, size=size, overlay=overlay)
+
+
+def _recorded_shape(record):
+    """The traced object as stored with the trace (its true outline, default height)."""
+    from pathlib import Path
+
+    from forcetrace.shapes import shape_from_outline
+
+    return shape_from_outline(Path(record.shape).stem or "shape", record.outline_table_m)

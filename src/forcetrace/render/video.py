@@ -1,0 +1,156 @@
+"""A video of a trace as it runs: one frame per recorded point (or per k-th point).
+
+GIF is written with Pillow; MP4 with imageio and its ffmpeg plugin (the ``imageio-ffmpeg``
+package, which ships the ffmpeg program), streamed frame by frame.
+
+Frames: with ``every = k`` a frame is taken at points 0, k, 2k, ... and, on `close`, at the
+last point if it was not one of those; so n points give ceil(n / k) frames, plus one when
+(n - 1) is not a multiple of k. Each frame shows the arm as it is at that moment, the contour
+recorded so far and the force of the newest point as an arrow.
+
+Example (the wiring into the tracer)::
+
+    with VideoRecorder(ws, "trace.gif", fps=15) as video:
+        run_trace(..., on_point=video.on_point)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from forcetrace.contour import ContourPoint
+from forcetrace.errors import RenderError
+from forcetrace.render.cameras import DEFAULT_CAMERA
+from forcetrace.render.picture import WorkstationCamera, contour_overlay
+
+VIDEO_SUFFIXES = (".gif", ".mp4")
+"""File types VideoRecorder writes."""
+
+DEFAULT_VIDEO_SIZE = (480, 360)
+"""Default frame size (width, height) [pixels]."""
+
+
+class VideoRecorder:
+    """Records frames of a running trace and writes the video on close (a context manager).
+
+    Args:
+        ws: An open Workstation.
+        path: Output file, ending in .gif or .mp4.
+        fps: Frames per second of the video [1/s].
+        size: Frame (width, height) [pixels]; MP4 wants both multiples of 16.
+        camera: A camera name ("overview", "top", ...).
+        every: Take a frame at every `every`-th recorded point (>= 1).
+        backend: OpenGL backend; default chosen from the environment.
+
+    Raises:
+        RenderError: Unknown file type, MP4 without imageio-ffmpeg, or every < 1.
+    """
+
+    def __init__(self, ws, path: str | Path, *, fps: float = 15.0,
+                 size: tuple[int, int] = DEFAULT_VIDEO_SIZE, camera: str = DEFAULT_CAMERA,
+                 every: int = 1, backend: str | None = None):
+        self.path = Path(path)
+        check_video_path(self.path)
+        if int(every) < 1 or fps <= 0:
+            raise RenderError(f"every={every} and fps={fps}: give every >= 1 and fps > 0")
+        self.ws, self.fps, self.every, self.size = ws, float(fps), int(every), size
+        self._camera = WorkstationCamera(ws, camera=camera, size=size, backend=backend)
+        self._p: list[np.ndarray] = []
+        self._f: list[np.ndarray] = []
+        self._last_framed = -1
+        self._sink = None
+        self.frames = 0
+
+    def __enter__(self) -> VideoRecorder:
+        self._camera.__enter__()
+        self._sink = _GifSink(self.fps) if self.path.suffix.lower() == ".gif" else _Mp4Sink(self.path, self.fps)
+        return self
+
+    def __exit__(self, exc_type, *exc_info: object) -> None:
+        self.close()
+
+    def on_point(self, point: ContourPoint) -> None:
+        """Note one recorded point; grab a frame if it is an `every`-th one (the tracer's hook)."""
+        self._p.append(np.asarray(point.p_base_m, dtype=float))
+        self._f.append(np.asarray(point.f_base_n, dtype=float))
+        if (len(self._p) - 1) % self.every == 0:
+            self._grab()
+
+    def close(self) -> Path | None:
+        """Frame the last point if needed, write the file, free the GL context.
+
+        Returns:
+            The file written, or None when no point was recorded (then nothing is written).
+        """
+        if self._sink is None:
+            return None
+        if self._p and self._last_framed != len(self._p) - 1:
+            self._grab()
+        sink, self._sink = self._sink, None
+        self._camera.__exit__(None, None, None)
+        return sink.finish(self.path) if self.frames else sink.discard()
+
+    def _grab(self) -> None:
+        self._sink.add(self._camera.picture(contour_overlay(np.array(self._p), np.array(self._f))))
+        self._last_framed = len(self._p) - 1
+        self.frames += 1
+
+
+def check_video_path(path: Path) -> None:
+    """Raise RenderError unless `path` ends in .gif, or in .mp4 with imageio-ffmpeg installed."""
+    suffix = path.suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise RenderError(f"cannot write a video to {path.name!r}; use a name ending in "
+                          f"{' or '.join(VIDEO_SUFFIXES)}")
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401  (the ffmpeg program imageio writes MP4 with)
+        except ImportError:
+            raise RenderError("MP4 needs the Python package imageio-ffmpeg "
+                              "(pip install imageio-ffmpeg); or write a .gif") from None
+
+
+class _GifSink:
+    """Palette frames kept in memory (one byte per pixel), written by Pillow at the end."""
+
+    def __init__(self, fps: float):
+        self.duration_ms = max(20, round(1000.0 / fps))
+        self.images = []
+
+    def add(self, rgb: np.ndarray) -> None:
+        from PIL import Image
+
+        self.images.append(Image.fromarray(rgb).quantize(colors=128, dither=Image.Dither.NONE))
+
+    def finish(self, path: Path) -> Path:
+        first, *rest = self.images
+        first.save(path, save_all=True, append_images=rest, duration=self.duration_ms, loop=0,
+                   optimize=True)
+        return path
+
+    def discard(self) -> None:
+        self.images.clear()
+
+
+class _Mp4Sink:
+    """Frames streamed to ffmpeg through imageio (H.264, yuv420p: plays everywhere)."""
+
+    def __init__(self, path: Path, fps: float):
+        import imageio.v2 as imageio
+
+        self.path = path
+        self.writer = imageio.get_writer(path, format="FFMPEG", mode="I", fps=fps, codec="libx264",
+                                         pixelformat="yuv420p", macro_block_size=16)
+
+    def add(self, rgb: np.ndarray) -> None:
+        self.writer.append_data(rgb)
+
+    def finish(self, path: Path) -> Path:
+        self.writer.close()
+        return path
+
+    def discard(self) -> None:
+        self.writer.close()
+        self.path.unlink(missing_ok=True)
