@@ -8,6 +8,9 @@ hinges on one body with the same axis: ``<name>_motor`` (the motor, rotor inerti
 sum. With the ``<name>_motor`` angles at the paper's equation angles theta1..theta5 and no load,
 the probe ball's centre (site ``probe_tip``) is at `forcetrace.kinematics.forward` of them.
 
+MuJoCo's "discrete" integrator treats the joint springs implicitly (stable at 1 ms), friction
+uses the elliptic cone with noslip iterations (see `Profile` for why).
+
 Only the probe ball collides (contype 1) and only the table plate and the object pieces accept it
 (conaffinity 1): a handful of contacts per step at most.
 
@@ -95,14 +98,15 @@ def mjcf(profile: Profile, geometry: ArmGeometry, pieces: list[np.ndarray], *, h
     assets = "\n".join(_piece_mesh(i, p, height_m) for i, p in enumerate(pieces) if not _is_box(p))
     return f"""<mujoco model="{name}">
   <compiler angle="radian" autolimits="true" fusestatic="false"/>
-  <option timestep="{profile.timestep_s!r}" integrator="discrete" cone="elliptic"/>
+  <option timestep="{profile.timestep_s!r}" integrator="discrete" cone="elliptic"
+          noslip_iterations="{profile.noslip_iterations}"/>
   <visual><global offwidth="1280" offheight="960"/></visual>
   <default>
     <geom contype="0" conaffinity="0" rgba="0.75 0.75 0.8 1"/>
     <default class="contact">
       <geom contype="0" conaffinity="1" condim="3" friction="{_v(profile.friction, 0.005, 0.0001)}"
             solref="{_v(profile.contact_timeconst_s, 1.0)}"
-            solimp="{_v(profile.contact_impedance, profile.contact_impedance, 0.001)}"/>
+            solimp="{_v(*profile.contact_solimp)}"/>
     </default>
   </default>
   <asset>

@@ -33,8 +33,9 @@ class Profile:
 
     Attributes:
         name: Profile name.
-        timestep_s: Physics step [s]. 1 ms with the implicitfast integrator is stable for the
-            stiffest mode (probe slide 20 N/mm on 20 g: 1000 rad/s) and fast.
+        timestep_s: Physics step [s]. 1 ms with MuJoCo's "discrete" integrator (joint springs
+            and dampers implicit: M + hD + h^2 K), stable for the stiff drive trains on light
+            links and for the probe slide (20 N/mm on 20 g: 1000 rad/s).
         control_period_s: The joint controller's update period [s] (integral action, settle
             checks); 5 ms = 200 Hz, typical of a 1980s microprocessor servo.
         link_mass_kg: Turret, upper arm, forearm, wrist, tool [kg]: a small table-top arm
@@ -59,8 +60,9 @@ class Profile:
             axis); its limit is roll_torque_limit_nm.
         roll_torque_limit_nm: Torque limit of the wrist roll motor [N m].
         drive_stiffness_nm_per_rad: Torsional stiffness of each drive train between motor and
-            link (gear and shaft wind-up) [N m/rad]. Paper: tip stiffness about 31 N/mm
-            radially and 89 N/mm tangentially (k_waist / R^2) at the reference pose.
+            link (gear and shaft wind-up) [N m/rad]. Ideal: tip about 195 N/mm radially; paper
+            (a fifth): about 39 N/mm radially and 111 N/mm tangentially (k_waist / R^2) at the
+            reference pose; the wrist roll's only turns the probe about its own axis.
         drive_damping_nms_per_rad: Structural damping of each drive train [N m s/rad].
         backlash_rad: Free play between motor and link per joint [rad]; 0 = none (default).
         probe: "compliant" or "stiff" (PROBE_KINDS).
@@ -72,8 +74,16 @@ class Profile:
         friction: Coulomb friction between ball and object (polished steel ball on acrylic,
             lubricated).
         contact_timeconst_s: MuJoCo contact solref time constant [s] (twice the time step).
-        contact_impedance: MuJoCo contact solimp impedance (0.99: a hard contact; penetration
-            under 0.02 mm at 15 oz).
+        contact_solimp: MuJoCo contact solimp (dmin, dmax, width [m]): the impedance rises
+            from 0.9 at first touch to 0.995 at 0.05 mm. The soft start puts the resting
+            penetration at about 0.015 mm at 12 oz (under 0.02 mm at 15 oz) instead of about
+            1 um, so the few-micrometre drift of a sliding ball does not open the contact for
+            a step (during which the 20 N/mm probe spring would fling the 20 g ball 0.05 mm
+            into the wall). The contact adds about 5 % to the compliant probe's compliance.
+        noslip_iterations: MuJoCo noslip post-solver iterations. Soft friction lets a ball
+            that starts to slide creep off the wall along the normal (MuJoCo's soft contact
+            model); leaving the l-notch's inner corner, that opened the contact and the ball
+            fell 0.06 mm into the other wall. Five noslip iterations suppress the creep.
         plate_mass_kg: The force table's top plate with its fixture [kg]: its weight is the
             sensor bias, with the object's.
         plate_half_size_m: Half sizes of the table plate (x, y, z) [m].
@@ -113,11 +123,11 @@ class Profile:
     servo_kp_nm_per_rad: tuple[float, ...] = (1500.0, 1500.0, 800.0, 300.0, 150.0)
     servo_kv_nms_per_rad: tuple[float, ...] = (12.0, 12.0, 6.0, 1.5, 0.8)
     servo_integral_time_s: float = 0.04
-    back_emf_nms_per_rad: tuple[float, ...] = (6.0, 3.5, 8.0, 3.0, 1.0)
+    back_emf_nms_per_rad: tuple[float, ...] = (6.0, 3.5, 8.0, 6.0, 1.0)
     jam_force_n: float = 30.0 * NEWTONS_PER_OZF
     jam_margin: tuple[float, ...] = (1.0, 1.0, 1.5, 1.5, 0.0)
     roll_torque_limit_nm: float = 0.5
-    drive_stiffness_nm_per_rad: tuple[float, ...] = (40000.0, 40000.0, 25000.0, 10000.0, 10000.0)
+    drive_stiffness_nm_per_rad: tuple[float, ...] = (50000.0, 50000.0, 31000.0, 12500.0, 12500.0)
     drive_damping_nms_per_rad: tuple[float, ...] = (20.0, 20.0, 10.0, 3.0, 2.0)
     backlash_rad: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
     probe: str = "compliant"
@@ -126,7 +136,8 @@ class Profile:
     probe_damping_ns_per_m: float = 30.0
     friction: float = 0.1
     contact_timeconst_s: float = 0.002
-    contact_impedance: float = 0.99
+    contact_solimp: tuple[float, float, float] = (0.9, 0.995, 5e-5)
+    noslip_iterations: int = 5
     plate_mass_kg: float = 0.6
     plate_half_size_m: tuple[float, float, float] = (0.1, 0.1, 0.005)
     object_density_kg_m3: float = 1190.0
@@ -171,7 +182,7 @@ IDEAL = Profile()
 PAPER = replace(
     IDEAL,
     name="paper",
-    # The paper's arm: five times more compliant drives than ideal (tip about 31 N/mm radially).
+    # The paper's arm: five times more compliant drives than ideal (tip about 39 N/mm radially).
     drive_stiffness_nm_per_rad=tuple(k / 5.0 for k in IDEAL.drive_stiffness_nm_per_rad),
     drive_damping_nms_per_rad=tuple(c / 2.2 for c in IDEAL.drive_damping_nms_per_rad),
     force_noise_n=0.25 * NEWTONS_PER_OZF,

@@ -41,6 +41,30 @@ def point_q(ws, p_base_m: ArrayLike) -> np.ndarray:
     return inverse(np.asarray([p_base_m], dtype=float), ws.nominal_geometry)[0]
 
 
+SAFE_Z_M = 0.08
+"""Height [m] at which the probe clears every object (prisms are 0.04 m tall)."""
+
+
+def go_near(ws, p_base_m: ArrayLike, outward: ArrayLike, *, clearance_m: float = 0.02,
+            step_m: float = 0.002, descent_step_m: float = 0.01) -> None:
+    """Bring the probe safely to p_base_m (3,) [m] from outside, along `outward` (3,) reversed.
+
+    Lifts to SAFE_Z_M, moves above a point clearance_m outward of the target, descends by
+    descent_step_m, then closes in by step_m [m]. Step inputs take curved paths (each joint
+    slews on its own): a 70 mm descent in one move strays about 15 mm sideways, a 10 mm step
+    about 4 mm, a 2 mm step under 1 mm.
+    """
+    p = np.asarray(p_base_m, dtype=float)
+    u = np.asarray(outward, dtype=float) / np.linalg.norm(outward)
+    tip = ws.tip_true_base_m()
+    start = p + clearance_m * u
+    lift = [[tip[0], tip[1], SAFE_Z_M]] if tip[2] < SAFE_Z_M else []
+    descent = [[start[0], start[1], z] for z in np.arange(SAFE_Z_M, p[2], -descent_step_m)]
+    closing = [p + s * u for s in np.arange(clearance_m, -1e-12, -step_m)]
+    for waypoint in [*lift, *descent, *closing]:
+        ws.arm.move(point_q(ws, waypoint))
+
+
 def find_contact(ws, start_m: ArrayLike, direction: ArrayLike, *, step_m: float = 5e-5,
                  threshold_n: float = 0.3, max_m: float = 0.02) -> np.ndarray:
     """Step from start_m (3,) along direction (3,) until the force along it exceeds threshold_n.
