@@ -14,19 +14,29 @@ from forcetrace import __version__
 from forcetrace.errors import ForcetraceError
 
 COMMANDS = (
+    "trace",
+    "retrace",
     "workspace",
     "model",
     "parts",
     "plot",
     "shell",
+    "emulate",
     "render",
 )
 """Subcommand modules under forcetrace.commands; each has ``register(subparsers)``."""
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every subcommand registered."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="forcetrace",
         description="Robot contour tracing with force feedback (Purdue TR-EE 87-8) on a "
         "simulated or real workstation.",
