@@ -215,3 +215,42 @@ def test_emulate_prints_its_ports_serves_them_and_ends_cleanly_on_sigterm():
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _emulate_exists(), reason="forcetrace.sim.workstation is not written yet")
+def test_a_trace_over_the_serial_line_gives_the_in_process_contour():
+    """What `forcetrace emulate` serves (same servers, same lock), in threads of this process so
+    both runs use one version of the simulator."""
+    import threading
+
+    from shapely.geometry import LinearRing, Point
+
+    from forcetrace.contour import TraceStatus
+    from forcetrace.hardware.serial_arm import SerialArm
+    from forcetrace.hardware.serial_sensor import SerialForceSensor
+    from forcetrace.runner import prepare_approach, run_trace
+    from forcetrace.shapes import load_shape
+    from forcetrace.sim import Workstation
+
+    shape = load_shape("l-notch")
+    with Workstation.from_profile("paper", shape=shape, seed=5) as ws:
+        outline = shape.placed(ws.table_origin_m)
+        approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
+        options = dict(outline_base=outline, probe_radius_m=ws.probe_radius_m, approach=approach,
+                       geometry=ws.nominal_geometry)
+        direct = run_trace(ws.arm, ws.sensor, ws.clock, **options).result
+    lock = threading.Lock()
+    with Workstation.from_profile("paper", shape=shape, seed=5) as ws, \
+            PseudoTerminal() as arm_pty, PseudoTerminal() as sensor_pty, \
+            ArmControllerServer(ws.arm, ws.nominal_geometry, clock=ws.clock, device_lock=lock).serving(
+                arm_pty.master_fd), \
+            ForceControllerServer(ws.sensor, device_lock=lock).serving(sensor_pty.master_fd), \
+            SerialArm.from_url(arm_pty.port) as arm, \
+            SerialForceSensor.from_url(sensor_pty.port, clock=arm.clock()) as sensor:
+        served = run_trace(arm, sensor, arm.clock(), **options).result
+    assert direct.contour.status is TraceStatus.COMPLETE and served.contour.status is TraceStatus.COMPLETE
+    ring = LinearRing(direct.contour.p_base_m[:, :2])
+    distances = [ring.distance(Point(p)) for p in served.contour.p_base_m[:, :2]]
+    assert np.sqrt(np.mean(np.square(distances))) < 1e-4  # rms within 0.1 mm (the issue's bound)
+    assert served.sim_time_s == pytest.approx(direct.sim_time_s, rel=0.01)

@@ -335,3 +335,20 @@ def test_a_trace_over_the_serial_drivers_matches_the_in_process_trace():
     assert np.sqrt(np.mean(np.square(distances))) < 1e-4  # rms within 0.1 mm
     assert abs(len(result.contour) - len(expected.contour)) <= 0.05 * len(expected.contour)
     assert result.sim_time_s == pytest.approx(expected.sim_time_s, rel=0.05)
+
+
+def test_a_jam_over_the_serial_line_stops_the_trace_within_the_move_timeout():
+    ws = FakeWorkstation(SQUARE, f_jam_max_n=1.5)  # jams as soon as it touches
+    with PseudoTerminal() as arm_pty, PseudoTerminal() as sensor_pty, \
+            ArmControllerServer(ws.arm, clock=ws.clock).serving(arm_pty.master_fd), \
+            ForceControllerServer(ws.sensor).serving(sensor_pty.master_fd), \
+            SerialArm.from_url(arm_pty.port, move_timeout_s=0.5) as serial_arm, \
+            SerialForceSensor.from_url(sensor_pty.port, clock=serial_arm.clock()) as serial_sensor:
+        start = time.monotonic()
+        result = trace(serial_arm, serial_sensor, serial_arm.clock(), start_xy_m=(0.264, 0.001),
+                       approach_dir_xy=(1, 0))
+        elapsed_s = time.monotonic() - start
+        assert serial_arm.status() == "LOCKED"
+    assert result.contour.status is TraceStatus.FAILED
+    assert result.events["jam"] == 1 and "locked" in result.message
+    assert elapsed_s < 0.5 + 1.0  # one move timeout, plus the trace's own fast moves
