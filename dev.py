@@ -48,7 +48,8 @@ def run(argv: list[str]) -> int:
     ensure_venv()
     (ROOT / "out").mkdir(exist_ok=True)
     if argv[0] == "demo":
-        cmd = [str(BIN / "forcetrace"), "workspace", "-o", str(ROOT / "out" / "workspace.png")]
+        cmd = [str(BIN / "forcetrace"), "trace", "--shape", "l-notch", "--profile", "paper",
+               "--db", str(ROOT / "out" / "forcetrace.db"), "--plot", str(ROOT / "out" / "trace.png")]
     else:
         cmd = [str(BIN / "python"), "-m", "pytest", "-n", "2", "-q", str(ROOT / "tests")]
     return subprocess.run(cmd + argv[1:], cwd=ROOT).returncode
