@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcetrace.kinematics import forward, inverse
+from forcetrace.kinematics import inverse
 
 
 @dataclass(frozen=True)
@@ -21,7 +21,7 @@ class Push:
 
     Attributes:
         commanded_m: Commanded ball position along the push direction, (n,) [m] (the quantised
-            controller set point through the nominal forward kinematics).
+            controller set point through the nominal kinematics, tool tilt included).
         force_n: Force on the object along the direction, (n,) [N].
         deflection_m: Commanded minus true ball position along the direction, (n,) [m].
     """
@@ -34,6 +34,20 @@ class Push:
         """Slope of force over commanded position [N/m], over the samples in contact."""
         inside = self.force_n > min_force_n
         return float(np.polyfit(self.commanded_m[inside], self.force_n[inside], 1)[0])
+
+
+def tool_tip_m(q: ArrayLike, geometry) -> np.ndarray:
+    """Tip position (3,) [m] for joint angles q (5,) [rad] WITHOUT assuming the tracing pose.
+
+    Eqs 11-14 with the tool tilted by theta234 (a quantised set point leaves it up to a unit or
+    two off vertical, 0.03 mm at the tip with l5 = 0.12 m); the roll does not move the tip.
+    """
+    t1, t2, t23 = q[0], q[1], q[1] + q[2]
+    t234 = t23 + q[3]
+    g = geometry
+    radius = g.l2 * np.cos(t2) + g.l3 * np.cos(t23) + g.l4 * np.cos(t234) + g.l5 * np.sin(t234)
+    height = g.l1 + g.l2 * np.sin(t2) + g.l3 * np.sin(t23) + g.l4 * np.sin(t234) - g.l5 * np.cos(t234)
+    return np.array([radius * np.cos(t1), radius * np.sin(t1), height])
 
 
 def point_q(ws, p_base_m: ArrayLike) -> np.ndarray:
@@ -88,8 +102,8 @@ def push(ws, contact_m: ArrayLike, direction: ArrayLike, distances_m: ArrayLike)
     for d in np.asarray(distances_m, dtype=float):
         q = point_q(ws, np.asarray(contact_m, dtype=float) + d * u)
         ws.arm.move(q)
-        commanded = forward(ws.nominal_geometry.from_controller(ws.nominal_geometry.to_controller(q)),
-                            ws.nominal_geometry)
+        sent = ws.nominal_geometry.from_controller(ws.nominal_geometry.to_controller(q))
+        commanded = tool_tip_m(sent, ws.nominal_geometry)
         rows.append((commanded @ u, _force_along(ws, u), (commanded - ws.tip_true_base_m()) @ u))
     return Push(*(np.array(column) for column in zip(*rows)))
 
