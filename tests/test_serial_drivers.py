@@ -13,6 +13,8 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from shapely.geometry import LinearRing, Point, box
 
 from fakes import FakeWorkstation
@@ -352,3 +354,32 @@ def test_a_jam_over_the_serial_line_stops_the_trace_within_the_move_timeout():
     assert result.contour.status is TraceStatus.FAILED
     assert result.events["jam"] == 1 and "locked" in result.message
     assert elapsed_s < 0.5 + 1.0  # one move timeout, plus the trace's own fast moves
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.binary(max_size=120))
+def test_any_bytes_from_the_controller_end_in_a_reply_or_a_clear_error_within_the_timeout(reply):
+    stack, serial_arm, _ = scripted([reply], SerialArm, timeout_s=0.1)
+    with stack:
+        start = time.monotonic()
+        try:
+            serial_arm.joints()
+        except (ProtocolError, ControllerLocked, Unreachable):
+            pass
+        assert time.monotonic() - start < 0.1 + 0.3
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.binary(max_size=80), min_size=2, max_size=2))
+def test_any_bytes_from_the_force_controller_end_in_a_frame_or_a_clear_error(replies):
+    script = [b"OK\r\n", b"OK\r\n", *replies]
+    stack, sensor, _ = scripted(script, SerialForceSensor, timeout_s=0.1, retries=1)
+    with stack:
+        sensor.initialise()
+        start = time.monotonic()
+        try:
+            reading = sensor.read()
+            assert reading.counts.shape == (6,)
+        except (SerialTimeout, ProtocolError, SensorNotInitialised):
+            pass
+        assert time.monotonic() - start < 2 * 0.1 + 0.3
