@@ -116,3 +116,19 @@ def test_model_command_writes_a_file_mujoco_opens_with_five_hinges_and_a_force_s
     sensor_types = {int(model.sensor(i).type[0]) for i in range(model.nsensor)}
     assert mujoco.mjtSensor.mjSENS_FORCE in sensor_types and mujoco.mjtSensor.mjSENS_TORQUE in sensor_types
     assert model.sensor("table_force").objtype[0] == mujoco.mjtObj.mjOBJ_SITE
+
+
+def test_backlash_makes_the_tip_depend_on_the_side_it_came_from():
+    from dataclasses import replace
+
+    play = replace(Profile.named("ideal"), backlash_rad=(0.0, 0.001, 0.001, 0.0, 0.0))
+    with Workstation.from_profile(play, shape=SQUARE) as ws:
+        target = _inv([0.30, -0.12, 0.08], ws.nominal_geometry)
+        ends = []
+        for side in (-0.02, 0.02):
+            ws.arm.move(_inv([0.30 + side, -0.12, 0.08 + side], ws.nominal_geometry))
+            ws.arm.move(target)
+            ends.append(ws.tip_true_base_m())
+        assert np.linalg.norm(ends[0] - ends[1]) > 2e-4  # 0.001 rad of play on two joints: ~0.8 mm
+    with Workstation.from_profile("ideal", shape=SQUARE) as ws:
+        assert "_play" not in ws.mjcf()  # off by default

@@ -51,3 +51,7 @@ class ArrayError(ForcetraceError, ValueError):
 class RenderError(ForcetraceError):
     """A picture, video or viewer could not be made (no OpenGL backend, no display, a file type
     that cannot be written); the message names the missing system package or the valid choice."""
+
+
+class SimulationError(ForcetraceError):
+    """The physics simulation became numerically unstable (MuJoCo reported a bad acceleration)."""

@@ -143,7 +143,11 @@ def _joint_pair(i: int, profile: Profile) -> str:
     )
     play = profile.backlash_rad[i]
     if play > 0.0:
-        text += (f'<joint name="{name}_play" type="hinge" axis="{axis}" damping="0.05" '
+        # Free play: the link floats within +-play/2, held by gear friction when unloaded; the
+        # output gear's own inertia keeps the three same-axis hinges' mass matrix regular.
+        text += (f'<joint name="{name}_play" type="hinge" axis="{axis}" '
+                 f'armature="{0.1 * profile.armature_kg_m2[i]!r}" '
+                 f'damping="{profile.drive_damping_nms_per_rad[i]!r}" frictionloss="0.05" '
                  f'range="{_v(-play / 2, play / 2)}"/>\n')
     return text + (
         f'<joint name="{name}" type="hinge" axis="{axis}" '

@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from forcetrace.errors import SimulationError
 from forcetrace.sim.model import ARM_JOINTS, MOTOR_JOINTS, PROBE_SLIDES
 
 
@@ -53,6 +54,10 @@ class Plant:
         """Hold the servo set points ctrl_rad (5,) [rad] for n_steps physics steps."""
         self.data.ctrl[self.actuators] = ctrl_rad
         mujoco.mj_step(self.model, self.data, n_steps)
+        if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            raise SimulationError(
+                f"the MuJoCo simulation went unstable at t = {self.time_s:.3f} s (bad acceleration); "
+                "the profile's stiffness, masses or time step do not fit together")
 
     def at_rest(self, speed_rad_s: float, speed_m_s: float) -> bool:
         """True if every hinge is slower than speed_rad_s and every probe slide than speed_m_s."""
