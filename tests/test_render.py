@@ -121,6 +121,23 @@ def test_bad_sizes_and_file_types_are_refused(tmp_path):
         save_picture(np.zeros((4, 4, 3), np.uint8), tmp_path / "x.bmp")
 
 
+def test_a_long_contour_is_thinned_to_the_segment_budget_keeping_both_ends():
+    import mujoco
+
+    from forcetrace.render.scene import CONTOUR_MAX_SEGMENTS, add_polyline
+
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    scene = mujoco.MjvScene(model, maxgeom=1000)
+    t = np.linspace(0.0, 2.0 * np.pi, 999)
+    ring = np.column_stack([0.3 + 0.03 * np.cos(t), 0.03 * np.sin(t), np.full_like(t, 0.02)])
+    add_polyline(scene, ring)
+    assert CONTOUR_MAX_SEGMENTS // 2 < scene.ngeom <= CONTOUR_MAX_SEGMENTS
+    ends = [np.asarray(scene.geoms[i].pos) for i in (0, scene.ngeom - 1)]
+    # a capsule sits at its segment's midpoint: the first is next to ring[0], the last to ring[-1]
+    step_m = 2 * np.pi * 0.03 / CONTOUR_MAX_SEGMENTS
+    assert np.linalg.norm(ends[0] - ring[0]) < step_m and np.linalg.norm(ends[1] - ring[-1]) < step_m
+
+
 # --- pictures -------------------------------------------------------------------------------
 
 

@@ -8,6 +8,7 @@ force table, so that they frame the object wherever the table stands:
 * ``top``: straight down on the force table, the arm see-through; base +x points up in the
   picture, +y left.
 * ``side``: from the robot's right (-y), level with the table, the arm in profile.
+* ``closeup``: the force table, the object, the probe and the forearm, from in front and left.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ PRESETS = {
     "overview": FreeView((-0.13, 0.0, 0.14), 0.95, 145.0, -28.0),
     "top": FreeView((0.0, 0.0, 0.0), 0.34, 0.0, -90.0, transparent_arm=True),
     "side": FreeView((-0.15, 0.0, 0.15), 0.9, 90.0, -8.0),
+    "closeup": FreeView((-0.02, 0.0, 0.02), 0.38, 215.0, -45.0),
 }
 """Free-camera presets by name."""
 

@@ -16,6 +16,11 @@ from forcetrace.render.gl import open_context
 MAX_SIZE = 4096
 """Largest picture side [pixels]."""
 
+SHADOW_SIZE_PX = 1024
+"""Side of the shadow map [pixels]: the workstation model asks for 4096, which costs about
+90 ms a 320x240 frame in Mesa's software renderer against 30 ms at 1024, with shadows
+that look the same at picture sizes (measured with one core busy elsewhere)."""
+
 
 class Offscreen:
     """An offscreen drawing surface for one model (a context manager; opens on enter).
@@ -28,12 +33,14 @@ class Offscreen:
     """
 
     def __init__(self, model: mujoco.MjModel, *, width: int, height: int,
-                 backend: str | None = None, max_geom: int = 20000):
+                 backend: str | None = None, max_geom: int = 20000,
+                 shadow_size_px: int = SHADOW_SIZE_PX):
         check_size(width, height)
         self.model = model
         self.width, self.height = int(width), int(height)
         self.backend = backend
         self.max_geom = max_geom
+        self.shadow_size_px = int(shadow_size_px)
         self.scene: mujoco.MjvScene | None = None
         self.option = mujoco.MjvOption()
         self._context = None
@@ -43,7 +50,12 @@ class Offscreen:
         vis = self.model.vis.global_
         vis.offwidth, vis.offheight = max(vis.offwidth, self.width), max(vis.offheight, self.height)
         self._context = open_context(self.width, self.height, backend=self.backend)
-        self._mjr = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        quality, asked = self.model.vis.quality, self.model.vis.quality.shadowsize
+        quality.shadowsize = self.shadow_size_px  # read once, by MjrContext; then put back
+        try:
+            self._mjr = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        finally:
+            quality.shadowsize = asked
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._mjr)
         self.scene = mujoco.MjvScene(self.model, maxgeom=self.max_geom)
         return self

@@ -21,6 +21,11 @@ FORCE_RGBA = (0.1, 0.8, 0.2, 1.0)
 CONTOUR_RADIUS_M = 0.0012
 """Radius of the contour's capsules [m]."""
 
+CONTOUR_MAX_SEGMENTS = 150
+"""Most capsules one contour is drawn with: each costs about 0.3 ms a frame in Mesa's software
+renderer (shadow pass), and 150 segments of a 300 mm contour are 2 mm each, finer than a pixel
+at picture sizes."""
+
 ARROW_M_PER_N = 0.02
 """Length of the force arrow per newton of force [m/N] (10 oz = 2.78 N gives 56 mm)."""
 
@@ -49,8 +54,9 @@ class Overlay:
 def add_overlay(scene: mujoco.MjvScene, overlay: Overlay) -> int:
     """Append the overlay's geoms to the scene; returns how many were added.
 
-    A contour longer than the scene's free geom slots is drawn through every k-th point, with k
-    the smallest stride that fits (the last point is always kept).
+    A contour of more than CONTOUR_MAX_SEGMENTS segments (or than the scene's free geom slots)
+    is drawn through every k-th point, with k the smallest stride that fits (the last point is
+    always kept).
     """
     before = scene.ngeom
     if overlay.force_at_m is not None and overlay.force_base_n is not None:
@@ -61,7 +67,8 @@ def add_overlay(scene: mujoco.MjvScene, overlay: Overlay) -> int:
 
 
 def add_polyline(scene: mujoco.MjvScene, points_m: np.ndarray, *,
-                 radius_m: float = CONTOUR_RADIUS_M, rgba=CONTOUR_RGBA) -> None:
+                 radius_m: float = CONTOUR_RADIUS_M, rgba=CONTOUR_RGBA,
+                 max_segments: int = CONTOUR_MAX_SEGMENTS) -> None:
     """Append capsules joining consecutive points (a sphere for a single point).
 
     Args:
@@ -69,8 +76,10 @@ def add_polyline(scene: mujoco.MjvScene, points_m: np.ndarray, *,
         points_m: Vertices, shape (n, 3), in [m] in the world (= base) frame.
         radius_m: Capsule radius [m].
         rgba: Colour, four numbers in 0..1.
+        max_segments: Most capsules to draw; a longer polyline is drawn through every k-th point.
     """
-    points = _fit(np.asarray(points_m, dtype=float).reshape(-1, 3), scene.maxgeom - scene.ngeom)
+    slots = min(max_segments, scene.maxgeom - scene.ngeom)
+    points = _fit(np.asarray(points_m, dtype=float).reshape(-1, 3), slots)
     if len(points) == 1:
         _sphere(scene, points[0], radius_m, rgba)
     for start, end in zip(points[:-1], points[1:]):
