@@ -24,12 +24,13 @@ class FakeClock(Clock):
 
 
 class FakeWorkstation:
-    """Probe centre at forward(q); the object pushes back with k_n_per_m * penetration."""
+    """Probe centre at forward(q); a prism of height_m pushes back with k_n_per_m * penetration."""
 
     def __init__(self, outline_base: Polygon, *, probe_radius_m=0.003, k_n_per_m=5000.0,
-                 f_jam_max_n=12.5, move_time_s=0.2):
+                 f_jam_max_n=12.5, move_time_s=0.2, height_m=0.04):
         self.offset = outline_base.buffer(probe_radius_m, quad_segs=64)
         self.k, self.f_jam_max_n, self.move_time_s = k_n_per_m, f_jam_max_n, move_time_s
+        self.height_m = height_m
         self.clock = FakeClock()
         self.arm = _FakeArm(self)
         self.sensor = _FakeSensor(self)
@@ -38,8 +39,9 @@ class FakeWorkstation:
 
     def force_base(self) -> np.ndarray:
         """Force of the probe on the object, (3,) [N] in the base frame."""
-        p = forward(self.q, DEFAULT_GEOMETRY)[:2]
-        if not self.offset.contains(Point(p)):
+        tip = forward(self.q, DEFAULT_GEOMETRY)
+        p = tip[:2]
+        if tip[2] > self.height_m or not self.offset.contains(Point(p)):
             return np.zeros(3)
         nearest = np.array(nearest_points(self.offset.exterior, Point(p))[0].coords[0])
         depth = np.linalg.norm(p - nearest)

@@ -350,7 +350,8 @@ def test_a_jam_over_the_serial_line_stops_the_trace_within_the_move_timeout():
         result = trace(serial_arm, serial_sensor, serial_arm.clock(), start_xy_m=(0.264, 0.001),
                        approach_dir_xy=(1, 0))
         elapsed_s = time.monotonic() - start
-        assert serial_arm.status() == "LOCKED"
+        assert serial_arm.status() == "READY"  # the tracer reset the controller and backed off
+        assert not ws.locked
     assert result.contour.status is TraceStatus.FAILED
     assert result.events["jam"] == 1 and "locked" in result.message
     assert elapsed_s < 0.5 + 1.0  # one move timeout, plus the trace's own fast moves

@@ -102,6 +102,7 @@ def measure(result: TraceResult, *, outline_base: Polygon, probe_radius_m: float
         band_corrections=result.events["band_correction"],
         jams=result.events["jam"],
         max_force_oz=float(newtons_to_ozf(result.max_force_n)),
+        reading_band_fraction=result.readings_in_band / result.readings if result.readings else 0.0,
         sim_time_s=result.sim_time_s,
         wall_time_s=wall_time_s,
     )

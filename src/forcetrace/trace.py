@@ -29,6 +29,7 @@ from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.errors import ControllerLocked, ForcetraceError, Unreachable
 from forcetrace.hardware.interfaces import Arm, Clock, ForceReading, ForceSensor
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward, inverse
+from forcetrace.motion import joint_path, line_path
 from forcetrace.units import ozf_to_newtons
 
 
@@ -56,7 +57,7 @@ class TraceConfig:
     approach_step_m: float = 0.0006
     f_contact_min_n: float = float(ozf_to_newtons(5.0))
     f_jam_n: float = float(ozf_to_newtons(15.0))
-    step_m: float = 0.0005
+    step_m: float = 0.0004
     band_step_m: float = 0.00006
     max_band_corrections: int = 12
     stop_radius_m: float = 0.0015
@@ -86,6 +87,9 @@ class TraceResult:
         max_force_n: Largest |F_xy| of any reading during the trace [N].
         message: Why the trace ended, one line.
         sim_time_s: Workstation time from start to end [s].
+        readings: Force readings taken after first contact.
+        readings_in_band: How many of those were inside the band (eq 71): how well the force
+            is held move by move, before band corrections (a stiff probe chatters, eqs 76-77).
     """
 
     contour: Contour
@@ -94,6 +98,8 @@ class TraceResult:
     max_force_n: float = 0.0
     message: str = ""
     sim_time_s: float = 0.0
+    readings: int = 0
+    readings_in_band: int = 0
 
 
 EventSink = Callable[[str, float, str], None]
@@ -146,6 +152,7 @@ class _Tracer:
         self.should_abort = should_abort or (lambda: False)
         self.result = TraceResult(Contour())
         self.p_xy = np.zeros(2)
+        self.p_last_good: np.ndarray | None = None
 
     # -- primitives -------------------------------------------------------------------------
 
@@ -157,13 +164,32 @@ class _Tracer:
 
     def move_to(self, p_base_m: np.ndarray) -> None:
         """Send the set point p (3,) [m]; a lock-up ends the trace as failed."""
-        q = inverse(p_base_m, self.geometry)
+        self.move_joints(inverse(p_base_m, self.geometry))
+        self.p_last_good = np.asarray(p_base_m, dtype=float)
+
+    def move_joints(self, q: np.ndarray) -> None:
+        """Send joint set points q (5,) [rad]; a lock-up is reset, backed off and ends the trace."""
         self.result.moves += 1
         try:
             self.arm.move(q)
         except ControllerLocked as error:
             self.event("jam", str(error))
+            self.recover_from_jam()
             raise TraceStopped(TraceStatus.FAILED, f"controller locked up (jam): {error}") from error
+
+    def recover_from_jam(self) -> None:
+        """Reset the locked controller and go back to the last set point it reached.
+
+        The paper's controller needed a person here; this leaves the arm unlocked and off the
+        object. If even that fails, the arm is left reset where it stalled.
+        """
+        self.arm.reset()
+        if self.p_last_good is not None:
+            try:
+                self.arm.move(inverse(self.p_last_good, self.geometry))
+                self.result.moves += 1
+            except ControllerLocked:
+                self.arm.reset()
 
     def move_xy(self, p_xy: np.ndarray) -> None:
         """Move the probe centre to p_xy (2,) [m] at the tracing height and remember it."""
@@ -174,7 +200,11 @@ class _Tracer:
         """One reading and its force in the base frame, shape (3,) [N]."""
         reading = self.sensor.read()
         f_base = self.sensor.R_base_sensor @ reading.force
-        self.result.max_force_n = max(self.result.max_force_n, float(np.hypot(*f_base[:2])))
+        magnitude = float(np.hypot(*f_base[:2]))
+        self.result.max_force_n = max(self.result.max_force_n, magnitude)
+        if self.result.events["contact"]:
+            self.result.readings += 1
+            self.result.readings_in_band += self.config.f_band_low_n < magnitude < self.config.f_jam_n
         return reading, f_base
 
     def check_abort(self) -> None:
@@ -184,13 +214,22 @@ class _Tracer:
     # -- phases -----------------------------------------------------------------------------
 
     def initialise(self, start_xy: np.ndarray) -> None:
-        """SAFE position, sensor initialise + bias, then down to the start point (Figure 7)."""
+        """SAFE position, sensor initialise + bias, then down to the start point (Figure 7).
+
+        The long moves go as short steps (`forcetrace.motion`): joint space to SAFE, straight
+        lines over to above the start and down to it.
+        """
         safe = np.asarray(self.config.safe_p_base_m, dtype=float)
-        self.move_to(safe)
+        for q in joint_path(self.arm.joints(), inverse(safe, self.geometry)):
+            self.move_joints(q)
+        self.p_last_good = safe
         self.sensor.initialise()
         self.sensor.bias()
-        self.move_to(np.array([start_xy[0], start_xy[1], safe[2]]))
-        self.move_xy(start_xy)
+        start = np.array([start_xy[0], start_xy[1], self.config.z_m])
+        above = np.array([start_xy[0], start_xy[1], safe[2]])
+        for p in np.vstack([line_path(safe, above), line_path(above, start)]):
+            self.move_to(p)
+        self.p_xy = np.asarray(start_xy, dtype=float)
 
     def approach(self, direction_xy: np.ndarray) -> np.ndarray:
         """Step by approach_step_m until |F_xy| > F_contact_min (eq 70); returns F (3,) [N]."""

@@ -51,8 +51,8 @@ class Profile:
             to zero ("will not accept a new set point until the position error is zero").
         back_emf_nms_per_rad: Motor back-EMF and gear viscous friction on the motor side
             [N m s/rad]; with the torque limit it caps the joint speed (limit / this).
-        jam_force_n: F_jam_max [N]: horizontal tip force at which a motor saturates (30 ozf,
-            twice the paper's F_jam of 15 oz which it chose "considerably less" than this).
+        jam_force_n: F_jam_max [N]: horizontal tip force at which a motor saturates (40 ozf,
+            2.7 times the paper's F_jam of 15 oz which it chose "considerably less" than this).
         jam_margin: Torque limit of each joint as a multiple of jam_force_n times the joint's
             largest lever arm over the tracing workspace (x 0.22-0.38 m at z = 0.02 m). The
             waist and shoulder (margin 1.0) jam first: tangentially at the far edge, radially
@@ -95,13 +95,18 @@ class Profile:
         force_lsb_n: One force count [N]: 0.01 ozf, int16 full scale +-327 ozf.
         torque_lsb_nm: One torque count [N m]: 0.01 ozf in, full scale +-327 ozf in.
         bias_samples: Readings averaged by ForceSensor.bias().
-        sensor_read_s: Time of one force reading over the parallel port [s].
+        sensor_read_s: Time of one force reading [s]: the force controller's output filter
+            settling after the arm has stopped (about 25 ms) plus the parallel-port transfer.
+            A reading taken sooner would still carry the motion's transient.
         length_sigma_m: Standard deviation of the true link lengths about the nominal ones
-            [m] (measured "using a steel ruler").
+            [m] (measured "using a steel ruler": paper 0.2 mm).
         zero_sigma_units: Standard deviation of the true joint zero offsets [controller units]
-            (10 units = 0.1 deg: zeros "inaccurately measured").
+            (paper 3 units = 0.03 deg, about 0.15 mm at the tip: zeros "inaccurately measured").
         gear_sigma_rel: Relative standard deviation of the true gear ratios (units per rad)
-            ("taken for granted from the operator's manual").
+            ("taken for granted from the operator's manual": paper 0.03 %).
+            The paper profile's three sigmas are chosen so that the parametric error (about
+            0.2-0.4 mm at the tip) is of the order of the compliance shrink (about 0.55 mm
+            at 12 oz), as in the paper's plots, where both are visible but neither dominates.
         serial_bytes_per_s: Robot controller serial line throughput [bytes/s] (9600 baud, 10
             bits a byte).
         move_bytes: Bytes of a move command and of its reply (five signed joint set points
@@ -124,7 +129,7 @@ class Profile:
     servo_kv_nms_per_rad: tuple[float, ...] = (12.0, 12.0, 6.0, 1.5, 0.8)
     servo_integral_time_s: float = 0.04
     back_emf_nms_per_rad: tuple[float, ...] = (6.0, 3.5, 8.0, 6.0, 1.0)
-    jam_force_n: float = 30.0 * NEWTONS_PER_OZF
+    jam_force_n: float = 40.0 * NEWTONS_PER_OZF
     jam_margin: tuple[float, ...] = (1.0, 1.0, 1.5, 1.5, 0.0)
     roll_torque_limit_nm: float = 0.5
     drive_stiffness_nm_per_rad: tuple[float, ...] = (50000.0, 50000.0, 31000.0, 12500.0, 12500.0)
@@ -146,7 +151,7 @@ class Profile:
     force_lsb_n: float = 0.01 * NEWTONS_PER_OZF
     torque_lsb_nm: float = 0.01 * NEWTONS_PER_OZF * _INCH_M
     bias_samples: int = 16
-    sensor_read_s: float = 0.002
+    sensor_read_s: float = 0.03
     length_sigma_m: float = 0.0
     zero_sigma_units: float = 0.0
     gear_sigma_rel: float = 0.0
@@ -182,14 +187,22 @@ IDEAL = Profile()
 PAPER = replace(
     IDEAL,
     name="paper",
-    # The paper's arm: five times more compliant drives than ideal (tip about 39 N/mm radially).
-    drive_stiffness_nm_per_rad=tuple(k / 5.0 for k in IDEAL.drive_stiffness_nm_per_rad),
+    # The paper's arm: the shoulder, elbow and wrist-pitch drives, which act along the arm,
+    # six times more compliant than ideal (tip about 31 N/mm radially with a stiff probe); the
+    # waist drive, alone across the arm, only 1.5 times (several hundred N/mm tangentially):
+    # "three joints along the arm ... much more compliance in x than along the y-axis".
+    drive_stiffness_nm_per_rad=(IDEAL.drive_stiffness_nm_per_rad[0] / 1.5,)
+    + tuple(k / 6.0 for k in IDEAL.drive_stiffness_nm_per_rad[1:]),
     drive_damping_nms_per_rad=tuple(c / 2.2 for c in IDEAL.drive_damping_nms_per_rad),
+    # A softer sprung probe (8 N/mm): in series with the arm about 6 N/mm radially, so one
+    # 0.6 mm approach step past first contact stays under 20 oz (eqs 76-77).
+    probe_stiffness_n_per_m=8000.0,
+    probe_damping_ns_per_m=20.0,
     force_noise_n=0.25 * NEWTONS_PER_OZF,
     torque_noise_nm=0.25 * NEWTONS_PER_OZF * _INCH_M,
-    length_sigma_m=0.0005,
-    zero_sigma_units=10.0,
-    gear_sigma_rel=0.001,
+    length_sigma_m=0.0002,
+    zero_sigma_units=3.0,
+    gear_sigma_rel=0.0003,
 )
 
 _NAMED = {"ideal": IDEAL, "paper": PAPER}

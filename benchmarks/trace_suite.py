@@ -1,0 +1,97 @@
+#!/usr/bin/env python3
+"""Trace every named shape (and some unseen random ones) under every profile; print a table.
+
+    python benchmarks/trace_suite.py [--profiles ideal,paper] [--shapes square,circle]
+                                     [--hidden N] [--seed S] [--jobs J] [--json out/suite.json]
+
+Each row is one TRACE on the MuJoCo workstation followed by a RETRACE of its joint angles;
+figures are the runner's metrics (lengths in mm, forces in oz, times in s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+COLUMNS = [
+    ("shape", "shape", "{}"),
+    ("profile", "profile", "{}"),
+    ("closed", "closed", "{}"),
+    ("points", "points", "{}"),
+    ("moves/mm", "moves_per_mm", "{:.2f}"),
+    ("rms mm", "rms_error_mm", "{:.3f}"),
+    ("max mm", "max_error_mm", "{:.3f}"),
+    ("gap mm", "largest_gap_mm", "{:.2f}"),
+    ("dx mm", "x_extent_error_mm", "{:+.2f}"),
+    ("dy mm", "y_extent_error_mm", "{:+.2f}"),
+    ("losses", "contact_losses", "{}"),
+    ("unrec", "unrecovered_losses", "{}"),
+    ("band", "band_fraction", "{:.2f}"),
+    ("Fmax oz", "max_force_oz", "{:.1f}"),
+    ("jams", "jams", "{}"),
+    ("trace s", "sim_time_s", "{:.0f}"),
+    ("retrace/trace", "retrace_ratio", "{:.2f}"),
+    ("wall s", "wall_time_s", "{:.1f}"),
+]
+
+
+def run_one(job: tuple[str, str, int, int | None]) -> dict:
+    """Trace one shape under one profile; returns the metrics row."""
+    from forcetrace.retrace import retrace
+    from forcetrace.runner import prepare_approach, run_trace
+    from forcetrace.shapes import load_shape, random_shape
+    from forcetrace.sim import Workstation
+
+    spec, profile, seed, hidden_seed = job
+    shape = random_shape(np.random.default_rng(hidden_seed)) if hidden_seed is not None else load_shape(spec)
+    with Workstation.from_profile(profile, shape=shape, seed=seed) as ws:
+        outline = shape.placed(ws.table_origin_m)
+        approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
+        outcome = run_trace(ws.arm, ws.sensor, ws.clock, outline_base=outline,
+                            probe_radius_m=ws.probe_radius_m, approach=approach,
+                            geometry=ws.nominal_geometry)
+        replay = retrace(ws.arm, ws.clock, outcome.result.contour)
+    row = {"shape": spec if hidden_seed is None else f"hidden-{hidden_seed}", "profile": profile,
+           "seed": seed, **outcome.metrics}
+    row["retrace_ratio"] = replay.sim_time_s / max(outcome.result.sim_time_s, 1e-9)
+    return row
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """The rows as a GitHub-flavoured markdown table."""
+    lines = ["| " + " | ".join(title for title, _, _ in COLUMNS) + " |",
+             "|" + "---|" * len(COLUMNS)]
+    for row in rows:
+        lines.append("| " + " | ".join(fmt.format(row[key]) for _, key, fmt in COLUMNS) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from forcetrace.shapes import named_shapes
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--profiles", default="ideal,paper")
+    parser.add_argument("--shapes", default=",".join(named_shapes()))
+    parser.add_argument("--hidden", type=int, default=2, help="random unseen shapes per profile")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--json", default="out/trace_suite.json")
+    args = parser.parse_args(argv)
+    jobs = [(s, p, args.seed, None) for p in args.profiles.split(",") for s in args.shapes.split(",")]
+    jobs += [(None, p, args.seed, 1000 + k) for p in args.profiles.split(",") for k in range(args.hidden)]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        rows = list(pool.map(run_one, jobs))
+    print(markdown_table(rows))
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(rows, indent=1))
+    print(f"\nwrote {args.json}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
