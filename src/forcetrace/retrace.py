@@ -40,16 +40,18 @@ def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndar
         arm: The arm.
         clock: Workstation time.
         contour: The recorded contour; its q_rad, shape (n, 5), in [rad] are replayed.
-        approach_q_rad: Joint angles to move to first, untimed (e.g. above the first point, so
-            the arm does not sweep through the object on its way), shape (5,), in [rad].
-        lift_q_rad: Joint angles to move to afterwards (e.g. SAFE), shape (5,), in [rad].
+        approach_q_rad: Set points to go through first, untimed (e.g. short steps to above the
+            first point and down, so the arm does not sweep through the object), shape (5,) or
+            (k, 5), in [rad].
+        lift_q_rad: Set points to go through afterwards (e.g. up and to SAFE), shape (5,) or
+            (m, 5), in [rad].
         should_abort: Polled before each move; True stops the replay.
     """
     if len(contour) == 0:
         raise ForcetraceError("the trace has no recorded points to retrace")
     abort = should_abort or (lambda: False)
-    if approach_q_rad is not None:
-        arm.move(np.asarray(approach_q_rad, dtype=float))
+    for q in _path(approach_q_rad):
+        arm.move(q)
     t0, moves = clock.now(), 0
     for q in contour.q_rad:
         if abort():
@@ -57,6 +59,11 @@ def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndar
         arm.move(q)
         moves += 1
     t_end = clock.now()
-    if lift_q_rad is not None:
-        arm.move(np.asarray(lift_q_rad, dtype=float))
+    for q in _path(lift_q_rad):
+        arm.move(q)
     return RetraceResult(moves, t_end - t0, completed=True)
+
+
+def _path(q_rad: np.ndarray | None) -> np.ndarray:
+    """Set points as rows, shape (k, 5) (none for None)."""
+    return np.zeros((0, 5)) if q_rad is None else np.atleast_2d(np.asarray(q_rad, dtype=float))

@@ -12,6 +12,7 @@ from shapely.geometry import Polygon
 
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.kinematics import ArmGeometry, forward, inverse
+from forcetrace.motion import joint_path, line_path
 from forcetrace.runner import TraceOutcome, prepare_approach, run_trace
 from forcetrace.trace import TraceConfig
 
@@ -68,19 +69,29 @@ def _committing(library, trace_id: int, then: Callable[[ContourPoint], None] | N
     return sink
 
 
-def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry) -> dict:
-    """Joint angles above the first point (approach) and at SAFE (lift-off) for `retrace`.
+def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry,
+                      q_now_rad: np.ndarray) -> dict:
+    """Short-step paths onto the first stored point and off the last one, for `retrace`.
+
+    On: joint-space steps from q_now to above the first point at SAFE's height, then a straight
+    line down to it. Off: a straight line up from the last point, then joint steps to SAFE.
+    (Single long moves curve and can sweep through the object, see `forcetrace.motion`.)
 
     Args:
         contour: The stored contour (at least one point).
-        safe_p_base_m: The SAFE position, shape (3,), in [m] in the base frame; the approach
-            point is above the first contact point at SAFE's height.
+        safe_p_base_m: The SAFE position, shape (3,), in [m] in the base frame.
         geometry: Nominal geometry.
+        q_now_rad: Where the arm is now, shape (5,), in [rad].
 
     Returns:
-        ``{"approach_q_rad": (5,), "lift_q_rad": (5,)}`` in [rad], keyword arguments of `retrace`.
+        ``{"approach_q_rad": (k, 5), "lift_q_rad": (m, 5)}`` in [rad], keyword arguments of
+        `retrace`.
     """
     safe = np.asarray(safe_p_base_m, dtype=float)
-    above_first = forward(contour.q_rad[0], geometry)
-    above_first[2] = safe[2]
-    return {"approach_q_rad": inverse(above_first, geometry), "lift_q_rad": inverse(safe, geometry)}
+    first, last = forward(contour.q_rad[0], geometry), forward(contour.q_rad[-1], geometry)
+    above_first, above_last = (np.array([*p[:2], safe[2]]) for p in (first, last))
+    approach = np.vstack([joint_path(q_now_rad, inverse(above_first, geometry)),
+                          inverse(line_path(above_first, first)[:-1], geometry)])
+    lift_line = inverse(line_path(last, above_last), geometry)
+    lift = np.vstack([lift_line, joint_path(lift_line[-1], inverse(safe, geometry))])
+    return {"approach_q_rad": approach, "lift_q_rad": lift}

@@ -18,6 +18,14 @@ def non_negative_int(text: str) -> int:
     return value
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    value = non_negative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError("give a whole number >= 1")
+    return value
+
+
 def add_db_option(parser: argparse.ArgumentParser) -> None:
     """Add --db FILE (the SQLite part library, default forcetrace.db)."""
     parser.add_argument("--db", default=DEFAULT_DB, metavar="FILE",
@@ -33,3 +41,46 @@ def print_summary(title: str, summary: dict) -> None:
     for key, value in summary.items():
         table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
     Console().print(table)
+
+
+def add_workstation_options(parser: argparse.ArgumentParser) -> None:
+    """Add --robot sim|serial:PORT and --sensor sim|serial:PORT (default: the simulator)."""
+    parser.add_argument("--robot", default="sim", metavar="sim|serial:PORT",
+                        help="the arm: the simulator (default) or a controller on a serial port")
+    parser.add_argument("--sensor", default=None, metavar="sim|serial:PORT",
+                        help="the force controller (default: like --robot)")
+
+
+def open_workstation(args: argparse.Namespace, shape, *, profile: str, seed: int,
+                     probe: str | None = None, table_origin_m=None):
+    """The simulated workstation, or the serial one when --robot/--sensor name ports.
+
+    With serial devices the shape is only the ground truth and the table placement; the object
+    is wherever the hardware (or the emulator) has it. Returns an unopened context manager.
+
+    Raises:
+        UsageError: one of --robot/--sensor is sim and the other serial, or a malformed port.
+    """
+    from forcetrace.errors import UsageError
+
+    sensor = args.sensor if args.sensor is not None else args.robot
+    if args.robot == "sim" and sensor == "sim":
+        from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M, Workstation
+
+        origin = DEFAULT_TABLE_ORIGIN_M if table_origin_m is None else table_origin_m
+        return Workstation.from_profile(profile, shape=shape, seed=seed, probe=probe,
+                                        table_origin_m=origin)
+    if "sim" in (args.robot, sensor):
+        raise UsageError("--robot and --sensor must both be sim or both serial:PORT")
+    return _serial_workstation(args.robot, sensor, profile=profile, table_origin_m=table_origin_m)
+
+
+def _serial_workstation(robot: str, sensor: str, *, profile: str, table_origin_m):
+    from forcetrace.hardware.serial_workstation import SerialWorkstation, serial_port
+    from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M
+    from forcetrace.sim.profile import Profile
+
+    origin = DEFAULT_TABLE_ORIGIN_M if table_origin_m is None else table_origin_m
+    return SerialWorkstation(serial_port(robot, "--robot"), serial_port(sensor, "--sensor"),
+                             table_origin_m=origin,
+                             probe_radius_m=Profile.named(profile).probe_radius_m)

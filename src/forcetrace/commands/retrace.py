@@ -1,4 +1,4 @@
-"""`forcetrace retrace TRACE_ID [--db FILE] [--json]`: replay a stored contour (RETRACE).
+"""`forcetrace retrace TRACE_ID [--robot sim|serial:PORT --sensor serial:PORT] [--db FILE] [--json]`: replay a stored contour (RETRACE).
 
 The workstation is rebuilt as the trace had it (shape, profile, seed, probe), so the simulated
 arm is the same arm; the stored joint angles are replayed without force control.
@@ -10,7 +10,8 @@ import argparse
 import json
 import sys
 
-from forcetrace.commands.common import add_db_option, non_negative_int, print_summary
+from forcetrace.commands.common import (add_db_option, add_workstation_options, non_negative_int,
+                                        open_workstation, print_summary)
 from forcetrace.errors import ForcetraceError
 from forcetrace.retrace import retrace
 from forcetrace.session import retrace_waypoints
@@ -21,6 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `retrace` subcommand."""
     parser = subparsers.add_parser("retrace", help="replay a stored contour (RETRACE)")
     parser.add_argument("trace_id", type=non_negative_int, metavar="TRACE_ID")
+    add_workstation_options(parser)
     add_db_option(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     parser.set_defaults(run=run)
@@ -29,7 +31,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Load the trace, rebuild its workstation, replay, report time and moves."""
     from forcetrace.shapes import shape_from_outline
-    from forcetrace.sim import Workstation
     from forcetrace.store import Library
 
     with Library.open(args.db, readonly=True) as library:
@@ -37,10 +38,12 @@ def run(args: argparse.Namespace) -> int:
     if len(contour) == 0:
         raise ForcetraceError(f"trace {args.trace_id} has no recorded points to retrace")
     shape = shape_from_outline(record.shape, record.outline_table_m)
-    probe = record.parameters.get("probe")
-    with Workstation.from_profile(record.profile, shape=shape, seed=record.seed or 0, probe=probe,
-                                  table_origin_m=record.table_origin_m) as ws:
-        result = retrace(ws.arm, ws.clock, contour, **_approach_and_lift(contour, record, ws))
+    with open_workstation(args, shape, profile=record.profile, seed=record.seed or 0,
+                          probe=record.parameters.get("probe"),
+                          table_origin_m=record.table_origin_m) as ws:
+        safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
+        paths = retrace_waypoints(contour, safe, ws.nominal_geometry, ws.arm.joints())
+        result = retrace(ws.arm, ws.clock, contour, **paths)
     summary = {"trace_id": args.trace_id, "moves": result.moves, "sim_time_s": result.sim_time_s,
                "completed": result.completed, "trace_sim_time_s": record.metrics.get("sim_time_s")}
     if args.json:
@@ -48,9 +51,3 @@ def run(args: argparse.Namespace) -> int:
     else:
         print_summary(f"retrace of trace {args.trace_id}", summary)
     return 0
-
-
-def _approach_and_lift(contour, record, ws) -> dict:
-    """Joint angles above the first point (approach) and the SAFE position (lift-off)."""
-    safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
-    return retrace_waypoints(contour, safe, ws.nominal_geometry)
