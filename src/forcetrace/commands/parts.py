@@ -7,15 +7,9 @@ import json
 from collections import Counter
 from pathlib import Path
 
+from forcetrace.commands.common import add_db_option
 from forcetrace.errors import StoreError, UsageError
 from forcetrace.store import Library, TraceRecord, export_csv, export_svg
-
-DEFAULT_DB = "forcetrace.db"
-
-
-def add_db_option(parser: argparse.ArgumentParser) -> None:
-    """The common ``--db FILE`` option (default forcetrace.db)."""
-    parser.add_argument("--db", default=DEFAULT_DB, help=f"part library file (default {DEFAULT_DB})")
 
 
 def trace_id_argument(parser: argparse.ArgumentParser) -> None:

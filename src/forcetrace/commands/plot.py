@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from forcetrace.commands.parts import add_db_option, open_existing, parse_trace_id, trace_id_argument
+from forcetrace.commands.common import add_db_option
+from forcetrace.commands.parts import open_existing, parse_trace_id, trace_id_argument
 from forcetrace.errors import UsageError
 from forcetrace.plot.kinds import KINDS
 from forcetrace.units import newtons_to_ozf
