@@ -15,17 +15,11 @@ import numpy as np
 
 from forcetrace.errors import ControllerLocked, SensorNotInitialised, Unreachable
 from forcetrace.kinematics import check_limits, forward, inverse
+from forcetrace.motion import LINE_STEP_M, MAX_JOINT_STEP_RAD, joint_path, line_path
 from forcetrace.shell.context import ShellContext
-from forcetrace.shell.stepped import MAX_STEP_RAD
 
 BACK_OFF_M = 0.003
 """How far the probe backs away from the object, against the contact force, on an abort [m]."""
-
-MAX_JOINT_STEP_RAD = MAX_STEP_RAD
-"""Largest change of any joint in one set point of a joint-space travel [rad]."""
-
-LINE_STEP_M = 0.005
-"""Longest set-point spacing along a straight-line (Cartesian) motion [m]."""
 
 Abort = Callable[[], bool]
 
@@ -50,9 +44,7 @@ def travel(ctx: ShellContext, q_target: np.ndarray, *, should_abort: Abort = _ne
     """
     q_target = np.asarray(q_target, dtype=float)
     check_limits(q_target, ctx.geometry)
-    q_now = ctx.ws.arm.joints()
-    steps = max(1, int(np.ceil(np.max(np.abs(q_target - q_now)) / MAX_JOINT_STEP_RAD)))
-    return _follow(ctx, q_now + np.outer(np.arange(1, steps + 1) / steps, q_target - q_now),
+    return _follow(ctx, joint_path(ctx.ws.arm.joints(), q_target, max_step_rad=MAX_JOINT_STEP_RAD),
                    should_abort)
 
 
@@ -62,10 +54,7 @@ def line_to(ctx: ShellContext, p_target: np.ndarray, *, should_abort: Abort = _n
     Returns:
         False if stopped by Ctrl-X. Raises Unreachable, before moving, if any point is.
     """
-    p_target = np.asarray(p_target, dtype=float)
-    p_now = tip_position(ctx)
-    steps = max(1, int(np.ceil(np.linalg.norm(p_target - p_now) / LINE_STEP_M)))
-    path = p_now + np.outer(np.arange(1, steps + 1) / steps, p_target - p_now)
+    path = line_path(tip_position(ctx), p_target, max_step_m=LINE_STEP_M)
     return _follow(ctx, inverse(path, ctx.geometry), should_abort)
 
 

@@ -12,10 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from forcetrace.hardware.interfaces import Arm
-
-MAX_STEP_RAD = float(np.radians(5.0))
-"""Largest change of any joint in one set point [rad]; 10 deg steps still jam the simulated
-arm on a 70 mm drop at the tracing start, 5 deg do not."""
+from forcetrace.motion import MAX_JOINT_STEP_RAD as MAX_STEP_RAD
+from forcetrace.motion import joint_path
 
 
 class SteppedArm(Arm):
@@ -31,11 +29,8 @@ class SteppedArm(Arm):
 
     def move(self, q: np.ndarray) -> None:
         """Move to q (5,) [rad] through equal joint-space steps of at most max_step_rad."""
-        q = np.asarray(q, dtype=float)
-        q_now = self.inner.joints()
-        steps = max(1, int(np.ceil(np.max(np.abs(q - q_now)) / self.max_step_rad)))
-        for fraction in np.arange(1, steps + 1) / steps:
-            self.inner.move(q_now + fraction * (q - q_now))
+        for q_step in joint_path(self.inner.joints(), q, max_step_rad=self.max_step_rad):
+            self.inner.move(q_step)
 
     def joints(self) -> np.ndarray:
         """The inner arm's joint sensors, (5,) [rad]."""
