@@ -30,7 +30,8 @@ def traced(shape_spec, profile, *, probe=None, seed=0, hidden_seed=None, config=
         outcome = run_trace(ws.arm, ws.sensor, ws.clock, outline_base=outline,
                             probe_radius_m=ws.probe_radius_m, approach=approach,
                             config=config, geometry=ws.nominal_geometry)
-        replay = retrace(ws.arm, ws.clock, outcome.result.contour) if len(outcome.result.contour) else None
+        parked = outcome.result.stopped_safely  # lifted clear: a direct replay would be one long move
+        replay = retrace(ws.arm, ws.clock, outcome.result.contour) if len(outcome.result.contour) and not parked else None
     return outcome, replay
 
 
@@ -80,7 +81,8 @@ def test_a_stiff_probe_chatters_or_goes_unstable():
     stiff, _ = traced("circle", "paper", probe="stiff", config=fine)
     assert compliant.metrics["closed"] and compliant.metrics["jams"] == 0
     assert compliant.metrics["band_fraction"] > 0.95
-    unstable = stiff.metrics["jams"] > 0 and not stiff.metrics["closed"]
+    # unstable: it jams, or the force watchdog (forcetrace.safety) stops it before it can
+    unstable = (stiff.metrics["jams"] > 0 or stiff.metrics["stopped_safely"]) and not stiff.metrics["closed"]
     chatters = stiff.metrics["reading_band_fraction"] < 0.5 * compliant.metrics["reading_band_fraction"]
     assert unstable or chatters
     assert stiff.metrics["max_force_oz"] > 1.5 * compliant.metrics["max_force_oz"]

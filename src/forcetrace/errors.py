@@ -55,3 +55,21 @@ class RenderError(ForcetraceError):
 
 class SimulationError(ForcetraceError):
     """The physics simulation became numerically unstable (MuJoCo reported a bad acceleration)."""
+
+
+class SafetyViolation(ForcetraceError):
+    """A set point outside the safety envelope (`forcetrace.safety`), refused before it was sent.
+
+    Attributes:
+        check: Which check refused it ("table clearance", "workspace radius", "joint limit", ...).
+        limit: The limit it broke, as text with units.
+    """
+
+    def __init__(self, check: str, message: str, *, limit: str = ""):
+        super().__init__(f"safety envelope, {check}: {message}" + (f" (limit {limit})" if limit else ""))
+        self.check, self.limit = check, limit
+
+
+class SensorFault(ForcetraceError):
+    """The force sensor keeps failing (frames missing, readings implausible or frozen) after the
+    retries and re-initialisation `forcetrace.safety.ForceMonitor` tries."""

@@ -19,6 +19,7 @@ from forcetrace.errors import Unreachable
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, inverse
 from forcetrace.metrics import contour_metrics
+from forcetrace.safety import Envelope, guarded
 from forcetrace.trace import PAPER_CONFIG, TraceConfig, TraceResult, trace
 from forcetrace.truth import probe_centre_path
 from forcetrace.units import newtons_to_ozf
@@ -101,12 +102,20 @@ def measure(result: TraceResult, *, outline_base: Polygon, probe_radius_m: float
         recoveries=result.events["recovery"],
         band_corrections=result.events["band_correction"],
         jams=result.events["jam"],
+        faults_detected=faults_detected(result),
+        stopped_safely=result.stopped_safely,
         max_force_oz=float(newtons_to_ozf(result.max_force_n)),
         reading_band_fraction=result.readings_in_band / result.readings if result.readings else 0.0,
         sim_time_s=result.sim_time_s,
         wall_time_s=wall_time_s,
     )
     return m
+
+
+def faults_detected(result: TraceResult) -> dict[str, int]:
+    """Counts of the faults the tracer detected, by kind ("dropout", "spike", "stuck", ...)."""
+    return {kind.removeprefix("fault:"): n for kind, n in sorted(result.events.items())
+            if kind.startswith("fault:")}
 
 
 def prepare_approach(outline_base: Polygon, probe_radius_m: float, *,
@@ -123,12 +132,17 @@ def run_trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, outline_base: Poly
               geometry: ArmGeometry = DEFAULT_GEOMETRY,
               on_point: Callable[[ContourPoint], None] | None = None,
               on_event: Callable[[str, float, str], None] | None = None,
-              should_abort: Callable[[], bool] | None = None) -> TraceOutcome:
+              should_abort: Callable[[], bool] | None = None,
+              envelope: Envelope | None = None) -> TraceOutcome:
     """Trace and measure one contour of the object whose true outline is given.
 
     The outline is only used to measure the result (and, through `prepare_approach`, to plan
-    where the approach starts): the tracer itself learns the contour by touch.
+    where the approach starts): the tracer itself learns the contour by touch. The arm is
+    driven through a `forcetrace.safety.GuardedArm` (envelope: the default for the probe
+    radius), unless it already is one.
     """
+    envelope = envelope or Envelope.for_probe(probe_radius_m)
+    arm = guarded(arm, envelope, geometry=geometry)
     t0 = time.perf_counter()
     result = trace(arm, sensor, clock, start_xy_m=approach.start_xy_m,
                    approach_dir_xy=approach.direction_xy, config=config, geometry=geometry,

@@ -26,10 +26,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
-from forcetrace.errors import ControllerLocked, ForcetraceError, Unreachable
+from forcetrace.errors import (ControllerLocked, ForcetraceError, SafetyViolation, SensorFault,
+                               Unreachable)
 from forcetrace.hardware.interfaces import Arm, Clock, ForceReading, ForceSensor
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward, inverse
 from forcetrace.motion import joint_path, line_path
+from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.units import ozf_to_newtons
 
 
@@ -52,6 +54,12 @@ class TraceConfig:
         max_points: Safety limit on the number of recorded points.
         z_m: Tracing height of the probe centre above the table top [m].
         safe_p_base_m: The SAFE position, clear above the force table [m] in the base frame.
+        back_off_m: How far a safe stop or the force watchdog backs the probe off along -F [m].
+        reapproach_m: How far a re-approach from the last good point may go towards the
+            object after a contact jump (slip) or a loss the bisection did not regain [m].
+        max_reapproaches: Re-approaches allowed per trace before it stops safely.
+        max_lockup_retries: Times a set point is retried after a controller lock-up that was
+            not a jam (reset, back to the last good point, send again) before a safe stop.
     """
 
     approach_step_m: float = 0.0006
@@ -66,6 +74,10 @@ class TraceConfig:
     max_points: int = 4000
     z_m: float = 0.02
     safe_p_base_m: tuple[float, float, float] = (0.22, 0.0, 0.09)
+    back_off_m: float = 0.0015
+    reapproach_m: float = 0.004
+    max_reapproaches: int = 3
+    max_lockup_retries: int = 2
 
     @property
     def f_band_low_n(self) -> float:
@@ -90,6 +102,8 @@ class TraceResult:
         readings: Force readings taken after first contact.
         readings_in_band: How many of those were inside the band (eq 71): how well the force
             is held move by move, before band corrections (a stiff probe chatters, eqs 76-77).
+        stopped_safely: The trace ended early on a fault or a safety limit and the arm was
+            parked: unlocked, backed off the object and lifted (`forcetrace.safety`).
     """
 
     contour: Contour
@@ -100,6 +114,7 @@ class TraceResult:
     sim_time_s: float = 0.0
     readings: int = 0
     readings_in_band: int = 0
+    stopped_safely: bool = False
 
 
 EventSink = Callable[[str, float, str], None]
@@ -145,7 +160,7 @@ class _Tracer:
 
     def __init__(self, arm: Arm, sensor: ForceSensor, clock: Clock, config: TraceConfig,
                  geometry: ArmGeometry, on_point: PointSink | None, on_event: EventSink | None,
-                 should_abort: Callable[[], bool] | None):
+                 should_abort: Callable[[], bool] | None, monitor: ForceMonitor | None = None):
         self.arm, self.sensor, self.clock = arm, sensor, clock
         self.config, self.geometry = config, geometry
         self.on_point, self.on_event = on_point, on_event
@@ -153,6 +168,10 @@ class _Tracer:
         self.result = TraceResult(Contour())
         self.p_xy = np.zeros(2)
         self.p_last_good: np.ndarray | None = None
+        self.monitor = monitor or ForceMonitor.for_config(config)
+        self.monitor.on_fault = lambda kind, detail: self.event(f"fault:{kind}", detail)
+        self.f_last: np.ndarray | None = None
+        self.reapproaches = 0
 
     # -- primitives -------------------------------------------------------------------------
 
@@ -168,14 +187,44 @@ class _Tracer:
         self.p_last_good = np.asarray(p_base_m, dtype=float)
 
     def move_joints(self, q: np.ndarray) -> None:
-        """Send joint set points q (5,) [rad]; a lock-up is reset, backed off and ends the trace."""
+        """Send joint set points q (5,) [rad].
+
+        A lock-up is reset and the arm sent back to the last good set point. If the force rose
+        past contact during the move it was a jam, which ends the trace as failed; otherwise the
+        controller merely stopped answering (fault "lockup") and q is sent again, up to
+        max_lockup_retries times before a safe stop.
+        """
         self.result.moves += 1
-        try:
-            self.arm.move(q)
-        except ControllerLocked as error:
+        for attempt in range(self.config.max_lockup_retries + 1):
+            try:
+                self.arm.move(q)
+                return
+            except ControllerLocked as error:
+                self.recover_from_lockup(error)
+        self.stop_safely(f"the controller locked up {self.config.max_lockup_retries + 1} times "
+                         "on one set point")
+
+    def recover_from_lockup(self, error: ControllerLocked) -> None:
+        """Reset; a jam (force risen past contact) ends the trace, a plain lock-up is counted."""
+        self.arm.reset()
+        f_now = self._force_after_reset()
+        f_before = 0.0 if self.f_last is None else float(np.hypot(*self.f_last[:2]))
+        c = self.config
+        if f_now > c.f_contact_min_n and f_now - f_before > 0.5 * (c.f_jam_n - c.f_contact_min_n):
             self.event("jam", str(error))
             self.recover_from_jam()
             raise TraceStopped(TraceStatus.FAILED, f"controller locked up (jam): {error}") from error
+        self.event("fault:lockup", f"controller stopped answering ({error}); reset, back to the "
+                   "last good set point, sent again")
+        self.recover_from_jam()
+
+    def _force_after_reset(self) -> float:
+        """|F_xy| now [N], 0 if the sensor cannot say (not yet initialised, or failing)."""
+        try:
+            f = self.sensor.R_base_sensor @ self.monitor.read(self.sensor).force
+        except ForcetraceError:
+            return 0.0
+        return float(np.hypot(f[0], f[1]))
 
     def recover_from_jam(self) -> None:
         """Reset the locked controller and go back to the last set point it reached.
@@ -197,15 +246,94 @@ class _Tracer:
         self.p_xy = np.asarray(p_xy, dtype=float)
 
     def read(self) -> tuple[ForceReading, np.ndarray]:
-        """One reading and its force in the base frame, shape (3,) [N]."""
-        reading = self.sensor.read()
+        """One reading (through the fault monitor) and its force in the base frame, shape (3,) [N].
+
+        The force watchdog acts on it first (`watchdog`): above the limit the probe backs off
+        and re-approaches, or the trace stops safely.
+        """
+        reading = self.monitor.read(self.sensor, position_m=self.p_xy)
         f_base = self.sensor.R_base_sensor @ reading.force
+        if self.monitor.over_limit(f_base):
+            return self.watchdog(f_base)
+        self.f_last = f_base
         magnitude = float(np.hypot(*f_base[:2]))
         self.result.max_force_n = max(self.result.max_force_n, magnitude)
         if self.result.events["contact"]:
             self.result.readings += 1
             self.result.readings_in_band += self.config.f_band_low_n < magnitude < self.config.f_jam_n
         return reading, f_base
+
+    def watchdog(self, f_base: np.ndarray) -> tuple[ForceReading, np.ndarray]:
+        """|F_xy| over the watchdog limit: back off along -F, then re-approach or stop safely.
+
+        A sudden rise from at most F_jam (the object was bumped into the probe: slip) is
+        re-approached from where the probe backed off to; a force that was already high, or
+        more re-approaches than max_reapproaches, stops the trace safely.
+        """
+        magnitude = float(np.hypot(*f_base[:2]))
+        self.event("watchdog", f"|F| = {magnitude / ozf_to_newtons(1.0):.1f} oz")
+        self.result.max_force_n = max(self.result.max_force_n, magnitude)
+        jumped = self.f_last is not None and float(np.hypot(*self.f_last[:2])) <= self.config.f_jam_n
+        toward = f_base[:2] / magnitude
+        self.back_off(toward)
+        if not jumped or self.reapproaches >= self.config.max_reapproaches:
+            self.stop_safely(f"force watchdog: |F| = {magnitude / ozf_to_newtons(1.0):.1f} oz over "
+                             f"the {self.monitor.f_watchdog_n / ozf_to_newtons(1.0):.0f} oz limit")
+        self.event("fault:slip", f"contact force jumped to {magnitude / ozf_to_newtons(1.0):.1f} oz; "
+                   "backed off, re-approaching")
+        return self.reapproach(self.p_xy, toward)
+
+    def back_off(self, toward: np.ndarray) -> None:
+        """Move back_off_m against the unit force direction `toward` (2,) and forget old readings."""
+        self.move_xy(self.p_xy - self.config.back_off_m * toward)
+        self.f_last = None
+        self.monitor.forget()
+
+    def reapproach(self, origin_xy: np.ndarray, toward: np.ndarray) -> tuple[ForceReading, np.ndarray]:
+        """From origin_xy (2,) [m] step towards the object along `toward` until contact.
+
+        Raises:
+            TraceStopped: no contact within reapproach_m, or too many re-approaches (safe stop).
+        """
+        c = self.config
+        if self.reapproaches >= c.max_reapproaches:
+            self.stop_safely(f"contact lost again after {c.max_reapproaches} re-approaches")
+        self.reapproaches += 1
+        self.move_xy(origin_xy)
+        for _ in range(int(np.ceil(c.reapproach_m / c.approach_step_m))):
+            self.move_xy(self.p_xy + c.approach_step_m * toward)
+            reading, f_base = self.read()
+            if np.hypot(*f_base[:2]) > c.f_contact_min_n:
+                return reading, f_base
+        self.stop_safely(f"no contact within {c.reapproach_m * 1e3:.1f} mm of the last good point")
+
+    def stop_safely(self, reason: str) -> None:
+        """Park (`park`) and end the trace as aborted with `reason` (always raises TraceStopped)."""
+        self.park()
+        self.result.stopped_safely = True
+        raise TraceStopped(TraceStatus.ABORTED, f"stopped safely: {reason}")
+
+    def park(self) -> None:
+        """Unlock, back off along -F if in contact, lift straight up to SAFE's height.
+
+        Uses the arm directly (each set point still passes the safety envelope); if a move
+        fails the controller is reset and the arm left where it is.
+        """
+        try:
+            self.arm.reset()
+            here = forward(self.arm.joints(), self.geometry)
+            p = here.copy()
+            if self.f_last is not None and np.hypot(*self.f_last[:2]) > 0.25 * self.config.f_contact_min_n:
+                p[:2] -= self.config.back_off_m * self.f_last[:2] / np.hypot(*self.f_last[:2])
+            above = np.array([p[0], p[1], max(self.config.safe_p_base_m[2], p[2])])
+            for point in np.vstack([line_path(here, p), line_path(p, above)]):
+                self.arm.move(inverse(point, self.geometry))
+                self.result.moves += 1
+        except ForcetraceError:
+            try:
+                self.arm.reset()
+            except ForcetraceError:
+                pass
 
     def check_abort(self) -> None:
         if self.should_abort():
@@ -285,9 +413,12 @@ class _Tracer:
             if attempt == 0:
                 self.event("loss")
             direction = bisect_towards(direction, toward)
+        if self.reapproaches < c.max_reapproaches:
+            self.event("fault:slip", f"contact not regained by {c.max_halvings} bisections; "
+                       "re-approaching from the last good point")
+            return self.reapproach(origin, toward)[1]
         self.event("unrecovered_loss")
-        raise TraceStopped(TraceStatus.FAILED,
-                           f"contact lost and not regained after {c.max_halvings} bisections")
+        self.stop_safely(f"contact lost and not regained after {c.max_halvings} bisections")
 
     def run(self, start_xy: np.ndarray, direction_xy: np.ndarray) -> TraceResult:
         """Initialise, approach, then hold/record/step until back in the stopping circle."""
@@ -301,6 +432,12 @@ class _Tracer:
         except Unreachable as error:
             self.result.contour.status = TraceStatus.FAILED
             self.result.message = f"left the reachable workspace: {error}"
+        except (SensorFault, SafetyViolation) as error:
+            self.event("safe_stop", str(error))
+            self.park()
+            self.result.stopped_safely = True
+            self.result.contour.status = TraceStatus.ABORTED
+            self.result.message = f"stopped safely: {error}"
         self.result.sim_time_s = self.clock.now() - t0
         return self.result
 
@@ -327,7 +464,8 @@ class _Tracer:
 def trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, start_xy_m, approach_dir_xy,
           config: TraceConfig = PAPER_CONFIG, geometry: ArmGeometry = DEFAULT_GEOMETRY,
           on_point: PointSink | None = None, on_event: EventSink | None = None,
-          should_abort: Callable[[], bool] | None = None) -> TraceResult:
+          should_abort: Callable[[], bool] | None = None,
+          monitor: ForceMonitor | None = None) -> TraceResult:
     """Run TRACE: learn the outline of the object on the force table by touch.
 
     Args:
@@ -341,9 +479,10 @@ def trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, start_xy_m, approach_d
         on_point: Called with each point as it is recorded (e.g. to commit it to the library).
         on_event: Called with (kind, t_s, detail) for every counted event.
         should_abort: Polled before each point; True stops the trace as aborted.
+        monitor: Reads the sensor through fault detection (default: one for config's F_jam).
 
     Returns:
         The contour (status complete, aborted or failed), event counts, moves, max force, time.
     """
-    tracer = _Tracer(arm, sensor, clock, config, geometry, on_point, on_event, should_abort)
+    tracer = _Tracer(arm, sensor, clock, config, geometry, on_point, on_event, should_abort, monitor)
     return tracer.run(np.asarray(start_xy_m, dtype=float)[:2], np.asarray(approach_dir_xy, dtype=float)[:2])

@@ -30,6 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the trace, rebuild its workstation, replay, report time and moves."""
+    from forcetrace.safety import GuardedWorkstation
     from forcetrace.shapes import shape_from_outline
     from forcetrace.store import Library
 
@@ -43,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
                           table_origin_m=record.table_origin_m) as ws:
         safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
         paths = retrace_waypoints(contour, safe, ws.nominal_geometry, ws.arm.joints())
-        result = retrace(ws.arm, ws.clock, contour, **paths)
+        result = retrace(GuardedWorkstation(ws).arm, ws.clock, contour, **paths)
     summary = {"trace_id": args.trace_id, "moves": result.moves, "sim_time_s": result.sim_time_s,
                "completed": result.completed, "trace_sim_time_s": record.metrics.get("sim_time_s")}
     if args.json:

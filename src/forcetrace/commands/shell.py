@@ -31,11 +31,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Open the workstation and run the command loop until QUIT or Ctrl-D."""
+    from forcetrace.safety import GuardedWorkstation
     from forcetrace.shapes import load_shape
     from forcetrace.shell import ShellContext, run_shell
     from forcetrace.shell.stepped import SteppedWorkstation
 
     shape = load_shape(args.shape)
     with open_workstation(args, shape, profile=args.profile, seed=args.seed) as ws:
-        return run_shell(ShellContext(ws=SteppedWorkstation(ws), shape=shape,
+        return run_shell(ShellContext(ws=SteppedWorkstation(GuardedWorkstation(ws)), shape=shape,
                                       profile=args.profile, seed=args.seed, db=args.db))

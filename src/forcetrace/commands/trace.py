@@ -3,9 +3,12 @@
     forcetrace trace --shape NAME|FILE [--profile ideal|paper] [--seed N] [--algorithm paper]
                      [--probe compliant|stiff] [--robot sim|serial:PORT --sensor serial:PORT]
                      [--db FILE] [--plot FILE.png] [--video FILE.gif|mp4] [--view] [--json]
+                     [--faults dropout,spike,stuck,lockup,slip,serial-noise] [--progress]
 
 Stores the contour in the part library (every point committed as it is recorded) and prints a
-summary; with --json one JSON object on the last stdout line.
+summary; with --json one JSON object on the last stdout line. --faults injects faults into the
+simulated workstation (`forcetrace.sim.faults`, seeded by --seed); --progress prints one JSON
+line {"progress": {...}} on stdout, flushed, after each point is committed to the library.
 """
 
 from __future__ import annotations
@@ -47,7 +50,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--view", action="store_true",
                         help="show the trace live in MuJoCo's viewer (needs a display)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    parser.add_argument("--faults", type=_fault_list, default=(), metavar="LIST",
+                        help="inject faults, comma-separated: dropout,spike,stuck,lockup,slip,"
+                        "serial-noise (simulated workstation only)")
+    parser.add_argument("--progress", action="store_true",
+                        help="print one JSON line per point on stdout after it is committed")
     parser.set_defaults(run=run)
+
+
+def _fault_list(text: str) -> tuple[str, ...]:
+    """argparse type: --faults LIST (one-line usage error for an unknown name)."""
+    from forcetrace.sim.faults import parse_faults
+
+    try:
+        return parse_faults(text)
+    except UsageError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("--faults: ")) from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -61,15 +79,63 @@ def run(args: argparse.Namespace) -> int:
         library = stack.enter_context(Library.open(args.db))
         ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed,
                                                   probe=args.probe))
+        ws, injected = _with_faults(stack, ws, args)
         outline_base = shape.placed(ws.table_origin_m)
         outcome = trace_and_store(ws, library, shape=shape, outline_base=outline_base,
                                   config=config, profile=args.profile, algorithm=args.algorithm,
                                   probe=args.probe, seed=args.seed,
-                                  on_point=_watchers(stack, ws, args))
+                                  on_point=_sinks(_watchers(stack, ws, args), _progress(args)))
+    if args.faults:
+        outcome.metrics["faults_injected"] = dict(sorted(injected.items()))
     _report(args, outcome, ws)
     if args.plot:
         _plot(args.plot, outcome, outline_base, ws.probe_radius_m)
     return 0
+
+
+def _with_faults(stack: ExitStack, ws, args):
+    """The workstation with --faults injected (and behind the serial emulator for serial-noise)."""
+    from forcetrace.sim.faults import FaultLog, FaultyWorkstation, emulated
+
+    log = FaultLog()
+    if not args.faults:
+        return ws, log
+    if not hasattr(ws, "model"):
+        raise UsageError("--faults needs the simulated workstation (--robot sim)")
+    import numpy as np
+
+    rng = np.random.default_rng([args.seed, 0xFA17])
+    kinds = [kind for kind in args.faults if kind != "serial-noise"]
+    faulty = FaultyWorkstation(ws, kinds, rng, log=log) if kinds else ws
+    if "serial-noise" in args.faults:
+        import logging
+
+        # the driver warns of every resynchronisation; these are injected and counted instead
+        logging.getLogger("forcetrace.hardware.serial_sensor").setLevel(logging.ERROR)
+        return stack.enter_context(emulated(faulty, rng, log)), log
+    return faulty, log
+
+
+def _progress(args) -> Callable | None:
+    """With --progress, a point sink printing {"progress": {...}} per committed point, flushed."""
+    if not args.progress:
+        return None
+    count = iter(range(1, 1 << 62))
+
+    def report(point) -> None:
+        line = {"point": next(count), "t_s": float(point.t_s),
+                "p_base_m": [float(v) for v in point.p_base_m]}
+        sys.stdout.write(json.dumps({"progress": line}) + "\n")
+        sys.stdout.flush()
+    return report
+
+
+def _sinks(*sinks: Callable | None) -> Callable | None:
+    """One point sink calling each given one in turn (None if there are none)."""
+    chosen = [sink for sink in sinks if sink is not None]
+    if not chosen:
+        return None
+    return lambda point: [sink(point) for sink in chosen]
 
 
 def _watchers(stack: ExitStack, ws, args) -> Callable | None:

@@ -94,6 +94,8 @@ class SerialForceSensor(SerialLink, ForceSensor):
         self._initialised = False
         self._bias_counts = np.zeros(6, dtype=np.int32)
         self._last_counter: int | None = None
+        self.resyncs = 0
+        """Times the driver dropped garbage or a bad-CRC frame and resynchronised (a count)."""
 
     @classmethod
     def from_url(cls, url: str, *, baudrate: int = 9600, timeout_s: float = 0.5, **options) -> SerialForceSensor:
@@ -223,5 +225,6 @@ class SerialForceSensor(SerialLink, ForceSensor):
 
     def _log_drops(self, scanner: FrameScanner) -> None:
         if scanner.dropped_bytes:
+            self.resyncs += 1
             logger.warning("dropped %d bytes (%d bad frames) while resynchronising",
                            scanner.dropped_bytes, scanner.bad_frames)

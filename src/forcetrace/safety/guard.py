@@ -1,0 +1,91 @@
+"""`GuardedArm`: an `Arm` that checks every set point against the safety envelope first.
+
+Everything that moves the arm for a trace (the tracer, its recoveries, the runner, the shell's
+stepped moves) goes through one of these, so nothing bypasses the envelope. A refused set point
+raises SafetyViolation and nothing is sent.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from forcetrace.hardware.interfaces import Arm
+from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward
+from forcetrace.safety.envelope import DEFAULT_ENVELOPE, Envelope, check_set_point
+
+
+class GuardedArm(Arm):
+    """Checks each set point (joint limits, table clearance, workspace, step) before sending it.
+
+    Args:
+        arm: The arm that receives the accepted set points.
+        envelope: The limits.
+        geometry: Nominal geometry (forward kinematics and joint limits).
+
+    Attributes:
+        sent: Set points sent, (k, 5) list of arrays [rad], when ``record`` is True (tests).
+        refused: Number of set points refused.
+    """
+
+    def __init__(self, arm: Arm, envelope: Envelope = DEFAULT_ENVELOPE, *,
+                 geometry: ArmGeometry = DEFAULT_GEOMETRY, record: bool = False) -> None:
+        self.inner, self.envelope, self.geometry = arm, envelope, geometry
+        self.record = record
+        self.sent: list[np.ndarray] = []
+        self.refused = 0
+        self._q_prev: np.ndarray | None = None
+
+    def move(self, q: np.ndarray) -> None:
+        """Check q (5,) [rad] from the previous set point, then send it.
+
+        Raises:
+            SafetyViolation: q leaves the envelope (nothing sent).
+            ControllerLocked: from the inner arm.
+        """
+        q = np.asarray(q, dtype=float).reshape(-1)
+        q_prev = self._q_prev if self._q_prev is not None else self.inner.joints()
+        try:
+            check_set_point(self.envelope, q, q_prev, geometry=self.geometry)
+        except Exception:
+            self.refused += 1
+            raise
+        self._q_prev = None  # unknown until the move returns: it may lock up half-way
+        if self.record:
+            self.sent.append(q.copy())
+        self.inner.move(q)
+        self._q_prev = q.copy()
+
+    def joints(self) -> np.ndarray:
+        """The inner arm's joint sensors, (5,) [rad]."""
+        return self.inner.joints()
+
+    def reset(self) -> None:
+        """Clear the inner arm's lock-up; the next check starts from the joint reading."""
+        self.inner.reset()
+        self._q_prev = None
+
+    def tip_m(self) -> np.ndarray | None:
+        """Nominal tip of the last accepted set point, (3,) [m], or None."""
+        return None if self._q_prev is None else forward(self._q_prev, self.geometry)
+
+
+def guarded(arm: Arm, envelope: Envelope, *, geometry: ArmGeometry) -> Arm:
+    """`arm` behind a GuardedArm, unless it (or the arm it wraps) already is one."""
+    inner = arm
+    while inner is not None:
+        if isinstance(inner, GuardedArm):
+            return arm
+        inner = getattr(inner, "inner", None)
+    return GuardedArm(arm, envelope, geometry=geometry)
+
+
+class GuardedWorkstation:
+    """A workstation whose ``arm`` is guarded; every other attribute is the original's."""
+
+    def __init__(self, ws: object, envelope: Envelope | None = None) -> None:
+        self._ws = ws
+        envelope = envelope or Envelope.for_probe(ws.probe_radius_m)
+        self.arm = guarded(ws.arm, envelope, geometry=ws.nominal_geometry)
+
+    def __getattr__(self, name: str):
+        return getattr(self._ws, name)

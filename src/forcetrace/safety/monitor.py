@@ -1,0 +1,162 @@
+"""`ForceMonitor`: force readings the tracer can trust, and the force watchdog's limit.
+
+Every reading the tracer takes goes through `ForceMonitor.read`, which detects and survives
+sensor faults, reporting each through ``on_fault(kind, detail)``:
+
+    * dropout: a read raises SerialTimeout / ProtocolError (frame missing): read again, up to
+      `retries` times, then SensorFault;
+    * spike: a reading that jumps by more than `spike_jump_n` from the last accepted one (or is
+      above F_jam) is read again with the arm at rest; if the two disagree by more than
+      `agree_n` a third reading decides, the odd one out is the spike (two that never agree:
+      SensorFault);
+    * stuck: the same 16-bit counts, all six, with a non-zero torque, as the last accepted
+      reading although the probe moved at least `stuck_move_m` in between (in contact the
+      torque of the force about the sensor changes by several counts per 0.1 mm of travel; with
+      noise no two readings agree): re-initialise the sensor (not re-bias: the probe may be in
+      contact) and read again; still the same: SensorFault. A noise-free sensor reading zero
+      torque (out of contact in the ideal profile, or a sensor without torque channels) cannot
+      be told stuck from steady, and is not checked;
+    * serial-noise: the sensor driver reports resynchronisations (``resyncs``) on its line.
+
+The watchdog's limit (`over_limit`) is checked by the tracer on every accepted reading.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from forcetrace.errors import ProtocolError, SensorFault, SerialTimeout
+from forcetrace.hardware.interfaces import ForceReading, ForceSensor
+from forcetrace.units import ozf_to_newtons
+
+FaultSink = Callable[[str, str], None]
+
+DEFAULT_WATCHDOG_N = float(ozf_to_newtons(27.0))
+"""The watchdog's default limit on |F_xy| [N] (see `forcetrace.safety.Envelope.f_watchdog_n`)."""
+
+
+class ForceMonitor:
+    """Fault-tolerant force reading for one trace.
+
+    Args:
+        f_jam_n: F_jam [N]: a reading above it is always confirmed by a second one.
+        f_watchdog_n: The watchdog's limit on |F_xy| [N].
+        spike_jump_n: A change of |F| larger than this from the last accepted reading is
+            confirmed by a second reading [N] (8 oz: a 0.4 mm step on the 8 N/mm probe changes
+            the force by at most about 3 N = 11 oz on a corner, usually far less).
+        agree_n: Two readings at rest agreeing within this are the same force [N] (3 oz, 8 sigma
+            of the paper profile's difference of two noisy readings).
+        retries: Reads tried after a dropout before giving up.
+        stuck_move_m: Probe travel between two readings above which identical counts mean a
+            frozen sensor [m] (two controller units at the tip).
+        on_fault: Called with (kind, detail) for each detected fault.
+    """
+
+    def __init__(self, *, f_jam_n: float, f_watchdog_n: float = DEFAULT_WATCHDOG_N,
+                 spike_jump_n: float = float(ozf_to_newtons(8.0)),
+                 agree_n: float = float(ozf_to_newtons(3.0)), retries: int = 3,
+                 stuck_move_m: float = 0.00015, on_fault: FaultSink | None = None) -> None:
+        self.f_jam_n, self.f_watchdog_n = f_jam_n, f_watchdog_n
+        self.spike_jump_n, self.agree_n = spike_jump_n, agree_n
+        self.retries, self.stuck_move_m = retries, stuck_move_m
+        self.on_fault = on_fault or (lambda kind, detail: None)
+        self._last: ForceReading | None = None
+        self._last_position: np.ndarray | None = None
+        self._resyncs: int | None = None
+
+    @classmethod
+    def for_config(cls, config, **options) -> ForceMonitor:
+        """A monitor for a TraceConfig (its F_jam)."""
+        return cls(f_jam_n=config.f_jam_n, **options)
+
+    def read(self, sensor: ForceSensor, *, position_m: np.ndarray | None = None) -> ForceReading:
+        """One trustworthy reading, taken where the probe's set point is `position_m` (2,) [m].
+
+        Raises:
+            SensorFault: the faults persist after the retries described in the module doc.
+        """
+        reading = self._unstuck(sensor, self._read_once(sensor), position_m)
+        reading = self._despiked(sensor, reading)
+        self._last = reading
+        self._last_position = None if position_m is None else np.array(position_m, dtype=float)
+        self._check_line(sensor)
+        return reading
+
+    def over_limit(self, f_base_n: np.ndarray) -> bool:
+        """True if |F_xy| of an accepted reading, (3,) [N] in the base frame, trips the watchdog."""
+        return float(np.hypot(f_base_n[0], f_base_n[1])) > self.f_watchdog_n
+
+    def forget(self) -> None:
+        """Drop the last accepted reading (after the sensor was re-initialised or the arm parked)."""
+        self._last = self._last_position = None
+
+    # -- faults -----------------------------------------------------------------------------
+
+    def _read_once(self, sensor: ForceSensor) -> ForceReading:
+        """sensor.read(), read again after a dropout (SerialTimeout, ProtocolError)."""
+        for attempt in range(self.retries + 1):
+            try:
+                return sensor.read()
+            except (SerialTimeout, ProtocolError) as error:
+                self.on_fault("dropout", f"read {attempt + 1} failed: {error}")
+        raise SensorFault(f"the force sensor sent no reading in {self.retries + 1} tries (dropout)")
+
+    def _despiked(self, sensor: ForceSensor, first: ForceReading) -> ForceReading:
+        """`first`, or the agreeing re-reading if it jumped implausibly (spike)."""
+        if not self._suspicious(first):
+            return first
+        second = self._read_once(sensor)
+        if self._agree(first, second):
+            return second
+        third = self._read_once(sensor)
+        for odd, pair in ((first, (second, third)), (second, (first, third))):
+            if self._agree(*pair):
+                jump = float(np.linalg.norm(odd.force - pair[1].force))
+                self.on_fault("spike", f"one reading {jump / ozf_to_newtons(1.0):.1f} oz off its "
+                              "neighbours, read again")
+                return pair[1]
+        raise SensorFault("the force sensor's readings at rest disagree by more than "
+                          f"{self.agree_n / ozf_to_newtons(1.0):.1f} oz three times running")
+
+    def _suspicious(self, reading: ForceReading) -> bool:
+        magnitude = float(np.linalg.norm(reading.force))
+        if magnitude > self.f_jam_n:
+            return True
+        return self._last is not None and float(np.linalg.norm(reading.force - self._last.force)) > self.spike_jump_n
+
+    def _agree(self, a: ForceReading, b: ForceReading) -> bool:
+        return float(np.linalg.norm(a.force - b.force)) <= self.agree_n
+
+    def _unstuck(self, sensor: ForceSensor, reading: ForceReading,
+                 position_m: np.ndarray | None) -> ForceReading:
+        """`reading`, or a fresh one after re-initialising a sensor that repeats itself."""
+        if not self._frozen(reading, position_m):
+            return reading
+        self.on_fault("stuck", f"counts {np.asarray(reading.counts).tolist()} repeated exactly while "
+                      f"the probe moved; sensor re-initialised")
+        sensor.initialise()
+        fresh = self._read_once(sensor)
+        if np.array_equal(fresh.counts, reading.counts):
+            raise SensorFault("the force sensor repeats the same counts even after re-initialising "
+                              "(stuck)")
+        return fresh
+
+    def _frozen(self, reading: ForceReading, position_m: np.ndarray | None) -> bool:
+        if self._last is None or position_m is None or self._last_position is None:
+            return False
+        moved = float(np.linalg.norm(np.asarray(position_m) - self._last_position))
+        counts = np.asarray(reading.counts)
+        return (moved >= self.stuck_move_m and bool(np.any(counts[3:] != 0))
+                and np.array_equal(counts, self._last.counts))
+
+    def _check_line(self, sensor: ForceSensor) -> None:
+        """Report resynchronisations the sensor driver made on its serial line (serial-noise)."""
+        resyncs = getattr(sensor, "resyncs", None)
+        if resyncs is None:
+            return
+        if self._resyncs is not None and resyncs > self._resyncs:
+            self.on_fault("serial-noise", f"{resyncs - self._resyncs} resynchronisation(s) on the "
+                          "force controller's line (bad CRC or garbage dropped)")
+        self._resyncs = resyncs
