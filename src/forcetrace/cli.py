@@ -15,6 +15,7 @@ from forcetrace.errors import ForcetraceError
 
 COMMANDS = (
     "trace",
+    "calibrate",
     "retrace",
     "workspace",
     "model",

@@ -20,7 +20,8 @@ from forcetrace.trace import TraceConfig
 def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceConfig,
                     profile: str, algorithm: str, probe: str | None, seed: int,
                     on_point: Callable[[ContourPoint], None] | None = None,
-                    should_abort: Callable[[], bool] | None = None) -> TraceOutcome:
+                    should_abort: Callable[[], bool] | None = None,
+                    runner: Callable[..., TraceOutcome] = run_trace) -> TraceOutcome:
     """Run a trace with every point and event committed to the library as it happens.
 
     Args:
@@ -33,6 +34,8 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
         profile, algorithm, probe, seed: Stored as the trace's metadata.
         on_point: Also called with each point after it is committed (e.g. progress).
         should_abort: Polled by the tracer; True ends the trace as aborted (kept in the library).
+        runner: Runs and measures the trace, with `forcetrace.runner.run_trace`'s signature
+            (the paper baseline by default; e.g. `forcetrace.improved.run.improved_runner`).
 
     Returns:
         The outcome with ``trace_id`` set; the trace is finished with the tracer's status, or
@@ -46,7 +49,7 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
         probe_radius_m=ws.probe_radius_m, profile=profile, algorithm=algorithm,
         parameters={**asdict(config), "probe": probe}, seed=seed)
     try:
-        outcome = run_trace(
+        outcome = runner(
             ws.arm, ws.sensor, ws.clock, outline_base=outline_base, probe_radius_m=ws.probe_radius_m,
             approach=approach, config=config, geometry=ws.nominal_geometry,
             on_point=_committing(library, trace_id, on_point),

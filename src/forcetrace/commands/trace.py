@@ -1,6 +1,6 @@
 """`forcetrace trace`: learn an object's outline by touch on the simulated workstation.
 
-    forcetrace trace --shape NAME|FILE [--profile ideal|paper] [--seed N] [--algorithm paper]
+    forcetrace trace --shape NAME|FILE [--profile ideal|paper] [--seed N] [--algorithm paper|improved]
                      [--probe compliant|stiff] [--robot sim|serial:PORT --sensor serial:PORT]
                      [--db FILE] [--plot FILE.png] [--video FILE.gif|mp4] [--view] [--json]
                      [--faults dropout,spike,stuck,lockup,slip,serial-noise] [--progress]
@@ -27,7 +27,7 @@ from forcetrace.runner import TraceOutcome
 from forcetrace.session import trace_and_store
 from forcetrace.trace import PAPER_CONFIG
 
-ALGORITHMS = ("paper",)
+ALGORITHMS = ("paper", "improved")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -81,16 +81,33 @@ def run(args: argparse.Namespace) -> int:
                                                   probe=args.probe))
         ws, injected = _with_faults(stack, ws, args)
         outline_base = shape.placed(ws.table_origin_m)
+        runner, used = _runner(args, library, ws)
         outcome = trace_and_store(ws, library, shape=shape, outline_base=outline_base,
                                   config=config, profile=args.profile, algorithm=args.algorithm,
                                   probe=args.probe, seed=args.seed,
-                                  on_point=_sinks(_watchers(stack, ws, args), _progress(args)))
+                                  on_point=_sinks(_watchers(stack, ws, args), _progress(args)),
+                                  runner=runner)
+    outcome.metrics.update(used)
     if args.faults:
         outcome.metrics["faults_injected"] = dict(sorted(injected.items()))
     _report(args, outcome, ws)
     if args.plot:
         _plot(args.plot, outcome, outline_base, ws.probe_radius_m)
     return 0
+
+
+def _runner(args, library, ws):
+    """The run function of --algorithm and what it used: the paper's `run_trace`, or the
+    improved tracer with the newest calibration in the library for this arm (``calibration_id``
+    in the JSON; None if the arm has none)."""
+    if args.algorithm == "paper":
+        from forcetrace.runner import run_trace
+
+        return run_trace, {}
+    from forcetrace.improved.run import arm_key_for, library_runner
+
+    key = arm_key_for(args.robot, args.profile, args.seed)
+    return library_runner(library, key=key, nominal=ws.nominal_geometry)
 
 
 def _with_faults(stack: ExitStack, ws, args):

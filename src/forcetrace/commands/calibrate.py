@@ -1,0 +1,58 @@
+"""`forcetrace calibrate`: identify the arm's parametric errors from a known artefact.
+
+    forcetrace calibrate --shape REF [--profile ideal|paper] [--seed N] [--db FILE] [--json]
+
+Traces the reference shape REF (known outline at the known table position) with the improved
+tracer, fits link lengths, zero offsets and gear ratios (`forcetrace.improved.calibration`) and
+stores the calibration in the part library --db under the arm's key (in the simulator
+"sim:PROFILE:SEED": the same seed gives the same arm). A later `trace --algorithm improved` with
+the same --db, profile and seed uses the newest one. Prints the fitted parameters and residual;
+with --json one JSON object on the last stdout line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from forcetrace.commands.common import add_db_option, non_negative_int, print_summary
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `calibrate` subcommand."""
+    parser = subparsers.add_parser("calibrate", help="calibrate the arm on a known reference shape")
+    parser.add_argument("--shape", required=True, help="the reference: a named shape or a .json/.svg file")
+    parser.add_argument("--profile", default="paper", choices=("ideal", "paper"),
+                        help="simulated workstation conditions (default paper)")
+    parser.add_argument("--seed", type=non_negative_int, default=0,
+                        help="seed of noise and parametric errors: which arm (default 0)")
+    add_db_option(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Trace the reference, fit, store, report."""
+    from forcetrace.improved.run import arm_key, calibrate_on
+    from forcetrace.shapes import load_shape
+    from forcetrace.sim import Workstation
+    from forcetrace.store import Library
+
+    shape = load_shape(args.shape)
+    with Library.open(args.db) as library:
+        with Workstation.from_profile(args.profile, shape=shape, seed=args.seed) as ws:
+            fit, outcome = calibrate_on(ws, shape)
+        key = arm_key(args.profile, args.seed)
+        calibration_id = library.save_calibration(arm_key=key, parameters=fit.parameters(),
+                                                  residual_mm=fit.residual_mm)
+    summary = {"calibration_id": calibration_id, "arm_key": key, "reference_shape": shape.name,
+               "residual_mm": fit.residual_mm, "residual_before_mm": fit.residual_before_mm,
+               "points": fit.points, "iterations": fit.iterations,
+               "sim_time_s": outcome.result.sim_time_s, **fit.parameters()["fitted"],
+               **{k: v for k, v in fit.extra.items() if k.endswith("_factor")}}
+    if args.json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+    else:
+        print_summary(f"calibration {calibration_id} of {key} on {shape.name}", summary)
+    return 0

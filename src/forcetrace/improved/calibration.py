@@ -1,0 +1,194 @@
+"""Kinematic calibration from a known artefact (beyond the paper, section 4 "broad edge distortion").
+
+The paper blames the edge distortion on parametric errors: "The length information of the arm is
+approximate, as is the joint angle zero positions and as is the arm gear ratios". Here a reference
+shape of known size at the known table position is traced, and the errors are identified by
+regularised Gauss-Newton least squares (numeric Jacobian, numpy only): the residual of each
+recorded point is its signed distance to the known probe-centre path.
+
+Identified subset, and why. Tracing happens in one horizontal plane over a small patch of the
+workspace, so only a few combinations of the parameters are observable there:
+  * l2, l3 and the zero offsets of joints 2 and 3 set the radial position and scale (the arm's
+    x, where the paper saw most distortion); the gear ratios (units per rad) of joints 2 and 3
+    its slope with the joint angle;
+  * the zero offset of joint 1 rotates the patch about the waist (a y shift);
+  * l1 and l5 only move the tip up and down (the commanded height is fixed, their xy effect is
+    the same as a zero offset of joint 2/3), l4 is a pure radial offset like l2 + l3, joints 4
+    and 5 do not enter the tracing-pose kinematics, and the gear of joint 1 scales y by a few
+    micrometres over the patch: left at nominal.
+Even this subset is nearly degenerate over one patch, so each parameter is scaled by a prior
+tolerance (a steel-ruler length, a few controller units, a fraction of a per cent of gear ratio,
+chosen here, not taken from the simulator) and a ridge pulls it toward nominal: a MAP estimate
+that spreads a radial offset over the parameters instead of letting them run away. What matters
+downstream is the corrected position over the traced patch, which the data do pin down.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from shapely.geometry import LineString, Polygon
+
+from forcetrace.errors import ForcetraceError
+from forcetrace.kinematics import ArmGeometry, forward, inverse
+from forcetrace.metrics import signed_errors_m
+from forcetrace.truth import probe_centre_path
+
+PARAMETERS = ("l2", "l3", "zero1", "zero2", "zero3", "gear2", "gear3")
+"""The identified subset (see module doc)."""
+
+PRIOR_SCALE = np.array([0.0002, 0.0002, 3.0, 3.0, 3.0, 0.0003, 0.0003])
+"""Prior tolerance of each parameter: [m], [m], [units] x 3, relative gear error x 2: a length
+measured with a steel ruler (0.2 mm), a zero set by eye on a mark (3 units = 0.03 deg), a gear
+ratio from the manual (0.03 %)."""
+
+COMPLIANCE_SCALE_PRIOR = 0.3
+"""Prior tolerance of the nuisance factors on the reference run's radial and tangential
+compliance estimates (30 %)."""
+
+NUISANCE = ("compliance_radial", "compliance_tangential")
+
+
+class CalibrationError(ForcetraceError):
+    """The calibration data are too few or the fit did not converge."""
+
+
+def perturbed(nominal: ArmGeometry, x: np.ndarray) -> ArmGeometry:
+    """The geometry with parameter changes x (PARAMETERS order, in the PRIOR_SCALE units)."""
+    zeros = np.asarray(nominal.zero_units, float).copy()
+    zeros[:3] += x[2:5]
+    gears = np.asarray(nominal.units_per_rad, float).copy()
+    gears[1:3] *= 1.0 + x[5:7]
+    return replace(nominal, l2=nominal.l2 + float(x[0]), l3=nominal.l3 + float(x[1]),
+                   zero_units=tuple(float(z) for z in zeros),
+                   units_per_rad=tuple(float(g) for g in gears))
+
+
+def measured_xy(q_sensor_rad: np.ndarray, nominal: ArmGeometry, cal: ArmGeometry) -> np.ndarray:
+    """Tip xy from joint sensor angles read through the nominal geometry, via the calibration.
+
+    units = nominal.to_controller(q_sensor); q_true = cal.from_controller(units); forward(q_true, cal).
+
+    Args:
+        q_sensor_rad: Sensor angles as the arm reports them, shape (n, 5) [rad].
+
+    Returns:
+        Rigid-arm tip positions, shape (n, 2), in [m] in the base frame.
+    """
+    units = nominal.to_controller(q_sensor_rad)
+    return forward(cal.from_controller(units), cal)[..., :2]
+
+
+def command_q(p_base_m: np.ndarray, nominal: ArmGeometry, cal: ArmGeometry) -> np.ndarray:
+    """Joint set points (nominal equation angles, (..., 5) [rad]) that put the calibrated tip at p.
+
+    q_cal = inverse(p, cal); units = cal.to_controller(q_cal); q = nominal.from_controller(units).
+    """
+    return nominal.from_controller(cal.to_controller(inverse(p_base_m, cal)))
+
+
+@dataclass
+class Calibration:
+    """A fitted calibration.
+
+    Attributes:
+        geometry: The calibrated geometry.
+        x: Parameter changes in PARAMETERS order ([m], [units], relative).
+        residual_mm: RMS distance of the reference points to the known path after the fit [mm].
+        residual_before_mm: The same with the nominal geometry [mm].
+        points: Reference points used.
+        iterations: Gauss-Newton iterations.
+    """
+
+    geometry: ArmGeometry
+    x: np.ndarray
+    residual_mm: float
+    residual_before_mm: float
+    points: int
+    iterations: int
+    extra: dict = field(default_factory=dict)
+
+    def parameters(self) -> dict:
+        """JSON-ready: the fitted changes and the full calibrated geometry."""
+        g = self.geometry
+        return {"fitted": dict(zip(PARAMETERS, (float(v) for v in self.x))),
+                "geometry": {"l1": g.l1, "l2": g.l2, "l3": g.l3, "l4": g.l4, "l5": g.l5,
+                             "zero_units": list(g.zero_units), "units_per_rad": list(g.units_per_rad)},
+                "residual_before_mm": self.residual_before_mm, "points": self.points, **self.extra}
+
+
+def geometry_from_parameters(parameters: dict, nominal: ArmGeometry) -> ArmGeometry:
+    """The calibrated geometry stored by `Calibration.parameters` (joint limits from nominal)."""
+    g = parameters["geometry"]
+    return replace(nominal, l1=g["l1"], l2=g["l2"], l3=g["l3"], l4=g["l4"], l5=g["l5"],
+                   zero_units=tuple(g["zero_units"]), units_per_rad=tuple(g["units_per_rad"]))
+
+
+def _residuals(z: np.ndarray, q: np.ndarray, deflection_xy: np.ndarray, nominal: ArmGeometry,
+               path: LineString) -> np.ndarray:
+    """Signed distances [m] for scaled parameters z (PARAMETERS, then the NUISANCE factors)."""
+    k = len(PARAMETERS)
+    p = measured_xy(q, nominal, perturbed(nominal, z[:k] * PRIOR_SCALE))
+    return signed_errors_m(p - _scaled_radially(deflection_xy, p, 1.0 + z[k:] * COMPLIANCE_SCALE_PRIOR), path)
+
+
+def _scaled_radially(v_xy: np.ndarray, p_xy: np.ndarray, factors: np.ndarray) -> np.ndarray:
+    """Vectors v (n, 2) with their radial and tangential parts (about the waist axis, at p)
+    scaled by factors (2,)."""
+    radial = p_xy / np.linalg.norm(p_xy, axis=1, keepdims=True)
+    along = np.einsum("ij,ij->i", v_xy, radial)[:, None] * radial
+    return factors[0] * along + factors[1] * (v_xy - along)
+
+
+def calibrate(q_sensor_rad: np.ndarray, deflection_xy_m: np.ndarray, *, outline_base: Polygon,
+              probe_radius_m: float, nominal: ArmGeometry, noise_m: float = 2e-5,
+              iterations: int = 12, tol: float = 1e-4) -> Calibration:
+    """Fit PARAMETERS so the compensated reference points lie on the known probe-centre path.
+
+    Minimises sum(r_i^2) / noise^2 + |x / PRIOR_SCALE|^2 + (a / COMPLIANCE_SCALE_PRIOR)^2 by
+    Gauss-Newton with a forward-difference Jacobian; r_i is the signed distance of point i to the
+    true path with the deflection's radial and tangential parts scaled by (1 + a_r), (1 + a_t).
+    These nuisance factors take up the error of the reference run's own stiffness estimate (an
+    offset along the normals, larger on the faces it is larger for), which the kinematic
+    parameters would otherwise mimic by scaling the shape; they are not transferred.
+
+    Args:
+        q_sensor_rad: Joint sensor angles of the reference trace, shape (n, 5) [rad].
+        deflection_xy_m: Compliance deflection C F of each point, shape (n, 2) [m] (subtracted).
+        outline_base: The reference shape's true outline in the base frame [m].
+        probe_radius_m: Probe tip radius [m].
+        nominal: The controller's nominal geometry.
+        noise_m: Expected point noise [m] (weighs the data against the prior).
+        iterations: Most Gauss-Newton steps.
+        tol: Stop when the step (in prior units) is smaller than this.
+
+    Raises:
+        CalibrationError: fewer points than twice the parameters.
+    """
+    q = np.asarray(q_sensor_rad, float)
+    if len(q) < 2 * len(PARAMETERS):
+        raise CalibrationError(f"{len(q)} reference points; need at least {2 * len(PARAMETERS)}")
+    path = probe_centre_path(outline_base, probe_radius_m)
+    z = np.zeros(len(PARAMETERS) + len(NUISANCE))
+    before = _residuals(z, q, deflection_xy_m, nominal, path)
+    for it in range(1, iterations + 1):
+        r = _residuals(z, q, deflection_xy_m, nominal, path)
+        jac = np.column_stack([(_residuals(z + 1e-3 * e, q, deflection_xy_m, nominal, path) - r) / 1e-3
+                               for e in np.eye(len(z))])
+        a = np.vstack([jac / noise_m, np.eye(len(z))])
+        b = np.concatenate([-r / noise_m, -z])
+        dz, *_ = np.linalg.lstsq(a, b, rcond=None)
+        z = z + dz
+        if np.max(np.abs(dz)) < tol:
+            break
+    x = z[:len(PARAMETERS)] * PRIOR_SCALE
+    after = _residuals(z, q, deflection_xy_m, nominal, path)
+    factors = 1.0 + z[len(PARAMETERS):] * COMPLIANCE_SCALE_PRIOR
+    return Calibration(geometry=perturbed(nominal, x), x=x, residual_mm=_rms_mm(after),
+                       residual_before_mm=_rms_mm(before), points=len(q), iterations=it,
+                       extra={f"{name}_factor": float(f) for name, f in zip(NUISANCE, factors)})
+
+
+def _rms_mm(r: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(r**2)) * 1e3)

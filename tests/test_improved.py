@@ -1,0 +1,165 @@
+"""The `improved` algorithm (issue 7): stiffness estimate, compensation, calibration, the tracer
+on the plain fake and on the MuJoCo workstation against the paper baseline, and the CLI."""
+
+from __future__ import annotations
+
+import json
+import numpy as np
+import pytest
+from shapely.geometry import Point, box
+
+from fakes import FakeWorkstation
+from forcetrace.cli import main
+from forcetrace.improved.calibration import PRIOR_SCALE, calibrate, measured_xy, perturbed
+from forcetrace.improved.compensation import (ProbeSample, compensate, fit_compliance,
+                                              object_outline, outline_errors_m)
+from forcetrace.improved.run import calibrate_on, run_improved
+from forcetrace.improved.tracer import trace_improved
+from forcetrace.kinematics import DEFAULT_GEOMETRY, inverse
+from forcetrace.runner import prepare_approach, run_trace
+from forcetrace.shapes import load_shape, random_shape
+from forcetrace.truth import probe_centre_path
+
+UNSEEN_SHAPE_SEED = 90731
+"""A random shape used nowhere else in the project."""
+
+
+def _samples(stiffness_local: np.ndarray, rng, *, count: int, noise_n: float) -> list[ProbeSample]:
+    """Probe moves against walls of random normals, forces from a known radial-frame stiffness."""
+    samples = []
+    for _ in range(count):
+        theta1 = rng.uniform(-0.3, 0.3)
+        phi = rng.uniform(0, 2 * np.pi)
+        n = np.array([np.cos(theta1 + phi), np.sin(theta1 + phi)])
+        rot = np.array([[np.cos(theta1), -np.sin(theta1)], [np.sin(theta1), np.cos(theta1)]])
+        k_base = rot @ stiffness_local @ rot.T
+        dn = rng.choice([-1.5e-4, 1.5e-4])
+        df = dn * (k_base @ n) + rng.normal(0, noise_n, 2)
+        samples.append(ProbeSample(n, dn * n, df, theta1))
+    return samples
+
+
+def test_fit_recovers_a_known_anisotropic_stiffness():
+    rng = np.random.default_rng(1)
+    k_local = np.array([[6400.0, 300.0], [300.0, 7800.0]])  # N/m, radial/tangential
+    fit = fit_compliance(_samples(k_local, rng, count=200, noise_n=0.05))
+    c_true = np.linalg.inv(k_local)
+    assert fit.c_rr == pytest.approx(c_true[0, 0], rel=0.03)
+    assert fit.c_tt == pytest.approx(c_true[1, 1], rel=0.03)
+    assert not fit.isotropic
+
+
+def test_few_samples_give_the_isotropic_stiffness():
+    rng = np.random.default_rng(2)
+    fit = fit_compliance(_samples(np.diag([5000.0, 5000.0]), rng, count=6, noise_n=0.02))
+    assert fit.isotropic
+    assert 1.0 / fit.c_rr == pytest.approx(5000.0, rel=0.05)
+
+
+def test_compensation_moves_points_back_by_the_deflection_and_outline_is_inside():
+    square = box(0.28, -0.02, 0.32, 0.02)
+    path = np.asarray(probe_centre_path(square, 0.003).coords)[:-1]
+    normals = path - np.array([0.30, 0.0])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    f = -3.0 * normals  # 3 N on the object, pointing into it
+    fit = fit_compliance(_samples(np.diag([6000.0, 6000.0]), np.random.default_rng(3), count=40, noise_n=0.0))
+    theta1 = np.arctan2(path[:, 1], path[:, 0])
+    recorded = path + f / 6000.0  # the rigid set point is beyond the ball by C F
+    fixed = compensate(recorded, f, theta1, fit)
+    assert np.max(np.linalg.norm(fixed - path, axis=1)) < 1e-6
+    outline = object_outline(fixed, 0.003)
+    assert np.max(outline_errors_m(outline, square)) < 5e-5
+
+
+def test_fake_workstation_stiffness_and_compensated_contour():
+    """The plain fake: exact kinematics, a 5 N/mm isotropic contact spring."""
+    outline = Point(0.30, 0.0).buffer(0.02, quad_segs=64)
+    ws = FakeWorkstation(outline, k_n_per_m=5000.0)
+    approach = prepare_approach(outline, 0.003)
+    result = trace_improved(ws.arm, ws.sensor, ws.clock, start_xy_m=approach.start_xy_m,
+                            approach_dir_xy=approach.direction_xy)
+    assert result.contour.status == "complete"
+    # set points are quantised to controller units (~0.02-0.05 mm at the tip, on 0.15 mm probes)
+    k_rr, k_tt = 1.0 / result.compliance.c_rr, 1.0 / result.compliance.c_tt
+    assert (k_rr + k_tt) / 2 == pytest.approx(5000.0, rel=0.05)
+    assert k_rr == pytest.approx(5000.0, rel=0.1) and k_tt == pytest.approx(5000.0, rel=0.1)
+    path = probe_centre_path(outline, 0.003)
+    raw = np.array([path.distance(Point(p)) for p in result.contour.p_base_m[:, :2]])
+    fixed = np.array([path.distance(Point(p)) for p in result.compensated.p_base_m[:, :2]])
+    assert np.sqrt(np.mean(raw**2)) > 0.3e-3  # the uncompensated contour shrinks by F / k
+    assert np.sqrt(np.mean(fixed**2)) < 0.06e-3  # a tenth of the shrink
+
+
+def _synthetic_reference(true_geometry, outline, *, radius_m=0.003, n=400):
+    """Sensor angles of an arm with true_geometry whose tip runs exactly round the probe path."""
+    path = probe_centre_path(outline, radius_m)
+    xy = np.asarray([path.interpolate(s, normalized=True).coords[0] for s in np.linspace(0, 1, n)])
+    p = np.column_stack([xy, np.full(n, 0.02)])
+    units = true_geometry.to_controller(inverse(p, true_geometry))
+    return DEFAULT_GEOMETRY.from_controller(units)
+
+
+def test_calibration_recovers_injected_errors_over_the_traced_patch():
+    injected = np.array([0.00015, -0.0001, 2.5, -2.0, 1.5, 0.0002, -0.0002])
+    true = perturbed(DEFAULT_GEOMETRY, injected)
+    reference = box(0.275, -0.025, 0.325, 0.025)
+    q = _synthetic_reference(true, reference)
+    fit = calibrate(q, np.zeros((len(q), 2)), outline_base=reference, probe_radius_m=0.003,
+                    nominal=DEFAULT_GEOMETRY)
+    assert fit.residual_before_mm > 0.1
+    assert fit.residual_mm < 0.02
+    assert fit.x[2] == pytest.approx(injected[2], abs=0.3)  # waist zero: the patch's y shift
+    other = Point(0.30, 0.004).buffer(0.022)  # a different shape on the same patch
+    q_other = _synthetic_reference(true, other)
+    truth = measured_xy(q_other, DEFAULT_GEOMETRY, true)
+    nominal_error = np.linalg.norm(measured_xy(q_other, DEFAULT_GEOMETRY, DEFAULT_GEOMETRY) - truth, axis=1)
+    fitted_error = np.linalg.norm(measured_xy(q_other, DEFAULT_GEOMETRY, fit.geometry) - truth, axis=1)
+    assert np.max(nominal_error) > 0.1e-3
+    assert np.max(fitted_error) < 0.03e-3
+    assert np.all(np.abs(fit.x) < 4 * PRIOR_SCALE)
+
+
+@pytest.mark.slow
+def test_improved_beats_the_paper_baseline_on_an_unseen_shape_after_calibration():
+    from forcetrace.sim import Workstation
+
+    seed, reference = 2, load_shape("square")
+    with Workstation.from_profile("paper", shape=reference, seed=seed) as ws:
+        fit, _ = calibrate_on(ws, reference)
+    shape = random_shape(np.random.default_rng(UNSEEN_SHAPE_SEED))
+    runs = {}
+    for name in ("paper", "improved"):
+        with Workstation.from_profile("paper", shape=shape, seed=seed) as ws:
+            outline = shape.placed(ws.table_origin_m)
+            approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
+            kwargs = dict(outline_base=outline, probe_radius_m=ws.probe_radius_m, approach=approach,
+                          geometry=ws.nominal_geometry)
+            if name == "paper":
+                runs[name] = run_trace(ws.arm, ws.sensor, ws.clock, **kwargs).metrics
+            else:
+                runs[name] = run_improved(ws.arm, ws.sensor, ws.clock, calibration=fit.geometry,
+                                          **kwargs).metrics
+    paper, improved = runs["paper"], runs["improved"]
+    assert improved["closed"] and improved["jams"] == 0
+    assert improved["rms_error_mm"] <= 0.25
+    assert improved["max_error_mm"] <= 1.0
+    assert improved["rms_error_mm"] < paper["rms_error_mm"]
+    assert improved["sim_time_s"] <= 0.7 * paper["sim_time_s"]
+    assert improved["outline_rms_error_mm"] <= 0.25
+
+
+@pytest.mark.slow
+def test_calibrate_command_stores_a_calibration_that_trace_improved_uses(tmp_path, capsys):
+    db = str(tmp_path / "parts.db")
+    assert main(["calibrate", "--shape", "square", "--profile", "paper", "--seed", "3",
+                 "--db", db, "--json"]) == 0
+    stored = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert stored["arm_key"] == "sim:paper:3" and stored["residual_mm"] < stored["residual_before_mm"]
+    assert main(["trace", "--shape", "circle", "--profile", "paper", "--seed", "3",
+                 "--algorithm", "improved", "--db", db, "--json"]) == 0
+    traced = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert traced["calibration_id"] == stored["calibration_id"]
+    assert traced["closed"] and traced["rms_error_mm"] < 0.25
+    assert main(["trace", "--shape", "circle", "--profile", "paper", "--seed", "4",
+                 "--algorithm", "improved", "--db", db, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["calibration_id"] is None
