@@ -57,6 +57,8 @@ class TraceConfig:
         back_off_m: How far a safe stop or the force watchdog backs the probe off along -F [m].
         reapproach_m: How far a re-approach from the last good point may go towards the
             object after a contact jump (slip) or a loss the bisection did not regain [m].
+        reapproach_step_m: Step of a re-approach [m]: finer than the first approach's, as the
+            object is known to be within a few mm (keeps the first touch under the watchdog).
         max_reapproaches: Re-approaches allowed per trace before it stops safely.
         max_lockup_retries: Times a set point is retried after a controller lock-up that was
             not a jam (reset, back to the last good point, send again) before a safe stop.
@@ -76,6 +78,7 @@ class TraceConfig:
     safe_p_base_m: tuple[float, float, float] = (0.22, 0.0, 0.09)
     back_off_m: float = 0.0015
     reapproach_m: float = 0.004
+    reapproach_step_m: float = 0.0002
     max_reapproaches: int = 3
     max_lockup_retries: int = 2
 
@@ -171,6 +174,7 @@ class _Tracer:
         self.monitor = monitor or ForceMonitor.for_config(config)
         self.monitor.on_fault = lambda kind, detail: self.event(f"fault:{kind}", detail)
         self.f_last: np.ndarray | None = None
+        self.f_contact: np.ndarray | None = None
         self.reapproaches = 0
 
     # -- primitives -------------------------------------------------------------------------
@@ -256,6 +260,8 @@ class _Tracer:
         if self.monitor.over_limit(f_base):
             return self.watchdog(f_base)
         self.f_last = f_base
+        if np.hypot(*f_base[:2]) > self.config.f_contact_min_n:
+            self.f_contact = f_base
         magnitude = float(np.hypot(*f_base[:2]))
         self.result.max_force_n = max(self.result.max_force_n, magnitude)
         if self.result.events["contact"]:
@@ -300,8 +306,8 @@ class _Tracer:
             self.stop_safely(f"contact lost again after {c.max_reapproaches} re-approaches")
         self.reapproaches += 1
         self.move_xy(origin_xy)
-        for _ in range(int(np.ceil(c.reapproach_m / c.approach_step_m))):
-            self.move_xy(self.p_xy + c.approach_step_m * toward)
+        for _ in range(int(np.ceil(c.reapproach_m / c.reapproach_step_m))):
+            self.move_xy(self.p_xy + c.reapproach_step_m * toward)
             reading, f_base = self.read()
             if np.hypot(*f_base[:2]) > c.f_contact_min_n:
                 return reading, f_base
@@ -401,6 +407,8 @@ class _Tracer:
         """Right-angle move (eqs 72-75); on a contact loss bisect towards the force (Figure 10)."""
         c = self.config
         origin = self.p_xy.copy()
+        if np.hypot(*f_base[:2]) <= 1e-9:  # the contact vanished during the band hold
+            return self.lost_during_hold(origin)
         direction = right_angle_step(f_base, c.step_m) / c.step_m
         toward = f_base[:2] / np.hypot(*f_base[:2])
         for attempt in range(c.max_halvings + 1):
@@ -419,6 +427,15 @@ class _Tracer:
             return self.reapproach(origin, toward)[1]
         self.event("unrecovered_loss")
         self.stop_safely(f"contact lost and not regained after {c.max_halvings} bisections")
+
+    def lost_during_hold(self, origin: np.ndarray) -> np.ndarray:
+        """No force at all after the band hold (the object moved away): re-approach along the
+        last contact force, or stop safely if there was none."""
+        if self.f_contact is None or self.reapproaches >= self.config.max_reapproaches:
+            self.stop_safely("the contact force vanished and cannot be re-approached")
+        self.event("fault:slip", "contact vanished while holding the band; re-approaching")
+        toward = self.f_contact[:2] / np.hypot(*self.f_contact[:2])
+        return self.reapproach(origin, toward)[1]
 
     def run(self, start_xy: np.ndarray, direction_xy: np.ndarray) -> TraceResult:
         """Initialise, approach, then hold/record/step until back in the stopping circle."""

@@ -8,6 +8,7 @@ from collections import Counter
 from pathlib import Path
 
 from forcetrace.commands.common import add_db_option
+from forcetrace.contour import TraceStatus
 from forcetrace.errors import StoreError, UsageError
 from forcetrace.store import Library, TraceRecord, export_csv, export_svg
 
@@ -142,7 +143,8 @@ def _trace_table(records: list[TraceRecord], *, title: str):
         table.add_column(name, justify="right" if name in ("id", "points", "rms_error_mm") else "left")
     for r in records:
         rms = r.metrics.get("rms_error_mm")
-        cells = (r.trace_id, r.part or "", r.shape, r.profile, r.algorithm, r.status, r.points,
+        status = "incomplete" if r.status is TraceStatus.RUNNING else r.status  # running or killed
+        cells = (r.trace_id, r.part or "", r.shape, r.profile, r.algorithm, status, r.points,
                  _short_time(r.started_utc), "" if rms is None else _number(rms))
         table.add_row(*(escape(str(cell)) for cell in cells))
     return table

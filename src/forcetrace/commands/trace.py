@@ -111,26 +111,10 @@ def _runner(args, library, ws):
 
 
 def _with_faults(stack: ExitStack, ws, args):
-    """The workstation with --faults injected (and behind the serial emulator for serial-noise)."""
-    from forcetrace.sim.faults import FaultLog, FaultyWorkstation, emulated
+    """The workstation with --faults injected (behind the serial emulator for serial-noise)."""
+    from forcetrace.sim.faults import with_faults
 
-    log = FaultLog()
-    if not args.faults:
-        return ws, log
-    if not hasattr(ws, "model"):
-        raise UsageError("--faults needs the simulated workstation (--robot sim)")
-    import numpy as np
-
-    rng = np.random.default_rng([args.seed, 0xFA17])
-    kinds = [kind for kind in args.faults if kind != "serial-noise"]
-    faulty = FaultyWorkstation(ws, kinds, rng, log=log) if kinds else ws
-    if "serial-noise" in args.faults:
-        import logging
-
-        # the driver warns of every resynchronisation; these are injected and counted instead
-        logging.getLogger("forcetrace.hardware.serial_sensor").setLevel(logging.ERROR)
-        return stack.enter_context(emulated(faulty, rng, log)), log
-    return faulty, log
+    return stack.enter_context(with_faults(ws, args.faults, seed=args.seed))
 
 
 def _progress(args) -> Callable | None:

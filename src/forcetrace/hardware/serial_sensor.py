@@ -96,6 +96,8 @@ class SerialForceSensor(SerialLink, ForceSensor):
         self._last_counter: int | None = None
         self.resyncs = 0
         """Times the driver dropped garbage or a bad-CRC frame and resynchronised (a count)."""
+        self.missing_frames = 0
+        """Frame requests that got no answer at all within the timeout (a count)."""
 
     @classmethod
     def from_url(cls, url: str, *, baudrate: int = 9600, timeout_s: float = 0.5, **options) -> SerialForceSensor:
@@ -187,7 +189,10 @@ class SerialForceSensor(SerialLink, ForceSensor):
         """Request frames until one is valid, at most 1 + `retries` times."""
         for attempt in range(1 + self.retries):
             self._send(FRAME_REQUEST)
+            resyncs = self.resyncs
             frame = self._await_frame()
+            if frame is None and self.resyncs == resyncs:
+                self.missing_frames += 1
             if frame is not None:
                 self._check_counter(frame.counter)
                 return frame

@@ -5,8 +5,8 @@ and the force monitor (sensor faults, watchdog limit) the tracer reads through.
 """
 
 from forcetrace.safety.envelope import DEFAULT_ENVELOPE, Envelope, check_set_point
-from forcetrace.safety.guard import GuardedArm, GuardedWorkstation, guarded
+from forcetrace.safety.guard import GuardedArm, GuardedWorkstation, check_path, find_guard, guarded
 from forcetrace.safety.monitor import DEFAULT_WATCHDOG_N, ForceMonitor
 
 __all__ = ["DEFAULT_ENVELOPE", "DEFAULT_WATCHDOG_N", "Envelope", "ForceMonitor", "GuardedArm",
-           "GuardedWorkstation", "check_set_point", "guarded"]
+           "GuardedWorkstation", "check_path", "check_set_point", "find_guard", "guarded"]

@@ -55,6 +55,17 @@ class GuardedArm(Arm):
         self.inner.move(q)
         self._q_prev = q.copy()
 
+    def check_path(self, q_path: np.ndarray) -> None:
+        """Check set points (k, 5) [rad], in order from where the arm is, without sending any.
+
+        Raises:
+            SafetyViolation: the first set point of the path that leaves the envelope.
+        """
+        q_prev = self._q_prev if self._q_prev is not None else self.inner.joints()
+        for q in np.atleast_2d(np.asarray(q_path, dtype=float)):
+            check_set_point(self.envelope, q, q_prev, geometry=self.geometry)
+            q_prev = q
+
     def joints(self) -> np.ndarray:
         """The inner arm's joint sensors, (5,) [rad]."""
         return self.inner.joints()
@@ -69,14 +80,26 @@ class GuardedArm(Arm):
         return None if self._q_prev is None else forward(self._q_prev, self.geometry)
 
 
+def find_guard(arm: Arm) -> GuardedArm | None:
+    """The GuardedArm in `arm`'s chain of wrapped arms (``.inner``), or None."""
+    while arm is not None:
+        if isinstance(arm, GuardedArm):
+            return arm
+        arm = getattr(arm, "inner", None)
+    return None
+
+
 def guarded(arm: Arm, envelope: Envelope, *, geometry: ArmGeometry) -> Arm:
     """`arm` behind a GuardedArm, unless it (or the arm it wraps) already is one."""
-    inner = arm
-    while inner is not None:
-        if isinstance(inner, GuardedArm):
-            return arm
-        inner = getattr(inner, "inner", None)
-    return GuardedArm(arm, envelope, geometry=geometry)
+    return arm if find_guard(arm) is not None else GuardedArm(arm, envelope, geometry=geometry)
+
+
+def check_path(arm: Arm, q_path: np.ndarray) -> None:
+    """Check a whole path (k, 5) [rad] against `arm`'s guard before the first set point is sent
+    (nothing to check if the arm is not guarded). Raises SafetyViolation."""
+    guard = find_guard(arm)
+    if guard is not None:
+        guard.check_path(q_path)
 
 
 class GuardedWorkstation:

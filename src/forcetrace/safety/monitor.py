@@ -16,7 +16,8 @@ sensor faults, reporting each through ``on_fault(kind, detail)``:
       contact) and read again; still the same: SensorFault. A noise-free sensor reading zero
       torque (out of contact in the ideal profile, or a sensor without torque channels) cannot
       be told stuck from steady, and is not checked;
-    * serial-noise: the sensor driver reports resynchronisations (``resyncs``) on its line.
+    * serial-noise: the sensor driver reports resynchronisations (``resyncs``) on its line;
+      frames its driver requested again after no answer (``missing_frames``) are dropouts.
 
 The watchdog's limit (`over_limit`) is checked by the tracer on every accepted reading.
 """
@@ -64,7 +65,7 @@ class ForceMonitor:
         self.on_fault = on_fault or (lambda kind, detail: None)
         self._last: ForceReading | None = None
         self._last_position: np.ndarray | None = None
-        self._resyncs: int | None = None
+        self._line_counts: dict[str, int] = {}
 
     @classmethod
     def for_config(cls, config, **options) -> ForceMonitor:
@@ -152,11 +153,15 @@ class ForceMonitor:
                 and np.array_equal(counts, self._last.counts))
 
     def _check_line(self, sensor: ForceSensor) -> None:
-        """Report resynchronisations the sensor driver made on its serial line (serial-noise)."""
-        resyncs = getattr(sensor, "resyncs", None)
-        if resyncs is None:
-            return
-        if self._resyncs is not None and resyncs > self._resyncs:
-            self.on_fault("serial-noise", f"{resyncs - self._resyncs} resynchronisation(s) on the "
-                          "force controller's line (bad CRC or garbage dropped)")
-        self._resyncs = resyncs
+        """Report what a serial sensor driver survived on its own: resynchronisations after
+        garbage or a bad CRC (serial-noise), frames requested again after no answer (dropout)."""
+        for counter, kind, what in (("resyncs", "serial-noise", "a resynchronisation after garbage "
+                                     "or a bad CRC"), ("missing_frames", "dropout", "a frame "
+                                     "requested again after no answer")):
+            count = getattr(sensor, counter, None)
+            if count is None:
+                continue
+            previous = self._line_counts.get(counter)
+            for _ in range(count - previous if previous is not None else 0):
+                self.on_fault(kind, f"{what} on the force controller's line")
+            self._line_counts[counter] = count

@@ -15,6 +15,7 @@ import numpy as np
 
 from forcetrace.errors import ControllerLocked, SensorNotInitialised, Unreachable
 from forcetrace.kinematics import check_limits, forward, inverse
+from forcetrace.safety import check_path
 from forcetrace.motion import LINE_STEP_M, MAX_JOINT_STEP_RAD, joint_path, line_path
 from forcetrace.shell.context import ShellContext
 
@@ -59,6 +60,7 @@ def line_to(ctx: ShellContext, p_target: np.ndarray, *, should_abort: Abort = _n
 
 
 def _follow(ctx: ShellContext, q_path: np.ndarray, should_abort: Abort) -> bool:
+    check_path(ctx.ws.arm, q_path)  # the safety envelope, before anything moves
     for i, q in enumerate(q_path):
         if i and should_abort():
             return False

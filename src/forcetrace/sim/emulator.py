@@ -25,7 +25,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from forcetrace.errors import ControllerLocked, ForcetraceError, SensorNotInitialised
+from forcetrace.errors import ControllerLocked, ForcetraceError, SensorNotInitialised, SerialTimeout
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.hardware.protocol import (
     FRAME_REQUEST,
@@ -297,6 +297,8 @@ class ForceControllerServer(_DeviceServer):
         with self._device_lock:
             readings: list = []
             error = self._guarded(lambda: readings.append(self.sensor.read()))
+        if error is _NO_FRAME:
+            return b""
         if error is not None:
             return encode_reply(error, eol=b"\r\n")
         counts, saturated = wrench_to_counts(readings[0].wrench)
@@ -314,10 +316,17 @@ class ForceControllerServer(_DeviceServer):
         except SensorNotInitialised as error:
             self.initialised = False
             return error_reply(ErrorCode.NOT_INITIALISED, str(error))
+        except SerialTimeout as error:  # the sensor had no sample: no frame, the driver asks again
+            logger.warning("sensor server: %s", error)
+            return _NO_FRAME
         except Exception as error:  # a device fault must not kill the server thread
             logger.exception("sensor server: call failed")
             return error_reply(ErrorCode.DEVICE_FAULT, f"{type(error).__name__}: {error}")
         return None
+
+
+_NO_FRAME = Reply("E", code=ErrorCode.DEVICE_FAULT, text="no frame")
+"""What `_guarded` returns when the sensor timed out: `_frame` then sends nothing."""
 
 
 class PseudoTerminal:

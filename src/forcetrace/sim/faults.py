@@ -313,3 +313,40 @@ def emulated(ws, rng: np.random.Generator, log: FaultLog, *, plan: FaultPlan = D
             arm_pty.port, sensor_pty.port, table_origin_m=ws.table_origin_m,
             probe_radius_m=ws.probe_radius_m, geometry=ws.nominal_geometry))
         yield serial_ws
+
+
+@contextlib.contextmanager
+def with_faults(ws, kinds, *, seed: int, plan: FaultPlan = DEFAULT_PLAN) -> Iterator[tuple[object, FaultLog]]:
+    """The open simulated workstation `ws` with the fault kinds injected; yields (ws, log).
+
+    serial-noise puts the (faulty) workstation behind the emulator's serial lines (`emulated`);
+    the driver's and the servers' warnings about each injected fault are silenced (the log
+    counts them, the tracer reports what it detected).
+
+    Args:
+        ws: An open simulated workstation.
+        kinds: Fault kinds from FAULT_KINDS (none: `ws` itself).
+        seed: Seeds the injection's own random generator.
+        plan: Episode counts and sizes.
+
+    Raises:
+        UsageError: `ws` is not the simulator (faults are injected into it).
+    """
+    log = FaultLog()
+    if not kinds:
+        yield ws, log
+        return
+    if not hasattr(ws, "model"):
+        raise UsageError("--faults needs the simulated workstation (--robot sim)")
+    rng = np.random.default_rng([int(seed), 0xFA17])
+    device_kinds = [kind for kind in kinds if kind != "serial-noise"]
+    faulty = FaultyWorkstation(ws, device_kinds, rng, plan=plan, log=log) if device_kinds else ws
+    if "serial-noise" not in kinds:
+        yield faulty, log
+        return
+    import logging
+
+    for name in ("forcetrace.hardware.serial_sensor", "forcetrace.sim.emulator"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+    with emulated(faulty, rng, log, plan=plan) as serial_ws:
+        yield serial_ws, log
