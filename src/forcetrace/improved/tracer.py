@@ -53,7 +53,8 @@ class ImprovedConfig:
             earlier probe's (in the radial frame, modulo 180 deg) [deg].
         probe_every_m: Probe again after this much travel [m].
         settle_tolerance_n: |F - F_desired| accepted after first contact [N].
-        settle_moves: Most pure normal moves after first contact.
+        settle_moves: Most pure normal moves per settle.
+        settle_gain: Fraction of the force error one settle move corrects.
     """
 
     f_desired_n: float = float(ozf_to_newtons(10.0))
@@ -73,6 +74,7 @@ class ImprovedConfig:
     probe_every_m: float = 0.04
     settle_tolerance_n: float = float(ozf_to_newtons(1.5))
     settle_moves: int = 6
+    settle_gain: float = 0.7
 
 
 IMPROVED_CONFIG = ImprovedConfig()
@@ -130,6 +132,7 @@ class ImprovedTracer(_Tracer):
                                     ic.f_bound_n)
         self.probe_angles: list[float] = []
         self.last_normal_dn: float | None = None
+        self.n_good = np.array([1.0, 0.0])
         self.travel_since_probe = 0.0
 
     # -- kinematics through the calibration -------------------------------------------------
@@ -230,20 +233,36 @@ class ImprovedTracer(_Tracer):
         return self.result.compliance.along(_unit(f_base), self.waist_angle())
 
     def settle_force(self, f_base: np.ndarray) -> np.ndarray:
-        """Pure normal moves until |F| is within the tolerance of the desired force."""
+        """Pure normal moves until |F| is within the tolerance of the desired force.
+
+        Each move corrects settle_gain of the force error through the estimated compliance, at
+        most probe_m, so an early, poor stiffness estimate cannot make it oscillate; it stops if
+        the contact is lost (the next step regains it).
+        """
         ic = self.improved
         for _ in range(ic.settle_moves):
-            error = ic.f_desired_n - float(np.hypot(*f_base[:2]))
-            if abs(error) < ic.settle_tolerance_n:
+            f_mag = float(np.hypot(*f_base[:2]))
+            error = ic.f_desired_n - f_mag
+            if abs(error) < ic.settle_tolerance_n or f_mag <= self.config.f_contact_min_n:
                 break
             self.event("band_correction")
             n = _unit(f_base)
-            f_base = self.normal_move(self.p_xy + error * self.c_normal(f_base) * n, f_base, n)
+            d = float(np.clip(ic.settle_gain * error * self.c_normal(f_base), -ic.probe_m, ic.probe_m))
+            f_base = self.normal_move(self.p_xy + d * n, f_base, n)
         return f_base
 
     def step(self, f_base: np.ndarray) -> np.ndarray:
-        """Adaptive right-angle step with the normal correction blended in; bisect on a loss."""
+        """Adaptive right-angle step with the normal correction blended in; bisect on a loss.
+
+        Out of contact already (a settle move lost it), the step starts as a loss along the last
+        in-contact normal.
+        """
+        if np.hypot(*f_base[:2]) <= self.config.f_contact_min_n:
+            n = self.n_good
+            return self.regain_contact(self.p_xy.copy(), right_angle_step(n, 1.0), n,
+                                       self.improved.step_min_m)
         n, f_mag = _unit(f_base), float(np.hypot(*f_base[:2]))
+        self.n_good = n
         tangent = right_angle_step(f_base, 1.0)
         f_plan = n * max(f_mag, self.improved.f_desired_n)
         s = self.stepper.next_m(f_plan, tangent, self.planning_stiffness())
