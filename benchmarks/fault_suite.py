@@ -7,7 +7,9 @@
 
 Each run is `forcetrace trace --faults KIND` on the MuJoCo workstation, recorded into a fresh
 part library as the command does. Per fault kind (rows) it sums over the shapes:
-    runs, injected (faults the injector made), detected (the tracer's faults_detected),
+    runs, injected (faults the injector made), detected (the tracer's faults_detected), missed
+    and extra (per kind, injected but not detected / detected beyond what was injected: a sharp
+    concave corner that trips the force watchdog is re-approached and counted as a slip),
     recovered (runs with faults that still closed), safe stops (stopped_safely), failed (neither),
     jams (controller lock-ups under force: the tracer's jam events plus the simulator's own
     count), points lost (points the tracer recorded that are not in the library), rms mm (mean).
@@ -23,8 +25,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 KINDS = ("none", "dropout", "spike", "stuck", "lockup", "slip", "serial-noise", "all")
-COLUMNS = ("fault", "runs", "injected", "detected", "recovered", "safe stops", "failed", "jams",
-           "points lost", "rms mm")
+COLUMNS = ("fault", "runs", "injected", "detected", "missed", "extra", "recovered", "safe stops",
+           "failed", "jams", "points lost", "rms mm")
 
 
 def run_one(job: tuple[str, str, str, int]) -> dict:
@@ -48,7 +50,11 @@ def run_one(job: tuple[str, str, str, int]) -> dict:
             sim_jams = sim.jams
         stored = library.trace(outcome.trace_id).points
     m = outcome.metrics
-    return {"shape": shape_name, "fault": kind, "injected": sum(log.values()),
+    detected, injected = m["faults_detected"], dict(log)
+    kinds_seen = set(detected) | set(injected)
+    return {"missed": sum(max(0, injected.get(k, 0) - detected.get(k, 0)) for k in kinds_seen),
+            "extra": sum(max(0, detected.get(k, 0) - injected.get(k, 0)) for k in kinds_seen),
+            "shape": shape_name, "fault": kind, "injected": sum(log.values()),
             "detected": sum(m["faults_detected"].values()), "faults_detected": m["faults_detected"],
             "faults_injected": dict(log), "closed": m["closed"], "stopped_safely": m["stopped_safely"],
             "jams": m["jams"] + sim_jams, "points": len(outcome.result.contour),
@@ -66,6 +72,7 @@ def summarise(rows: list[dict]) -> list[dict]:
         table.append({
             "fault": kind, "runs": len(group), "injected": sum(r["injected"] for r in group),
             "detected": sum(r["detected"] for r in group),
+            "missed": sum(r["missed"] for r in group), "extra": sum(r["extra"] for r in group),
             "recovered": sum(r["closed"] for r in group if r["injected"]),
             "safe stops": sum(r["stopped_safely"] for r in group),
             "failed": sum(not r["closed"] and not r["stopped_safely"] for r in group),
