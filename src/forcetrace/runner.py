@@ -127,6 +127,12 @@ def prepare_approach(outline_base: Polygon, probe_radius_m: float, *,
     return approach
 
 
+def guard_arm(arm: Arm, *, probe_radius_m: float, geometry: ArmGeometry,
+              envelope: Envelope | None = None) -> Arm:
+    """The arm behind the safety envelope (default: for this probe radius [m]), once only."""
+    return guarded(arm, envelope or Envelope.for_probe(probe_radius_m), geometry=geometry)
+
+
 def run_trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, outline_base: Polygon,
               probe_radius_m: float, approach: Approach, config: TraceConfig = PAPER_CONFIG,
               geometry: ArmGeometry = DEFAULT_GEOMETRY,
@@ -141,8 +147,7 @@ def run_trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, outline_base: Poly
     driven through a `forcetrace.safety.GuardedArm` (envelope: the default for the probe
     radius), unless it already is one.
     """
-    envelope = envelope or Envelope.for_probe(probe_radius_m)
-    arm = guarded(arm, envelope, geometry=geometry)
+    arm = guard_arm(arm, probe_radius_m=probe_radius_m, geometry=geometry, envelope=envelope)
     t0 = time.perf_counter()
     result = trace(arm, sensor, clock, start_xy_m=approach.start_xy_m,
                    approach_dir_xy=approach.direction_xy, config=config, geometry=geometry,

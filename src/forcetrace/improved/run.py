@@ -18,7 +18,7 @@ from forcetrace.errors import ForcetraceError
 from forcetrace.improved.compensation import object_outline, outline_errors_m
 from forcetrace.improved.tracer import IMPROVED_CONFIG, ImprovedConfig, ImprovedResult, trace_improved
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
-from forcetrace.runner import Approach, TraceOutcome, measure
+from forcetrace.runner import Approach, TraceOutcome, guard_arm, measure
 from forcetrace.trace import PAPER_CONFIG, TraceConfig
 
 
@@ -59,7 +59,8 @@ def run_improved(arm, sensor, clock, *, outline_base: Polygon, probe_radius_m: f
                  improved: ImprovedConfig = IMPROVED_CONFIG, on_point=None, on_event=None,
                  should_abort=None) -> TraceOutcome:
     """Trace with the improved algorithm and measure (the signature of `runner.run_trace`, plus
-    ``calibration`` and ``improved``)."""
+    ``calibration`` and ``improved``); the arm goes through the same safety envelope."""
+    arm = guard_arm(arm, probe_radius_m=probe_radius_m, geometry=geometry)
     t0 = time.perf_counter()
     result = trace_improved(arm, sensor, clock, start_xy_m=approach.start_xy_m,
                             approach_dir_xy=approach.direction_xy, config=config, geometry=geometry,
