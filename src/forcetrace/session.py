@@ -60,7 +60,31 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
         raise
     library.finish_trace(trace_id, outcome.result.contour.status, outcome.metrics)
     outcome.trace_id = trace_id
+    compensated = getattr(outcome.result, "compensated", None)
+    if compensated is not None:
+        outcome.metrics["compensated_trace_id"] = _store_derived(
+            library, trace_id, compensated, outcome.metrics, algorithm=f"{algorithm}-compensated")
     return outcome
+
+
+def _store_derived(library, source_id: int, contour: Contour, metrics: dict, *, algorithm: str) -> int:
+    """Store a contour computed from a recorded one (e.g. compliance-compensated points) as a
+    trace of its own, with the source's metadata and ``derived_from``; returns its id.
+
+    Its points keep the recorded joint angles (RETRACE replays those) and carry the corrected
+    Cartesian points, so `parts export` and `plot` show the compensated contour.
+    """
+    source = library.trace(source_id)
+    derived_id = library.begin_trace(
+        shape=source.shape, outline_table_m=source.outline_table_m,
+        table_origin_m=source.table_origin_m, probe_radius_m=source.probe_radius_m,
+        profile=source.profile, algorithm=algorithm,
+        parameters={**source.parameters, "derived_from": source_id}, seed=source.seed,
+        part=source.part)
+    for point in contour.points:
+        library.add_point(derived_id, point)
+    library.finish_trace(derived_id, contour.status, metrics)
+    return derived_id
 
 
 def _committing(library, trace_id: int, then: Callable[[ContourPoint], None] | None):
