@@ -1,7 +1,7 @@
 """`forcetrace shell`: the paper's interactive command program (MOVE, HERE, ... TRACE, RETRACE).
 
     forcetrace shell [--robot sim|serial:PORT] [--sensor sim|serial:PORT] [--shape S]
-                     [--profile P] [--seed N] [--db FILE]
+                     [--profile P] [--seed N] [--db FILE] [--view]
 
 On the simulated workstation by default (the object is --shape on the force table); with
 --robot serial:PORT --sensor serial:PORT it drives the controllers over their serial lines.
@@ -10,8 +10,11 @@ On the simulated workstation by default (the object is --shape on the force tabl
 from __future__ import annotations
 
 import argparse
+from contextlib import ExitStack
 
-from forcetrace.commands.common import add_db_option, add_workstation_options, non_negative_int, open_workstation
+from forcetrace.commands.common import (add_db_option, add_workstation_options, non_negative_int,
+                                        open_workstation)
+from forcetrace.errors import UsageError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,6 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="seed of noise and parametric errors (default 0)")
     add_db_option(parser)
+    parser.add_argument("--view", action="store_true",
+                        help="show the workstation in MuJoCo's viewer (needs a display)")
     parser.set_defaults(run=run)
 
 
@@ -37,6 +42,18 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.shell.stepped import SteppedWorkstation
 
     shape = load_shape(args.shape)
-    with open_workstation(args, shape, profile=args.profile, seed=args.seed) as ws:
+    with ExitStack() as stack:
+        ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed))
+        viewer = stack.enter_context(_viewer(ws)) if args.view else None
         return run_shell(ShellContext(ws=SteppedWorkstation(GuardedWorkstation(ws)), shape=shape,
-                                      profile=args.profile, seed=args.seed, db=args.db))
+                                      profile=args.profile, seed=args.seed, db=args.db,
+                                      viewer=viewer))
+
+
+def _viewer(ws):
+    """MuJoCo's live viewer on the simulated workstation (a one-line error otherwise)."""
+    if not hasattr(ws, "model"):
+        raise UsageError("--view needs the simulated workstation (--robot sim)")
+    from forcetrace.render import LiveViewer
+
+    return LiveViewer(ws)

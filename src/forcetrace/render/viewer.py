@@ -78,6 +78,10 @@ class LiveViewer:
         if (len(self._p) - 1) % self.every == 0:
             self._show()
 
+    def refresh(self) -> None:
+        """Show the arm where it is now, with the contour so far (e.g. after a shell command)."""
+        self._show()
+
     def close(self) -> None:
         """Show the last state, optionally wait for the user, close the window."""
         if self._handle is None:

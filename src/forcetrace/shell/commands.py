@@ -145,10 +145,18 @@ def _run_trace(ctx: ShellContext, library):
             outcome = trace_and_store(
                 ctx.ws, library, shape=ctx.shape, outline_base=ctx.outline_base,
                 config=ctx.config, profile=ctx.profile, algorithm="paper", probe=ctx.probe,
-                seed=ctx.seed, on_point=progress.on_point, should_abort=ctx.abort.pressed)
+                seed=ctx.seed, on_point=_point_sinks(ctx, progress),
+                should_abort=ctx.abort.pressed)
     finally:
         motion.retreat(ctx)
     return outcome
+
+
+def _point_sinks(ctx: ShellContext, progress):
+    """The progress line's point hook, plus the live viewer's when the shell has one."""
+    if ctx.viewer is None:
+        return progress.on_point
+    return lambda point: (progress.on_point(point), ctx.viewer.on_point(point))
 
 
 def retrace(ctx: ShellContext, rest: str) -> None:

@@ -25,6 +25,7 @@ class ShellContext:
         probe: Probe type stored with each trace (None: the profile's).
         config: Tracer parameters; ``safe_p_base_m`` is the SAFE position.
         abort: The Ctrl-X watcher.
+        viewer: A `forcetrace.render.LiveViewer` showing the workstation (shell --view), or None.
     """
 
     ws: object
@@ -35,6 +36,7 @@ class ShellContext:
     probe: str | None = None
     config: TraceConfig = PAPER_CONFIG
     abort: AbortKey = field(default_factory=AbortKey)
+    viewer: object | None = None
 
     @property
     def geometry(self) -> ArmGeometry:

@@ -54,6 +54,8 @@ def _dispatch(ctx: ShellContext, line: str) -> bool:
         if name == "QUIT":
             return False
         COMMANDS[name](ctx, rest)
+        if ctx.viewer is not None:
+            ctx.viewer.refresh()
     except ForcetraceError as error:
         print(f"error: {_one_line(error)}")
     except KeyboardInterrupt:
