@@ -292,20 +292,25 @@ VIEWER_SCRIPT = textwrap.dedent("""
 """)
 
 
-@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Debian's xvfb is not installed")
-def test_live_viewer_shows_the_growing_contour_under_xvfb(tmp_path):
+@pytest.fixture
+def xvfb_env():
+    """Environment for a subprocess on a fresh Xvfb display (skips without Debian's xvfb)."""
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Debian's xvfb is not installed")
     display = f":{200 + os.getpid() % 500}"
     server = subprocess.Popen(["Xvfb", display, "-screen", "0", "640x480x24", "-nolisten", "tcp"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        time.sleep(0.5)
-        env = {**os.environ, "DISPLAY": display, "PYTHONPATH": str(SRC)}
-        env.pop("MUJOCO_GL", None)
-        run = subprocess.run([sys.executable, "-c", VIEWER_SCRIPT], env=env, capture_output=True,
-                             text=True, timeout=60)
-    finally:
-        server.terminate()
-        server.wait(timeout=10)
+    time.sleep(0.5)
+    env = {**os.environ, "DISPLAY": display, "PYTHONPATH": str(SRC)}
+    env.pop("MUJOCO_GL", None)
+    yield env
+    server.terminate()
+    server.wait(timeout=10)
+
+
+def test_live_viewer_shows_the_growing_contour_under_xvfb(xvfb_env):
+    run = subprocess.run([sys.executable, "-c", VIEWER_SCRIPT], env=xvfb_env, capture_output=True,
+                         text=True, timeout=60)
     assert run.returncode == 0, run.stderr[-2000:]
     running, geoms, syncs = run.stdout.split()
     # 9 points: 8 capsules + 1 arrow; synced on enter, at points 0, 2, 4, 6, 8 and on close
@@ -321,20 +326,9 @@ def test_shell_view_without_a_display_is_a_one_line_error():
     assert len(run.stderr.strip().splitlines()) == 1 and "display" in run.stderr.lower()
 
 
-@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Debian's xvfb is not installed")
-def test_shell_view_runs_under_xvfb(tmp_path):
-    display = f":{700 + os.getpid() % 200}"
-    server = subprocess.Popen(["Xvfb", display, "-screen", "0", "640x480x24", "-nolisten", "tcp"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        time.sleep(0.5)
-        env = {**os.environ, "DISPLAY": display, "PYTHONPATH": str(SRC)}
-        env.pop("MUJOCO_GL", None)
-        run = subprocess.run([sys.executable, "-m", "forcetrace.cli", "shell", "--view", "--db",
-                              str(tmp_path / "v.db")], input="h\ns\nq\n", env=env,
-                             capture_output=True, text=True, timeout=90)
-    finally:
-        server.terminate()
-        server.wait(timeout=10)
+def test_shell_view_runs_under_xvfb(xvfb_env, tmp_path):
+    run = subprocess.run([sys.executable, "-m", "forcetrace.cli", "shell", "--view", "--db",
+                          str(tmp_path / "v.db")], input="h\ns\nq\n", env=xvfb_env,
+                         capture_output=True, text=True, timeout=90)
     assert run.returncode == 0, run.stderr[-2000:]
     assert "hand" in run.stdout and "Traceback" not in run.stdout + run.stderr
