@@ -181,12 +181,6 @@ def test_a_server_serves_a_pyserial_port_and_stops_promptly():
         assert time.monotonic() - start < 0.5
 
 
-def _emulate_exists() -> bool:
-    source = Path(__file__).parents[1] / "src/forcetrace"
-    return (source / "sim/workstation.py").exists() and (source / "commands/emulate.py").exists()
-
-
-@pytest.mark.skipif(not _emulate_exists(), reason="forcetrace.sim.workstation is not written yet")
 def test_emulate_prints_its_ports_serves_them_and_ends_cleanly_on_sigterm():
     from forcetrace.hardware.serial_arm import SerialArm
     from forcetrace.hardware.serial_sensor import SerialForceSensor
@@ -218,7 +212,6 @@ def test_emulate_prints_its_ports_serves_them_and_ends_cleanly_on_sigterm():
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not _emulate_exists(), reason="forcetrace.sim.workstation is not written yet")
 def test_a_trace_over_the_serial_line_gives_the_in_process_contour():
     """What `forcetrace emulate` serves (same servers, same lock), in threads of this process so
     both runs use one version of the simulator."""
@@ -254,3 +247,40 @@ def test_a_trace_over_the_serial_line_gives_the_in_process_contour():
     distances = [ring.distance(Point(p)) for p in served.contour.p_base_m[:, :2]]
     assert np.sqrt(np.mean(np.square(distances))) < 1e-4  # rms within 0.1 mm (the issue's bound)
     assert served.sim_time_s == pytest.approx(direct.sim_time_s, rel=0.01)
+
+
+def _cli(*args: str, env: dict) -> dict:
+    """Run `forcetrace ARGS --json` and return its last stdout line as JSON."""
+    run = subprocess.run([sys.executable, "-m", "forcetrace.cli", *args, "--json"], env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_forcetrace_trace_against_forcetrace_emulate_matches_the_in_process_trace(tmp_path):
+    """The issue's end-to-end check, as a user runs it: `forcetrace emulate` in one process,
+    `forcetrace trace --robot serial:... --sensor serial:...` in another, against a plain
+    `forcetrace trace` of the same shape, profile and seed."""
+    from forcetrace.store import Library
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    common = ["--shape", "triangle", "--profile", "paper", "--seed", "4"]
+    emulator = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", *common, "--json"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    try:
+        ports = json.loads(emulator.stdout.readline())
+        served = _cli("trace", *common, "--robot", f"serial:{ports['arm_port']}",
+                      "--sensor", f"serial:{ports['sensor_port']}", "--db", str(tmp_path / "s.db"), env=env)
+        emulator.send_signal(signal.SIGTERM)
+        assert emulator.wait(timeout=10) == 0
+    finally:
+        if emulator.poll() is None:
+            emulator.kill()
+            emulator.wait()
+    direct = _cli("trace", *common, "--db", str(tmp_path / "d.db"), env=env)
+    assert served["closed"] and direct["closed"] and served["jams"] == direct["jams"] == 0
+    with Library.open(tmp_path / "s.db", readonly=True) as a, Library.open(tmp_path / "d.db", readonly=True) as b:
+        p_served, p_direct = a.contour(served["trace_id"]).p_base_m, b.contour(direct["trace_id"]).p_base_m
+    assert len(p_served) == len(p_direct)
+    assert np.sqrt(np.mean(np.sum((p_served - p_direct) ** 2, axis=1))) < 1e-4  # within 0.1 mm rms
