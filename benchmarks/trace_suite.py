@@ -44,6 +44,8 @@ def run_one(job: tuple[str, str, int, int | None]) -> dict:
     """Trace one shape under one profile; returns the metrics row."""
     from forcetrace.retrace import retrace
     from forcetrace.runner import prepare_approach, run_trace
+    from forcetrace.session import retrace_waypoints
+    from forcetrace.trace import PAPER_CONFIG
     from forcetrace.shapes import load_shape, random_shape
     from forcetrace.sim import Workstation
 
@@ -55,7 +57,9 @@ def run_one(job: tuple[str, str, int, int | None]) -> dict:
         outcome = run_trace(ws.arm, ws.sensor, ws.clock, outline_base=outline,
                             probe_radius_m=ws.probe_radius_m, approach=approach,
                             geometry=ws.nominal_geometry)
-        replay = retrace(ws.arm, ws.clock, outcome.result.contour)
+        paths = retrace_waypoints(outcome.result.contour, PAPER_CONFIG.safe_p_base_m,
+                                  ws.nominal_geometry, ws.arm.joints())
+        replay = retrace(ws.arm, ws.clock, outcome.result.contour, **paths)
     row = {"shape": spec if hidden_seed is None else f"hidden-{hidden_seed}", "profile": profile,
            "seed": seed, **outcome.metrics}
     row["retrace_ratio"] = replay.sim_time_s / max(outcome.result.sim_time_s, 1e-9)

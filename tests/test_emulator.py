@@ -260,8 +260,8 @@ def _cli(*args: str, env: dict) -> dict:
 @pytest.mark.slow
 def test_forcetrace_trace_against_forcetrace_emulate_matches_the_in_process_trace(tmp_path):
     """The issue's end-to-end check, as a user runs it: `forcetrace emulate` in one process,
-    `forcetrace trace --robot serial:... --sensor serial:...` in another, against a plain
-    `forcetrace trace` of the same shape, profile and seed."""
+    `forcetrace trace --robot serial:... --sensor serial:...` (then `retrace`) in another,
+    against a plain `forcetrace trace` of the same shape, profile and seed."""
     from forcetrace.store import Library
 
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
@@ -270,8 +270,13 @@ def test_forcetrace_trace_against_forcetrace_emulate_matches_the_in_process_trac
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     try:
         ports = json.loads(emulator.stdout.readline())
-        served = _cli("trace", *common, "--robot", f"serial:{ports['arm_port']}",
-                      "--sensor", f"serial:{ports['sensor_port']}", "--db", str(tmp_path / "s.db"), env=env)
+        serial_options = ["--robot", f"serial:{ports['arm_port']}", "--sensor", f"serial:{ports['sensor_port']}",
+                          "--db", str(tmp_path / "s.db")]
+        served = _cli("trace", *common, *serial_options, env=env)
+        # the same arm, straight after: the trace left the probe off the object, so it retraces
+        replayed = _cli("retrace", str(served["trace_id"]), *serial_options, env=env)
+        assert replayed["completed"] and replayed["moves"] == served["points"]
+        assert replayed["sim_time_s"] <= 0.6 * served["sim_time_s"]
         emulator.send_signal(signal.SIGTERM)
         assert emulator.wait(timeout=10) == 0
     finally:

@@ -77,7 +77,7 @@ def test_assign_then_delete(db, capsys):
 @pytest.mark.parametrize("argv, message", [
     (["parts", "show", "17"], "no trace 17 in {db}; traces are 1-2"),
     (["parts", "delete", "x7"], "trace id must be a whole number like 3, got 'x7'"),
-    (["parts", "export", "0", "--csv", "out.csv"], "trace id must be 1 or more, got 0"),
+    (["parts", "export", "0", "--csv", "out.csv"], "trace id must be from 1 to 9223372036854775807, got 0"),
     (["parts", "export", "1"], "parts export needs --csv OUT and/or --svg OUT"),
     (["plot", "3", "-o", "out.png"], "no trace 3 in {db}; traces are 1-2"),
 ])

@@ -14,6 +14,7 @@ from shapely.geometry import Polygon, box
 from fakes import FakeWorkstation
 from forcetrace.contour import TraceStatus
 from forcetrace.hardware.interfaces import ForceSensor
+from forcetrace.kinematics import forward
 from forcetrace.metrics import contour_metrics
 from forcetrace.retrace import retrace
 from forcetrace.trace import PAPER_CONFIG, bisect_towards, paper_step_sensor_frame, right_angle_step, trace
@@ -56,6 +57,9 @@ def test_closes_round_convex_and_concave_outlines(outline):
     assert result.contour.status is TraceStatus.COMPLETE, result.message
     assert len(recorded) == len(result.contour)
     assert result.events["unrecovered_loss"] == 0 and result.events["jam"] == 0
+    # the arm is not left pressing on the part: backed off and lifted to SAFE's height
+    assert np.hypot(*ws.force_base()[:2]) == 0.0
+    assert forward(ws.q)[2] == pytest.approx(PAPER_CONFIG.safe_p_base_m[2], abs=1e-6)
     m = contour_metrics(result.contour, outline_base=outline, probe_radius_m=0.003,
                         f_low_n=PAPER_CONFIG.f_band_low_n, f_high_n=PAPER_CONFIG.f_jam_n)
     # exact kinematics: the only error is the spring deflection F/K, 10-15 oz at 5 N/mm

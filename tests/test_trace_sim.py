@@ -13,6 +13,7 @@ import pytest
 from forcetrace.contour import TraceStatus
 from forcetrace.retrace import retrace
 from forcetrace.runner import prepare_approach, run_trace
+from forcetrace.session import retrace_waypoints
 from forcetrace.shapes import load_shape, named_shapes, random_shape
 from forcetrace.sim import Workstation
 from forcetrace.trace import PAPER_CONFIG
@@ -30,8 +31,11 @@ def traced(shape_spec, profile, *, probe=None, seed=0, hidden_seed=None, config=
         outcome = run_trace(ws.arm, ws.sensor, ws.clock, outline_base=outline,
                             probe_radius_m=ws.probe_radius_m, approach=approach,
                             config=config, geometry=ws.nominal_geometry)
-        parked = outcome.result.stopped_safely  # lifted clear: a direct replay would be one long move
-        replay = retrace(ws.arm, ws.clock, outcome.result.contour) if len(outcome.result.contour) and not parked else None
+        replay = None
+        if len(outcome.result.contour):  # the trace left the arm lifted clear: go back in short steps
+            paths = retrace_waypoints(outcome.result.contour, config.safe_p_base_m,
+                                      ws.nominal_geometry, ws.arm.joints())
+            replay = retrace(ws.arm, ws.clock, outcome.result.contour, **paths)
     return outcome, replay
 
 

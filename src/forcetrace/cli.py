@@ -57,6 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     except ForcetraceError as error:
         print(f"forcetrace: error: {error}", file=sys.stderr)
         return 2
+    except OSError as error:  # a file that could not be written or read after all
+        print(f"forcetrace: error: {error.strerror or error}: {error.filename or ''}".rstrip(": "),
+              file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("forcetrace: interrupted", file=sys.stderr)
         return 130

@@ -96,13 +96,19 @@ def _committing(library, trace_id: int, then: Callable[[ContourPoint], None] | N
     return sink
 
 
+RETRACE_CLEARANCE_M = 0.003
+"""The retrace comes down this far from the first point, against its recorded force [m]."""
+
+
 def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry,
                       q_now_rad: np.ndarray) -> dict:
     """Short-step paths onto the first stored point and off the last one, for `retrace`.
 
-    On: joint-space steps from q_now to above the first point at SAFE's height, then a straight
-    line down to it. Off: a straight line up from the last point, then joint steps to SAFE.
-    (Single long moves curve and can sweep through the object, see `forcetrace.motion`.)
+    On: straight up from where the arm is to SAFE's height, joint-space steps to above a point
+    RETRACE_CLEARANCE_M beside the first contact (against its recorded force), straight down
+    there; the replay's first move then goes into contact. Off: back off the last point against
+    its force, straight up, joint steps to SAFE. (Single long moves curve and can sweep through
+    the object, see `forcetrace.motion`.)
 
     Args:
         contour: The stored contour (at least one point).
@@ -115,10 +121,22 @@ def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry,
         `retrace`.
     """
     safe = np.asarray(safe_p_base_m, dtype=float)
-    first, last = forward(contour.q_rad[0], geometry), forward(contour.q_rad[-1], geometry)
-    above_first, above_last = (np.array([*p[:2], safe[2]]) for p in (first, last))
-    approach = np.vstack([joint_path(q_now_rad, inverse(above_first, geometry)),
-                          inverse(line_path(above_first, first)[:-1], geometry)])
-    lift_line = inverse(line_path(last, above_last), geometry)
+    here = forward(q_now_rad, geometry)
+    up_here = np.array([*here[:2], max(here[2], safe[2])])
+    beside_first = _beside(contour.points[0], geometry)
+    beside_last = _beside(contour.points[-1], geometry)
+    over_first, over_last = (np.array([*p[:2], safe[2]]) for p in (beside_first, beside_last))
+    climb = inverse(line_path(here, up_here), geometry)
+    approach = np.vstack([climb, joint_path(climb[-1], inverse(over_first, geometry)),
+                          inverse(line_path(over_first, beside_first), geometry)])
+    lift_line = inverse(np.vstack([beside_last, line_path(beside_last, over_last)]), geometry)
     lift = np.vstack([lift_line, joint_path(lift_line[-1], inverse(safe, geometry))])
     return {"approach_q_rad": approach, "lift_q_rad": lift}
+
+
+def _beside(point: ContourPoint, geometry: ArmGeometry) -> np.ndarray:
+    """A point RETRACE_CLEARANCE_M from a recorded one, against its force, (3,) [m]."""
+    p = forward(point.q_rad, geometry)
+    f_xy = np.asarray(point.f_base_n, dtype=float)[:2]
+    p[:2] -= RETRACE_CLEARANCE_M * f_xy / max(float(np.hypot(*f_xy)), 1e-12)
+    return p

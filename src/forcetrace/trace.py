@@ -340,7 +340,16 @@ class _Tracer(FaultRecovery):
             self.result.contour.status = TraceStatus.ABORTED
             self.result.message = f"stopped safely: {error}"
         self.result.sim_time_s = self.clock.now() - t0
+        if not self.result.stopped_safely:
+            self.leave_object()
         return self.result
+
+    def leave_object(self) -> None:
+        """After the trace: back off the object and lift to SAFE's height (`park`), so the arm is
+        never left pressing on the part. Not part of the trace's time or move count."""
+        moves = self.result.moves
+        self.park()
+        self.result.moves = moves
 
     def trace_loop(self, f_base: np.ndarray) -> None:
         """The tracing phase (Figure 7) and the stopping rule (Figure 9)."""

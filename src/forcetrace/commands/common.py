@@ -3,19 +3,43 @@
 from __future__ import annotations
 
 import argparse
+import os
+from pathlib import Path
 
 DEFAULT_DB = "forcetrace.db"
 
 
+MAX_INT = 2**63 - 1
+"""Largest id or seed accepted (SQLite's INTEGER)."""
+
+
 def non_negative_int(text: str) -> int:
-    """argparse type: an integer >= 0."""
+    """argparse type: an integer from 0 to MAX_INT."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} is negative; give a whole number >= 0")
+    if not 0 <= value <= MAX_INT:
+        raise argparse.ArgumentTypeError(f"{text} is out of range; give a whole number from 0 to {MAX_INT}")
     return value
+
+
+def output_file(*suffixes: str):
+    """argparse type: a file path to write, whose folder exists and whose suffix is one of these.
+
+    Checked when the command line is read, so a bad path fails before anything moves.
+    """
+    def check(text: str) -> str:
+        path = Path(text)
+        if suffixes and path.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"{text!r}: give a file ending in {' or '.join(suffixes)}")
+        folder = path.parent if str(path.parent) else Path(".")
+        if not folder.is_dir():
+            raise argparse.ArgumentTypeError(f"{text!r}: folder {str(folder)!r} does not exist")
+        if not os.access(folder, os.W_OK):
+            raise argparse.ArgumentTypeError(f"{text!r}: folder {str(folder)!r} is not writable")
+        return text
+    return check
 
 
 def positive_int(text: str) -> int:

@@ -7,13 +7,16 @@ from __future__ import annotations
 
 import argparse
 
+from forcetrace.commands.common import output_file
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `model` subcommand."""
     from forcetrace.sim.profile import PROBE_KINDS, PROFILE_NAMES
 
     parser = subparsers.add_parser("model", help="write the workstation's MuJoCo model (MJCF)")
-    parser.add_argument("--mjcf", required=True, metavar="FILE", help="MJCF file to write")
+    parser.add_argument("--mjcf", required=True, metavar="FILE", type=output_file(".xml", ".mjcf"),
+                        help="MJCF file to write")
     parser.add_argument("--shape", default="square",
                         help="object on the force table: a library name or a file (default square)")
     parser.add_argument("--profile", default="ideal", choices=PROFILE_NAMES,

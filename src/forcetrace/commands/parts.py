@@ -7,7 +7,7 @@ import json
 from collections import Counter
 from pathlib import Path
 
-from forcetrace.commands.common import add_db_option
+from forcetrace.commands.common import MAX_INT, add_db_option
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import StoreError, UsageError
 from forcetrace.store import Library, TraceRecord, export_csv, export_svg
@@ -24,8 +24,8 @@ def parse_trace_id(text: str) -> int:
         value = int(text)
     except ValueError:
         raise UsageError(f"trace id must be a whole number like 3, got {text!r}") from None
-    if value < 1:
-        raise UsageError(f"trace id must be 1 or more, got {value}")
+    if not 1 <= value <= MAX_INT:
+        raise UsageError(f"trace id must be from 1 to {MAX_INT}, got {text}")
     return value
 
 

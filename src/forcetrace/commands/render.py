@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from forcetrace.commands.common import add_db_option, non_negative_int
+from forcetrace.commands.common import add_db_option, non_negative_int, output_file
 
 DEFAULT_SHAPE = "square"
 
@@ -30,7 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="workstation profile (default: the trace's, else ideal)")
     parser.add_argument("--seed", type=non_negative_int, default=None,
                         help="seed of the parametric errors (default: the trace's, else 0)")
-    parser.add_argument("-o", "--output", required=True, metavar="FILE.png", help="picture to write")
+    parser.add_argument("-o", "--output", required=True, metavar="FILE.png", type=output_file(".png"),
+                        help="picture to write")
     parser.add_argument("--camera", default="overview",
                         help="overview (default), top, side, or a camera named in the model")
     parser.add_argument("--size", default="640x480", metavar="WxH", help="picture size in pixels")

@@ -21,7 +21,7 @@ from collections.abc import Callable
 from contextlib import ExitStack
 
 from forcetrace.commands.common import (add_db_option, add_workstation_options, non_negative_int,
-                                        open_workstation, positive_int, print_summary)
+                                        open_workstation, output_file, positive_int, print_summary)
 from forcetrace.errors import UsageError
 from forcetrace.runner import TraceOutcome
 from forcetrace.session import trace_and_store
@@ -43,8 +43,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="probe type (default: the profile's)")
     add_workstation_options(parser)
     add_db_option(parser)
-    parser.add_argument("--plot", metavar="FILE.png", help="write the outline plot here")
-    parser.add_argument("--video", metavar="FILE.gif|FILE.mp4", help="write a video of the trace")
+    parser.add_argument("--plot", metavar="FILE.png", type=output_file(".png", ".svg", ".pdf"),
+                        help="write the outline plot here")
+    parser.add_argument("--video", metavar="FILE.gif|FILE.mp4", type=output_file(".gif", ".mp4"),
+                        help="write a video of the trace")
     parser.add_argument("--video-every", type=positive_int, default=5, metavar="N",
                         help="one video frame every N recorded points (default 5)")
     parser.add_argument("--view", action="store_true",

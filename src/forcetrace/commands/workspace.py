@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import argparse
 
+from forcetrace.commands.common import output_file
+
 from forcetrace.kinematics import DEFAULT_GEOMETRY
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `workspace` subcommand."""
     parser = subparsers.add_parser("workspace", help="plot the arm's reachable workspace")
-    parser.add_argument("-o", "--output", required=True, help="PNG file to write")
+    parser.add_argument("-o", "--output", required=True, type=output_file(".png", ".svg", ".pdf"),
+                        help="image file to write (.png, .svg, .pdf)")
     parser.add_argument("--z", type=float, default=0.02, help="tracing height [m] (default 0.02)")
     parser.set_defaults(run=run)
 

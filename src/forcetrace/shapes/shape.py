@@ -26,6 +26,10 @@ from forcetrace.errors import ShapeError
 MAX_EXTENT_M = 0.12
 """Largest bounding-box side of an outline [m]: fits the force table and the tracing workspace."""
 
+MAX_VERTICES = 20000
+"""Most outline vertices accepted: a 60 mm circle needs about 120 for 0.01 mm chord error;
+more only slows the convex decomposition and the simulator down."""
+
 MIN_EXTENT_M = 0.005
 """Smallest bounding-box side of an outline [m]: below it a 3 mm probe cannot trace a contour."""
 
@@ -181,6 +185,8 @@ def _as_points(points: ArrayLike) -> np.ndarray:
         raise ShapeError("outline has 0 points; valid: at least 3 [x, y] points in m")
     if xy.ndim != 2 or xy.shape[1] != 2:
         raise ShapeError(f"outline must have shape (n, 2) of [x, y] in m, got shape {xy.shape}")
+    if len(xy) > MAX_VERTICES:
+        raise ShapeError(f"outline has {len(xy)} points; valid: at most {MAX_VERTICES}")
     if not np.all(np.isfinite(xy)):
         raise ShapeError("outline has non-finite numbers (nan/inf); valid: finite x, y in m")
     keep = np.any(xy != np.roll(xy, 1, axis=0), axis=1) if len(xy) > 1 else np.ones(len(xy), bool)
