@@ -7,6 +7,7 @@ through the real command line (`python -m forcetrace.cli` in a subprocess).
 from __future__ import annotations
 
 import json
+import math
 import os
 import sqlite3
 import subprocess
@@ -45,6 +46,9 @@ BAD_SHAPES = {
                           "workspace"),  # 0.40-0.50 m from the waist: beyond the 0.44 m reach
     "not-an-object": ("[1, 2, 3]", ""),
     "too-few-points": (json.dumps({"name": "two", "outline": [[0, 0], [0.04, 0]]}), ""),
+    "too-many-vertices": (json.dumps({"name": "dense", "outline": [
+        [0.02 * math.cos(a), 0.02 * math.sin(a)] for a in (2 * math.pi * k / 30000 for k in range(30000))]}),
+        "at most"),
 }
 
 
@@ -77,6 +81,14 @@ BAD_ARGS = {
     "trace id not a number": ["parts", "show", "seven"],
     "missing shape": ["trace"],
     "video every zero": ["trace", "--shape", "square", "--video-every", "0"],
+    "seed too large": ["trace", "--shape", "square", "--seed", "9" * 30],
+    "trace id too large": ["parts", "show", "9" * 30],
+    "plot into a missing folder": ["trace", "--shape", "square", "--plot", "/nonexistent/p.png"],
+    "plot not an image": ["trace", "--shape", "square", "--plot", "p.txt"],
+    "video into a missing folder": ["trace", "--shape", "square", "--video", "/nonexistent/v.gif"],
+    "picture into a missing folder": ["render", "-o", "/nonexistent/r.png"],
+    "model into a missing folder": ["model", "--mjcf", "/nonexistent/m.xml"],
+    "workspace plot not an image": ["workspace", "-o", "w.txt"],
 }
 
 
