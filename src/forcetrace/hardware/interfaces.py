@@ -82,6 +82,13 @@ class ForceSensor(ABC):
     R_base_sensor: np.ndarray = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     """Rotation from sensor frame to base frame, shape (3, 3) (default mounting, see module doc)."""
 
+    resyncs: int = 0
+    """Times the link to the force controller resynchronised after garbage or a bad checksum
+    (0 for a sensor without such a link)."""
+
+    missing_frames: int = 0
+    """Frames asked for again because none came (0 for a sensor without such a link)."""
+
     @abstractmethod
     def initialise(self) -> None:
         """Initialise the force controller (the paper's "OP", "FT") so it starts sending data."""

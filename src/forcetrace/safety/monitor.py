@@ -158,9 +158,7 @@ class ForceMonitor:
         for counter, kind, what in (("resyncs", "serial-noise", "a resynchronisation after garbage "
                                      "or a bad CRC"), ("missing_frames", "dropout", "a frame "
                                      "requested again after no answer")):
-            count = getattr(sensor, counter, None)
-            if count is None:
-                continue
+            count = getattr(sensor, counter)  # ForceSensor.resyncs / missing_frames
             previous = self._line_counts.get(counter)
             for _ in range(count - previous if previous is not None else 0):
                 self.on_fault(kind, f"{what} on the force controller's line")
