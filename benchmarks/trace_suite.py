@@ -32,6 +32,7 @@ COLUMNS = [
     ("losses", "contact_losses", "{}"),
     ("unrec", "unrecovered_losses", "{}"),
     ("band", "band_fraction", "{:.2f}"),
+    ("band reads", "reading_band_fraction", "{:.2f}"),
     ("Fmax oz", "max_force_oz", "{:.1f}"),
     ("jams", "jams", "{}"),
     ("trace s", "sim_time_s", "{:.0f}"),
