@@ -16,17 +16,14 @@ import argparse
 import json
 import sys
 
-from forcetrace.commands.common import add_db_option, non_negative_int, print_summary
+from forcetrace.commands.common import add_db_option, add_profile_options, print_summary
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `calibrate` subcommand."""
     parser = subparsers.add_parser("calibrate", help="calibrate the arm on a known reference shape")
     parser.add_argument("--shape", required=True, help="the reference: a named shape or a .json/.svg file")
-    parser.add_argument("--profile", default="paper", choices=("ideal", "paper"),
-                        help="simulated workstation conditions (default paper)")
-    parser.add_argument("--seed", type=non_negative_int, default=0,
-                        help="seed of noise and parametric errors: which arm (default 0)")
+    add_profile_options(parser, default="paper")
     add_db_option(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     parser.set_defaults(run=run)

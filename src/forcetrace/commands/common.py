@@ -50,6 +50,17 @@ def positive_int(text: str) -> int:
     return value
 
 
+def add_profile_options(parser: argparse.ArgumentParser, *, default: str = "ideal") -> None:
+    """Add --profile (a named workstation profile) and --seed N (which simulated arm: its
+    parametric errors and noise)."""
+    from forcetrace.sim.profile import PROFILE_NAMES
+
+    parser.add_argument("--profile", default=default, choices=PROFILE_NAMES,
+                        help=f"simulated workstation conditions (default {default})")
+    parser.add_argument("--seed", type=non_negative_int, default=0,
+                        help="seed of noise and parametric errors: which arm (default 0)")
+
+
 def add_db_option(parser: argparse.ArgumentParser) -> None:
     """Add --db FILE (the SQLite part library, default forcetrace.db)."""
     parser.add_argument("--db", default=DEFAULT_DB, metavar="FILE",

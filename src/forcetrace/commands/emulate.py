@@ -13,14 +13,15 @@ import json
 import signal
 import threading
 
+from forcetrace.commands.common import add_profile_options
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `emulate` subcommand."""
     parser = subparsers.add_parser(
         "emulate", help="serve the simulated robot and force controllers on two pseudo-terminals")
     parser.add_argument("--shape", required=True, help="object on the force table: a library name or a .json/.svg file")
-    parser.add_argument("--profile", default="ideal", help="workstation profile (default: ideal)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of parametric errors and noise (default: 0)")
+    add_profile_options(parser)
     parser.add_argument("--json", action="store_true", help='print {"arm_port": ..., "sensor_port": ...} first')
     parser.set_defaults(run=run)
 

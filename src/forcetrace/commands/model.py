@@ -7,24 +7,21 @@ from __future__ import annotations
 
 import argparse
 
-from forcetrace.commands.common import output_file
+from forcetrace.commands.common import add_profile_options, output_file
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `model` subcommand."""
-    from forcetrace.sim.profile import PROBE_KINDS, PROFILE_NAMES
+    from forcetrace.sim.profile import PROBE_KINDS
 
     parser = subparsers.add_parser("model", help="write the workstation's MuJoCo model (MJCF)")
     parser.add_argument("--mjcf", required=True, metavar="FILE", type=output_file(".xml", ".mjcf"),
                         help="MJCF file to write")
     parser.add_argument("--shape", default="square",
                         help="object on the force table: a library name or a file (default square)")
-    parser.add_argument("--profile", default="ideal", choices=PROFILE_NAMES,
-                        help="workstation conditions (default ideal)")
+    add_profile_options(parser)
     parser.add_argument("--probe", choices=PROBE_KINDS, default=None,
                         help="probe kind (default: the profile's)")
-    parser.add_argument("--seed", type=int, default=0,
-                        help="seed of the parametric errors (default 0)")
     parser.set_defaults(run=run)
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from contextlib import ExitStack
 
-from forcetrace.commands.common import (add_db_option, add_workstation_options, non_negative_int,
+from forcetrace.commands.common import (add_db_option, add_profile_options, add_workstation_options,
                                         open_workstation)
 from forcetrace.errors import UsageError
 
@@ -24,10 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_workstation_options(parser)
     parser.add_argument("--shape", default="square", help="object on the force table: a named "
                         "shape or a .json/.svg outline file (default square)")
-    parser.add_argument("--profile", default="ideal", choices=("ideal", "paper"),
-                        help="simulated workstation conditions (default ideal)")
-    parser.add_argument("--seed", type=non_negative_int, default=0,
-                        help="seed of noise and parametric errors (default 0)")
+    add_profile_options(parser)
     add_db_option(parser)
     parser.add_argument("--view", action="store_true",
                         help="show the workstation in MuJoCo's viewer (needs a display)")

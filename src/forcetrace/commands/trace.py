@@ -20,7 +20,7 @@ import sys
 from collections.abc import Callable
 from contextlib import ExitStack
 
-from forcetrace.commands.common import (add_db_option, add_workstation_options, non_negative_int,
+from forcetrace.commands.common import (add_db_option, add_profile_options, add_workstation_options,
                                         open_workstation, output_file, positive_int, print_summary)
 from forcetrace.errors import UsageError
 from forcetrace.runner import TraceOutcome
@@ -34,10 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `trace` subcommand."""
     parser = subparsers.add_parser("trace", help="trace an object's contour by touch (TRACE)")
     parser.add_argument("--shape", required=True, help="a named shape or a .json/.svg outline file")
-    parser.add_argument("--profile", default="ideal", choices=("ideal", "paper"),
-                        help="simulated workstation conditions (default ideal)")
-    parser.add_argument("--seed", type=non_negative_int, default=0,
-                        help="seed of noise and parametric errors (default 0)")
+    add_profile_options(parser)
     parser.add_argument("--algorithm", default="paper", choices=ALGORITHMS, help="tracing algorithm")
     parser.add_argument("--probe", choices=("compliant", "stiff"), default=None,
                         help="probe type (default: the profile's)")
