@@ -123,8 +123,8 @@ def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry,
     safe = np.asarray(safe_p_base_m, dtype=float)
     here = forward(q_now_rad, geometry)
     up_here = np.array([*here[:2], max(here[2], safe[2])])
-    beside_first = _beside(contour.points[0], geometry)
-    beside_last = _beside(contour.points[-1], geometry)
+    beside_first = beside_point(contour.points[0], geometry)
+    beside_last = beside_point(contour.points[-1], geometry)
     over_first, over_last = (np.array([*p[:2], safe[2]]) for p in (beside_first, beside_last))
     climb = inverse(line_path(here, up_here), geometry)
     approach = np.vstack([climb, joint_path(climb[-1], inverse(over_first, geometry)),
@@ -134,8 +134,9 @@ def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry,
     return {"approach_q_rad": approach, "lift_q_rad": lift}
 
 
-def _beside(point: ContourPoint, geometry: ArmGeometry) -> np.ndarray:
-    """A point RETRACE_CLEARANCE_M from a recorded one, against its force, (3,) [m]."""
+def beside_point(point: ContourPoint, geometry: ArmGeometry) -> np.ndarray:
+    """Where to come down for a replay: RETRACE_CLEARANCE_M from a recorded point, against its
+    force, from its joint angles by nominal forward kinematics, (3,) [m] in the base frame."""
     p = forward(point.q_rad, geometry)
     f_xy = np.asarray(point.f_base_n, dtype=float)[:2]
     p[:2] -= RETRACE_CLEARANCE_M * f_xy / max(float(np.hypot(*f_xy)), 1e-12)

@@ -14,7 +14,7 @@ from forcetrace.errors import SensorNotInitialised, Unreachable, UsageError
 from forcetrace.fixedpoint import format_fixed, parse_point_tenths_mm
 from forcetrace.kinematics import check_limits, correct, inverse, wrist_error_rad
 from forcetrace.retrace import retrace as replay
-from forcetrace.session import trace_and_store
+from forcetrace.session import beside_point, trace_and_store
 from forcetrace.shell import motion
 from forcetrace.shell.context import ShellContext
 from forcetrace.shell.io import ask, ask_yes_no, parse_trace_id
@@ -188,13 +188,11 @@ def _replay(ctx: ShellContext, contour):
 
     Returns the RetraceResult, or None if aborted before the replay began.
 
-    The descent ends BACK_OFF_M from the first point, against its recorded force, so the probe
-    comes down clear of the object; the replay's first move goes into contact.
+    The descent ends beside the first point (`forcetrace.session.beside_point`), against its
+    recorded force, so the probe comes down clear of the object; the replay's first move goes
+    into contact.
     """
-    first = contour.points[0]
-    f_first = np.asarray(first.f_base_n, dtype=float)[:2]
-    beside = np.asarray(first.p_base_m, dtype=float).copy()
-    beside[:2] -= motion.BACK_OFF_M * f_first / max(float(np.hypot(*f_first)), 1e-12)
+    beside = beside_point(contour.points[0], ctx.geometry)
     above = np.array([beside[0], beside[1], ctx.config.safe_p_base_m[2]])
     abort = ctx.abort.pressed
     if not (motion.go_safe(ctx, should_abort=abort)
