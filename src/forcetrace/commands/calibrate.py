@@ -1,6 +1,6 @@
 """`forcetrace calibrate`: identify the arm's parametric errors from a known artefact.
 
-    forcetrace calibrate --shape REF [--profile ideal|paper] [--seed N] [--db FILE] [--json]
+    forcetrace calibrate --shape REF [--place DX,DY,DEG] [--profile ideal|paper] [--seed N] [--db FILE] [--json]
 
 Traces the reference shape REF (known outline at the known table position) with the improved
 tracer, fits link lengths, zero offsets and gear ratios (`forcetrace.improved.calibration`) and
@@ -16,13 +16,15 @@ import argparse
 import json
 import sys
 
-from forcetrace.commands.common import add_db_option, add_profile_options, print_summary
+from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
+                                        load_placed_shape, print_summary)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `calibrate` subcommand."""
     parser = subparsers.add_parser("calibrate", help="calibrate the arm on a known reference shape")
     parser.add_argument("--shape", required=True, help="the reference: a named shape or a .json/.svg file")
+    add_place_option(parser)
     add_profile_options(parser, default="paper")
     add_db_option(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
@@ -32,11 +34,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Trace the reference, fit, store, report."""
     from forcetrace.improved.run import arm_key, calibrate_on
-    from forcetrace.shapes import load_shape
     from forcetrace.sim import Workstation
     from forcetrace.store import Library
 
-    shape = load_shape(args.shape)
+    shape = load_placed_shape(args.shape, args.place, profile=args.profile)
     with Library.open(args.db) as library:
         with Workstation.from_profile(args.profile, shape=shape, seed=args.seed) as ws:
             fit, outcome = calibrate_on(ws, shape)

@@ -61,6 +61,44 @@ def add_profile_options(parser: argparse.ArgumentParser, *, default: str = "idea
                         help="seed of noise and parametric errors: which arm (default 0)")
 
 
+def placement(text: str):
+    """argparse type: --place DX,DY,DEG (a `forcetrace.shapes.Placement`)."""
+    from forcetrace.errors import ShapeError
+    from forcetrace.shapes import parse_placement
+
+    try:
+        return parse_placement(text)
+    except ShapeError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def add_place_option(parser: argparse.ArgumentParser) -> None:
+    """Add --place DX,DY,DEG: where the simulated part stands on the force table."""
+    from forcetrace.shapes import NO_PLACEMENT
+
+    parser.add_argument("--place", type=placement, default=NO_PLACEMENT, metavar="DX,DY,DEG",
+                        help="place the shape on the simulated table: rotate DEG degrees CCW about "
+                        "the table origin, then shift DX, DY metres (table frame; default 0,0,0)")
+
+
+def load_placed_shape(spec: str, placement, *, profile: str, probe: str | None = None,
+                      table_origin_m=None):
+    """The shape `spec` placed on the table (`--place`), checked on the table and within reach.
+
+    Raises:
+        ShapeError: unknown shape, or the placement puts it off the table or out of reach
+            (exit 2, before anything moves).
+    """
+    from forcetrace.shapes import check_reach, load_shape, place
+    from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M
+    from forcetrace.sim.profile import Profile
+
+    shape = place(load_shape(spec), placement)
+    origin = DEFAULT_TABLE_ORIGIN_M if table_origin_m is None else table_origin_m
+    check_reach(shape, origin, Profile.named(profile).with_probe(probe).probe_radius_m)
+    return shape
+
+
 def add_db_option(parser: argparse.ArgumentParser) -> None:
     """Add --db FILE (the SQLite part library, default forcetrace.db)."""
     parser.add_argument("--db", default=DEFAULT_DB, metavar="FILE",

@@ -1,4 +1,4 @@
-"""`forcetrace emulate --shape S [--profile P] [--seed N] [--json]`: the simulated workstation
+"""`forcetrace emulate --shape S [--place DX,DY,DEG] [--profile P] [--seed N] [--json]`: the simulated workstation
 behind two pseudo-terminals, one per device, speaking the protocols of docs/protocol.md.
 
 Serves until SIGTERM or SIGINT, then exits 0. With ``--json`` the first stdout line is
@@ -13,7 +13,7 @@ import json
 import signal
 import threading
 
-from forcetrace.commands.common import add_profile_options
+from forcetrace.commands.common import add_place_option, add_profile_options, load_placed_shape
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,6 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "emulate", help="serve the simulated robot and force controllers on two pseudo-terminals")
     parser.add_argument("--shape", required=True, help="object on the force table: a library name or a .json/.svg file")
+    add_place_option(parser)
     add_profile_options(parser)
     parser.add_argument("--json", action="store_true", help='print {"arm_port": ..., "sensor_port": ...} first')
     parser.set_defaults(run=run)
@@ -28,12 +29,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Open the workstation, serve it on two ptys until a signal arrives."""
-    from forcetrace.shapes import load_shape
     from forcetrace.sim.emulator import ArmControllerServer, ForceControllerServer, PseudoTerminal
     from forcetrace.sim.workstation import Workstation
 
+    shape = load_placed_shape(args.shape, args.place, profile=args.profile)
     stop = threading.Event()
-    workstation = Workstation.from_profile(args.profile, shape=load_shape(args.shape), seed=args.seed)
+    workstation = Workstation.from_profile(args.profile, shape=shape, seed=args.seed)
     with _stopping_on_signals(stop), workstation as ws, PseudoTerminal() as arm_pty, PseudoTerminal() as sensor_pty:
         device_lock = threading.Lock()  # one MuJoCo model: never stepped from two threads
         arm = ArmControllerServer(ws.arm, ws.nominal_geometry, clock=ws.clock, device_lock=device_lock)

@@ -1,4 +1,5 @@
-"""`forcetrace model --mjcf FILE`: write the simulated workstation's MuJoCo model.
+"""`forcetrace model --mjcf FILE [--shape S] [--place DX,DY,DEG]`: write the simulated
+workstation's MuJoCo model (the shape placed on the table as --place says).
 
 The file opens in MuJoCo's own viewer: ``python -m mujoco.viewer --mjcf FILE``.
 """
@@ -7,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from forcetrace.commands.common import add_profile_options, output_file
+from forcetrace.commands.common import add_place_option, add_profile_options, load_placed_shape, output_file
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -19,6 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="MJCF file to write")
     parser.add_argument("--shape", default="square",
                         help="object on the force table: a library name or a file (default square)")
+    add_place_option(parser)
     add_profile_options(parser)
     parser.add_argument("--probe", choices=PROBE_KINDS, default=None,
                         help="probe kind (default: the profile's)")
@@ -29,11 +31,10 @@ def run(args: argparse.Namespace) -> int:
     """Build the MJCF for the shape and profile, check that MuJoCo compiles it, write it."""
     import mujoco
 
-    from forcetrace.shapes import load_shape
     from forcetrace.sim import Workstation
 
-    ws = Workstation.from_profile(args.profile, shape=load_shape(args.shape), seed=args.seed,
-                                  probe=args.probe)
+    shape = load_placed_shape(args.shape, args.place, profile=args.profile, probe=args.probe)
+    ws = Workstation.from_profile(args.profile, shape=shape, seed=args.seed, probe=args.probe)
     xml = ws.mjcf()
     mujoco.MjModel.from_xml_string(xml)
     with open(args.mjcf, "w", encoding="utf-8") as handle:

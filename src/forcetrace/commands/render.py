@@ -1,6 +1,6 @@
 """`forcetrace render`: an offscreen picture of the simulated workstation.
 
-    forcetrace render [--shape S | --trace ID [--db FILE]] [--profile P] [--seed N]
+    forcetrace render [--shape S [--place DX,DY,DEG] | --trace ID [--db FILE]] [--profile P] [--seed N]
                       -o FILE.png [--camera NAME] [--size WxH]
 
 Without --trace: the arm at the SAFE position over the force table with the object on it.
@@ -14,7 +14,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from forcetrace.commands.common import add_db_option, non_negative_int, output_file
+from forcetrace.commands.common import (add_db_option, add_place_option, load_placed_shape,
+                                        non_negative_int, output_file)
 
 DEFAULT_SHAPE = "square"
 
@@ -25,6 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--shape", help=f"a named shape or a .json/.svg outline file (default {DEFAULT_SHAPE})")
     parser.add_argument("--trace", type=non_negative_int, metavar="TRACE_ID",
                         help="draw this stored trace (its workstation, contour and last force)")
+    add_place_option(parser)
     add_db_option(parser)
     parser.add_argument("--profile", choices=("ideal", "paper"), default=None,
                         help="workstation profile (default: the trace's, else ideal)")
@@ -56,11 +58,10 @@ def run(args: argparse.Namespace) -> int:
 def _render_shape(args: argparse.Namespace, size: tuple[int, int]):
     import forcetrace.render as render
     from forcetrace.kinematics import inverse
-    from forcetrace.shapes import load_shape
     from forcetrace.sim import Workstation
     from forcetrace.trace import PAPER_CONFIG
 
-    shape = load_shape(args.shape or DEFAULT_SHAPE)
+    shape = load_placed_shape(args.shape or DEFAULT_SHAPE, args.place, profile=args.profile or "ideal")
     with Workstation.from_profile(args.profile or "ideal", shape=shape, seed=args.seed or 0) as ws:
         render.pose_arm(ws, inverse(PAPER_CONFIG.safe_p_base_m, ws.nominal_geometry))
         return render.render_workstation(ws, camera=args.camera, size=size)
@@ -74,6 +75,8 @@ def _render_trace(args: argparse.Namespace, size: tuple[int, int]):
 
     if args.shape:
         raise UsageError("give --shape or --trace, not both (a trace knows its shape)")
+    if not args.place.is_identity:
+        raise UsageError("--place goes with --shape; a trace is drawn where it was traced")
     with Library.open(args.db, readonly=True) as library:
         record, contour = library.trace(args.trace), library.contour(args.trace)
     probe = (record.parameters or {}).get("probe")

@@ -1,7 +1,7 @@
 """`forcetrace shell`: the paper's interactive command program (MOVE, HERE, ... TRACE, RETRACE).
 
     forcetrace shell [--robot sim|serial:PORT] [--sensor sim|serial:PORT] [--shape S]
-                     [--profile P] [--seed N] [--db FILE] [--view]
+                     [--place DX,DY,DEG] [--profile P] [--seed N] [--db FILE] [--view]
 
 On the simulated workstation by default (the object is --shape on the force table); with
 --robot serial:PORT --sensor serial:PORT it drives the controllers over their serial lines.
@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from contextlib import ExitStack
 
-from forcetrace.commands.common import (add_db_option, add_profile_options, add_workstation_options,
-                                        open_workstation)
+from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
+                                        add_workstation_options, load_placed_shape, open_workstation)
 from forcetrace.errors import UsageError
 
 
@@ -24,6 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_workstation_options(parser)
     parser.add_argument("--shape", default="square", help="object on the force table: a named "
                         "shape or a .json/.svg outline file (default square)")
+    add_place_option(parser)
     add_profile_options(parser)
     add_db_option(parser)
     parser.add_argument("--view", action="store_true",
@@ -34,11 +35,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Open the workstation and run the command loop until QUIT or Ctrl-D."""
     from forcetrace.safety import GuardedWorkstation
-    from forcetrace.shapes import load_shape
     from forcetrace.shell import ShellContext, run_shell
     from forcetrace.shell.stepped import SteppedWorkstation
 
-    shape = load_shape(args.shape)
+    shape = load_placed_shape(args.shape, args.place, profile=args.profile)
     with ExitStack() as stack:
         ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed))
         viewer = stack.enter_context(_viewer(ws)) if args.view else None

@@ -20,8 +20,9 @@ import sys
 from collections.abc import Callable
 from contextlib import ExitStack
 
-from forcetrace.commands.common import (add_db_option, add_profile_options, add_workstation_options,
-                                        open_workstation, output_file, positive_int, print_summary)
+from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
+                                        add_workstation_options, load_placed_shape, open_workstation,
+                                        output_file, positive_int, print_summary)
 from forcetrace.errors import UsageError
 from forcetrace.runner import TraceOutcome
 from forcetrace.session import trace_and_store
@@ -34,6 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `trace` subcommand."""
     parser = subparsers.add_parser("trace", help="trace an object's contour by touch (TRACE)")
     parser.add_argument("--shape", required=True, help="a named shape or a .json/.svg outline file")
+    add_place_option(parser)
     add_profile_options(parser)
     parser.add_argument("--algorithm", default="paper", choices=ALGORITHMS, help="tracing algorithm")
     parser.add_argument("--probe", choices=("compliant", "stiff"), default=None,
@@ -69,10 +71,9 @@ def _fault_list(text: str) -> tuple[str, ...]:
 
 def run(args: argparse.Namespace) -> int:
     """Trace on the chosen workstation, store, measure, report."""
-    from forcetrace.shapes import load_shape
     from forcetrace.store import Library
 
-    shape = load_shape(args.shape)
+    shape = load_placed_shape(args.shape, args.place, profile=args.profile, probe=args.probe)
     config = PAPER_CONFIG
     with ExitStack() as stack:
         library = stack.enter_context(Library.open(args.db))

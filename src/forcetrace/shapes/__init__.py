@@ -7,6 +7,7 @@ y along base y). The exact outline is the ground truth a recorded contour is com
 
 from forcetrace.shapes.generate import RANDOM_KINDS, random_shape
 from forcetrace.shapes.library import load_shape, named_shapes
+from forcetrace.shapes.placement import NO_PLACEMENT, Placement, check_reach, parse_placement, place
 from forcetrace.shapes.shape import (
     DEFAULT_HEIGHT_M,
     MAX_EXTENT_M,
@@ -20,11 +21,16 @@ __all__ = [
     "DEFAULT_HEIGHT_M",
     "MAX_EXTENT_M",
     "MIN_EXTENT_M",
+    "NO_PLACEMENT",
+    "Placement",
     "RANDOM_KINDS",
     "WORKSPACE_HALF_M",
+    "check_reach",
     "Shape",
     "load_shape",
     "named_shapes",
+    "parse_placement",
+    "place",
     "random_shape",
     "shape_from_outline",
 ]
