@@ -82,7 +82,7 @@ def add_place_option(parser: argparse.ArgumentParser) -> None:
 
 
 def load_placed_shape(spec: str, placement, *, profile: str, probe: str | None = None,
-                      table_origin_m=None):
+                      table_origin_m=None, layer: str | None = None):
     """The shape `spec` placed on the table (`--place`), checked on the table and within reach.
 
     Raises:
@@ -93,7 +93,7 @@ def load_placed_shape(spec: str, placement, *, profile: str, probe: str | None =
     from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M
     from forcetrace.sim.profile import Profile
 
-    shape = place(load_shape(spec), placement)
+    shape = place(load_shape(spec, layer=layer), placement)
     origin = DEFAULT_TABLE_ORIGIN_M if table_origin_m is None else table_origin_m
     check_reach(shape, origin, Profile.named(profile).with_probe(probe).probe_radius_m)
     return shape

@@ -34,7 +34,9 @@ ALGORITHMS = ("paper", "improved")
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `trace` subcommand."""
     parser = subparsers.add_parser("trace", help="trace an object's contour by touch (TRACE)")
-    parser.add_argument("--shape", required=True, help="a named shape or a .json/.svg outline file")
+    parser.add_argument("--shape", required=True, help="a named shape or a .json/.svg/.dxf outline file")
+    parser.add_argument("--layer", default=None, metavar="NAME",
+                        help="DXF files: the layer whose first closed entity is the outline")
     add_place_option(parser)
     add_profile_options(parser)
     parser.add_argument("--algorithm", default="paper", choices=ALGORITHMS, help="tracing algorithm")
@@ -73,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     """Trace on the chosen workstation, store, measure, report."""
     from forcetrace.store import Library
 
-    shape = load_placed_shape(args.shape, args.place, profile=args.profile, probe=args.probe)
+    shape = load_placed_shape(args.shape, args.place, profile=args.profile, probe=args.probe,
+                              layer=args.layer)
     config = PAPER_CONFIG
     with ExitStack() as stack:
         library = stack.enter_context(Library.open(args.db))

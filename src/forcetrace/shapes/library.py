@@ -12,7 +12,7 @@ from forcetrace.shapes.shape import Shape
 from forcetrace.shapes.svg import shape_from_svg_text
 
 _LIBRARY = "library"
-_FILE_KINDS = (".json", ".svg")
+_FILE_KINDS = (".json", ".svg", ".dxf")
 
 
 def named_shapes() -> list[str]:
@@ -27,13 +27,16 @@ def _names() -> tuple[str, ...]:
     return tuple(sorted(name[: -len(".json")] for name in files))
 
 
-def load_shape(spec: str) -> Shape:
-    """A shape by library name, or from a .json or .svg file.
+def load_shape(spec: str, *, layer: str | None = None) -> Shape:
+    """A shape by library name, or from a .json, .svg or .dxf file.
 
     Args:
         spec: A name from `named_shapes()`, or a path to a .json file (see
             forcetrace.shapes.jsonfile for the format, metres in the table frame) or to a .svg
-            file (see forcetrace.shapes.svg for how SVG units map to metres).
+            file (see forcetrace.shapes.svg for how SVG units map to metres) or to a .dxf
+            drawing (see forcetrace.shapes.dxf: units from $INSUNITS, coordinates as drawn).
+        layer: For a .dxf file, the layer whose first closed entity is the outline (default:
+            the drawing's only closed entity); ignored for other kinds.
 
     Returns:
         The validated Shape.
@@ -48,6 +51,10 @@ def load_shape(spec: str) -> Shape:
     path = Path(spec)
     if path.suffix.lower() not in _FILE_KINDS:
         raise ShapeError(f"unknown shape {spec!r}; {_valid_specs()}")
+    if path.suffix.lower() == ".dxf":
+        from forcetrace.shapes.dxf import shape_from_dxf_file
+
+        return shape_from_dxf_file(path, layer=layer)
     return _load_file(path)
 
 
@@ -73,4 +80,4 @@ def _load_file(path: Path) -> Shape:
 
 
 def _valid_specs() -> str:
-    return f"valid: one of {', '.join(named_shapes())}, or a path to a .json or .svg file"
+    return f"valid: one of {', '.join(named_shapes())}, or a path to a .json, .svg or .dxf file"
