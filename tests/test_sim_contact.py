@@ -117,6 +117,7 @@ def test_probe_slides_into_and_out_of_the_l_notch_inner_corner_on_the_offset_wal
     offset = shape.placed(ws.table_origin_m).buffer(ws.probe_radius_m, quad_segs=64).exterior
     r, press = ws.probe_radius_m, 2e-4
     go_near(ws, [0.318, r - press, 0.02], [0, 1, 0])  # in the notch, onto the y = 0 wall
+    ws.arm.record_path = True
     path = [[x, r - press] for x in np.arange(0.318, 0.3 + r - press, -5e-4)]
     path += [[0.3 + r - press, y] for y in np.arange(r - press, 0.018, 5e-4)]
     distances, forces = [], []

@@ -69,6 +69,7 @@ def test_parametric_error_puts_the_paper_tip_off_the_nominal_point_by_about_a_mi
 
 def test_tip_path_between_set_points_is_not_straight(paper_ws):
     ws = paper_ws
+    ws.arm.record_path = True
     a, b = np.array([0.25, -0.06, 0.09]), np.array([0.36, 0.06, 0.09])
     ws.arm.move(_inv(a, ws.nominal_geometry))
     ws.arm.move(_inv(b, ws.nominal_geometry))

@@ -54,8 +54,11 @@ class SimArm(Arm):
         self.move_count = 0
         self.stall: dict | None = None
         """Why the last lock-up happened: per-joint position error [units] and top speed."""
+        self.record_path = False
+        """Keep `last_path_m` of every move (off by default: it costs a copy per period)."""
         self.last_path_m = np.empty((0, 3))
-        """True probe-centre positions during the last move, one per control period, (n, 3) [m]."""
+        """With `record_path`: true probe-centre positions during the last move, one per control
+        period, (n, 3) [m]; otherwise empty."""
 
     def move(self, q: np.ndarray) -> None:
         """Send set points (equation angles (5,) [rad]); block until at rest at them.
@@ -100,37 +103,38 @@ class SimArm(Arm):
             raise ControllerLocked(LOCKED_MESSAGE)
 
     def _drive(self, target_rad: np.ndarray) -> None:
-        """Step the physics until every motor is at target_rad and all is at rest, or lock up."""
-        plant, p = self._plant, self._p
+        """Step the physics until every motor is at target_rad and all is at rest, or lock up.
+
+        The loop runs once per control period on plain Python floats (five joints: cheaper
+        than numpy calls), with the same IEEE operations in the same order as the array form
+        ``ctrl = target + integral`` and `_Servo.update`, so the motion is bit for bit the same.
+        """
+        plant, p, steps = self._plant, self._p, self._steps
         travel_s = np.max(np.abs(target_rad - self._target_rad) / self._v_max_rad_s)
         self._target_rad = target_rad
         start = plant.time_s
         deadline = start + p.motion_timeout_s + travel_s
-        path = []
-        while True:
-            plant.step(self._target_rad + self._integral_rad, self._steps)
-            path.append(plant.tip_lagging_m())
-            if self._servo_update() and plant.at_rest(p.settle_speed_rad_s, p.settle_speed_m_s):
-                break
-            if plant.time_s >= deadline:
-                self._lock_up(target_rad)
-                break
-        self.last_path_m = np.array(path)
+        settle_rad_s, settle_m_s = p.settle_speed_rad_s, p.settle_speed_m_s
+        target = target_rad.tolist()
+        integral = self._integral_rad.tolist()
+        servo = _Servo(target, integral, self._integral_gain, self._integral_max_rad.tolist(),
+                       self._half_unit_rad.tolist())
+        path: list[np.ndarray] | None = [] if self.record_path else None
+        try:
+            while True:
+                plant.step([t + i for t, i in zip(target, integral)], steps)
+                if path is not None:
+                    path.append(plant.tip_lagging_m())
+                if servo.update(plant.motor_rad_list()) and plant.at_rest(settle_rad_s, settle_m_s):
+                    break
+                if plant.time_s >= deadline:
+                    self._lock_up(target_rad)
+                    break
+        finally:
+            self._integral_rad[:] = integral
+        self.last_path_m = np.array(path) if path is not None else np.empty((0, 3))
         self._clock.advance(plant.time_s - start)
         self._check_unlocked()
-
-    def _servo_update(self) -> bool:
-        """One control period's integral action; True when every motor is within half a unit.
-
-        The integral only runs while a joint is within its linear range (anti-windup) and is
-        limited to what saturates the motor.
-        """
-        error = self._target_rad - self._plant.motor_rad()
-        linear = np.abs(error) < self._integral_max_rad
-        self._integral_rad += linear * self._integral_gain * error
-        np.clip(self._integral_rad, -self._integral_max_rad, self._integral_max_rad,
-                out=self._integral_rad)
-        return bool(np.all(np.abs(error) < self._half_unit_rad))
 
     def _lock_up(self, target_rad: np.ndarray) -> None:
         """Mark the controller locked; remember why (per-joint error [units], fastest hinge)."""
@@ -139,3 +143,36 @@ class SimArm(Arm):
         error_units = (target_rad - self._plant.motor_rad()) * np.asarray(self.true.units_per_rad)
         self.stall = {"error_units": np.round(error_units, 2),
                       "max_speed": float(np.max(np.abs(self._plant.data.qvel)))}
+
+
+class _Servo:
+    """One control period's integral action on Python floats (the servo loop's hot path).
+
+    The integral only runs while a joint is within its linear range (anti-windup) and is
+    limited to what saturates the motor: per joint, ``integral += (linear * gain) * error``,
+    clipped to +-integral_max, exactly as numpy computes it on (5,) arrays.
+
+    Args:
+        target_rad: Motor set points, 5 floats [rad].
+        integral_rad: The integral term, 5 floats [rad], updated in place.
+        gain: Control period / integral time [-].
+        integral_max_rad: The integral's limit per joint [rad].
+        half_unit_rad: Half a controller unit per joint [rad] ("at the set point").
+    """
+
+    def __init__(self, target_rad: list[float], integral_rad: list[float], gain: float,
+                 integral_max_rad: list[float], half_unit_rad: list[float]) -> None:
+        self._joints = list(zip(range(5), target_rad, integral_max_rad, half_unit_rad))
+        self._integral, self._gain = integral_rad, gain
+
+    def update(self, motor_rad: list[float]) -> bool:
+        """Integrate one period at motor angles `motor_rad` [rad]; True when every motor is
+        within half a unit of its set point."""
+        integral, gain, settled = self._integral, self._gain, True
+        for (j, target, limit, half_unit), motor in zip(self._joints, motor_rad):
+            error = target - motor
+            size = abs(error)
+            value = integral[j] + ((1.0 if size < limit else 0.0) * gain) * error
+            integral[j] = -limit if value < -limit else (limit if value > limit else value)
+            settled = settled and size < half_unit
+        return settled

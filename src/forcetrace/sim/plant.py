@@ -32,6 +32,13 @@ class Plant:
         self.tip_site = m.site("probe_tip").id
         self.force_adr = m.sensor("table_force").adr[0]
         self.torque_adr = m.sensor("table_torque").adr[0]
+        # Views into MjData's buffers, made once for the servo loop (`motor_rad_list`,
+        # `set_ctrl`, `at_rest`, `step`), which runs every control period.
+        self._motor_view = _as_view(self.data.qpos, self.motor_qpos)
+        self._ctrl_view = _as_view(self.data.ctrl, self.actuators)
+        self._qvel = self.data.qvel
+        self._badqacc = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        self._rest_limits: tuple[float, float, list[float]] = (float("nan"), float("nan"), [])
 
     @property
     def time_s(self) -> float:
@@ -42,6 +49,14 @@ class Plant:
         """Motor angles (true equation angles), shape (5,), in [rad]."""
         return self.data.qpos[self.motor_qpos].copy()
 
+    def motor_rad_list(self) -> list[float]:
+        """Motor angles (true equation angles) as 5 Python floats [rad] (cheapest to read)."""
+        return self._motor_view.tolist()
+
+    def set_ctrl(self, ctrl_rad: list[float] | np.ndarray) -> None:
+        """Set the five servo set points [rad] (true equation angles) without stepping."""
+        self._ctrl_view[:] = ctrl_rad
+
     def set_motor_rad(self, q_rad: np.ndarray) -> None:
         """Place the arm at rest with motor angles q_rad (5,) [rad], springs unwound, servos there."""
         self.data.qpos[:] = 0.0
@@ -50,19 +65,23 @@ class Plant:
         self.data.ctrl[self.actuators] = q_rad
         mujoco.mj_forward(self.model, self.data)
 
-    def step(self, ctrl_rad: np.ndarray, n_steps: int) -> None:
+    def step(self, ctrl_rad: list[float] | np.ndarray, n_steps: int) -> None:
         """Hold the servo set points ctrl_rad (5,) [rad] for n_steps physics steps."""
-        self.data.ctrl[self.actuators] = ctrl_rad
+        self._ctrl_view[:] = ctrl_rad
         mujoco.mj_step(self.model, self.data, n_steps)
-        if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+        if self._badqacc.number:
             raise SimulationError(
                 f"the MuJoCo simulation went unstable at t = {self.time_s:.3f} s (bad acceleration); "
                 "the profile's stiffness, masses or time step do not fit together")
 
     def at_rest(self, speed_rad_s: float, speed_m_s: float) -> bool:
         """True if every hinge is slower than speed_rad_s and every probe slide than speed_m_s."""
-        v = np.abs(self.data.qvel)
-        return bool(np.all(v[self.hinge_dof] < speed_rad_s) and np.all(v[self.probe_dof] < speed_m_s))
+        if self._rest_limits[:2] != (speed_rad_s, speed_m_s):
+            per_dof = np.full(self.model.nv, speed_rad_s)
+            per_dof[self.probe_dof] = speed_m_s
+            self._rest_limits = (speed_rad_s, speed_m_s, per_dof.tolist())
+        limits = self._rest_limits[2]
+        return all(abs(v) < limit for v, limit in zip(self._qvel.tolist(), limits))
 
     def tip_m(self) -> np.ndarray:
         """True probe-ball centre, shape (3,), in [m] in the base frame (current positions)."""
@@ -81,3 +100,26 @@ class Plant:
         """
         s = self.data.sensordata
         return -np.concatenate([s[self.force_adr:self.force_adr + 3], s[self.torque_adr:self.torque_adr + 3]])
+
+
+class _IndexedView:
+    """``array[indices]`` read and written in place, for indices that are not a slice."""
+
+    def __init__(self, array: np.ndarray, indices: np.ndarray) -> None:
+        self._array, self._indices = array, indices
+
+    def tolist(self) -> list[float]:
+        return self._array[self._indices].tolist()
+
+    def __setitem__(self, key: slice, values) -> None:
+        self._array[self._indices] = values
+
+
+def _as_view(array: np.ndarray, indices: np.ndarray):
+    """A view of ``array[indices]`` that reads and writes MuJoCo's buffer in place: a numpy
+    slice when the indices are evenly spaced (always so today), else an `_IndexedView`."""
+    steps = np.diff(indices)
+    if len(indices) > 0 and (len(steps) == 0 or (steps[0] > 0 and np.all(steps == steps[0]))):
+        stride = int(steps[0]) if len(steps) else 1
+        return array[int(indices[0]):int(indices[-1]) + 1:stride]
+    return _IndexedView(array, indices)
