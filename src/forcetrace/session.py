@@ -4,7 +4,7 @@ and `retrace` subcommands and the interactive shell, so they record and replay t
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict
 
 import numpy as np
@@ -21,7 +21,9 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
                     profile: str, algorithm: str, probe: str | None, seed: int,
                     on_point: Callable[[ContourPoint], None] | None = None,
                     should_abort: Callable[[], bool] | None = None,
-                    runner: Callable[..., TraceOutcome] = run_trace) -> TraceOutcome:
+                    runner: Callable[..., TraceOutcome] = run_trace,
+                    faults_injected: Mapping[str, int] | None = None,
+                    calibration_id: int | None = None) -> TraceOutcome:
     """Run a trace with every point and event committed to the library as it happens.
 
     Args:
@@ -36,6 +38,9 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
         should_abort: Polled by the tracer; True ends the trace as aborted (kept in the library).
         runner: Runs and measures the trace, with `forcetrace.runner.run_trace`'s signature
             (the paper baseline by default; e.g. `forcetrace.improved.run.improved_runner`).
+        faults_injected: The live count of injected faults {kind: count} (stored with the
+            trace when it ends), or None if no faults were asked for.
+        calibration_id: The arm calibration the runner uses (stored with the trace), or None.
 
     Returns:
         The outcome with ``trace_id`` set; the trace is finished with the tracer's status, or
@@ -47,7 +52,10 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
         shape=shape.name, outline_table_m=[list(p) for p in shape.outline.exterior.coords],
         table_origin_m=tuple(float(v) for v in ws.table_origin_m[:2]),
         probe_radius_m=ws.probe_radius_m, profile=profile, algorithm=algorithm,
-        parameters={**asdict(config), "probe": probe}, seed=seed)
+        parameters={**asdict(config), "probe": probe}, seed=seed,
+        faults_injected=None if faults_injected is None else dict(faults_injected),
+        calibration_id=calibration_id)
+    injected = (lambda: None if faults_injected is None else dict(sorted(faults_injected.items())))
     try:
         outcome = runner(
             ws.arm, ws.sensor, ws.clock, outline_base=outline_base, probe_radius_m=ws.probe_radius_m,
@@ -56,9 +64,11 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
             on_event=lambda kind, t_s, detail: library.add_event(trace_id, kind, t_s=t_s, detail=detail),
             should_abort=should_abort)
     except BaseException:
-        library.finish_trace(trace_id, TraceStatus.ABORTED, {"message": "interrupted"})
+        library.finish_trace(trace_id, TraceStatus.ABORTED, {"message": "interrupted"},
+                             faults_injected=injected())
         raise
-    library.finish_trace(trace_id, outcome.result.contour.status, outcome.metrics)
+    library.finish_trace(trace_id, outcome.result.contour.status, outcome.metrics,
+                         faults_injected=injected())
     outcome.trace_id = trace_id
     compensated = getattr(outcome.result, "compensated", None)
     if compensated is not None:

@@ -13,9 +13,9 @@ with --json one JSON object on the last stdout line.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
+from forcetrace.strictjson import dumps
 from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
                                         load_placed_shape, print_summary)
 
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
                "sim_time_s": outcome.result.sim_time_s, **fit.parameters()["fitted"],
                **{k: v for k, v in fit.extra.items() if k.endswith("_factor")}}
     if args.json:
-        sys.stdout.write(json.dumps(summary) + "\n")
+        sys.stdout.write(dumps(summary) + "\n")
     else:
         print_summary(f"calibration {calibration_id} of {key} on {shape.name}", summary)
     return 0

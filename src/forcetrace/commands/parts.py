@@ -1,16 +1,25 @@
-"""`forcetrace parts list|show|export|assign|delete`: the part library on the command line."""
+"""`forcetrace parts list|show|export|import|assign|delete`: the part library on the command line.
+
+    forcetrace parts import FILE.csv [--db FILE] [--json]
+    forcetrace parts delete TRACE_ID [--db FILE] [--yes]
+
+Names stored in the library are printed with control characters escaped; a damaged row is
+listed as damaged; JSON output is strict (null for what has no value).
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
+import sys
 from collections import Counter
 from pathlib import Path
 
-from forcetrace.commands.common import MAX_INT, add_db_option
+from forcetrace.commands.common import MAX_INT, add_db_option, printable, refuse_overwrites
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import StoreError, UsageError
 from forcetrace.store import Library, TraceRecord, export_csv, export_svg
+from forcetrace.store.records import require_sound
+from forcetrace.strictjson import dumps
 
 
 def trace_id_argument(parser: argparse.ArgumentParser) -> None:
@@ -49,14 +58,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     export.add_argument("--svg", metavar="OUT", help="SVG file (top view in mm, with the true outline)")
     assign = actions.add_parser("assign", help="group a trace under a named part")
     delete = actions.add_parser("delete", help="delete a trace with its points and events")
+    delete.add_argument("--yes", action="store_true",
+                        help="do not ask for confirmation (a terminal is asked by default)")
+    importing = actions.add_parser("import", help="store an exported CSV as a new trace")
+    importing.add_argument("csv_file", metavar="FILE.csv", help="a CSV written by parts export")
     for action in (show, export, assign, delete):
         trace_id_argument(action)
     assign.add_argument("part", metavar="PART", help="part name")
     for action, run in ((listing, run_list), (show, run_show), (export, run_export),
-                        (assign, run_assign), (delete, run_delete)):
+                        (assign, run_assign), (delete, run_delete), (importing, run_import)):
         add_db_option(action)
         action.set_defaults(run=run)
-    for action in (listing, show):
+    for action in (listing, show, importing):
         action.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
@@ -65,7 +78,7 @@ def run_list(args: argparse.Namespace) -> int:
     with open_existing(args.db) as library:
         records = library.traces(part=args.part)
     if args.json:
-        print(json.dumps([record.to_json() for record in records], allow_nan=False))
+        print(dumps([record.to_json() for record in records]))
     elif not records:
         print(f"no traces in {args.db}")
     else:
@@ -81,9 +94,12 @@ def run_show(args: argparse.Namespace) -> int:
     if args.json:
         data = record.to_json()
         data["events"] = [{"kind": e.kind, "t_s": e.t_s, "detail": e.detail} for e in events]
-        print(json.dumps(data, allow_nan=False))
+        print(dumps(data))
         return 0
     console = _console()
+    if record.damage:
+        console.print(f"trace {record.trace_id} is damaged: {printable(record.damage)}",
+                      markup=False)
     console.print(_metadata_table(record))
     if record.metrics:
         console.print(_mapping_table("metrics", record.metrics))
@@ -97,8 +113,10 @@ def run_export(args: argparse.Namespace) -> int:
     trace_id = parse_trace_id(args.trace_id)
     if not (args.csv or args.svg):
         raise UsageError("parts export needs --csv OUT and/or --svg OUT")
+    refuse_overwrites({"--csv": args.csv, "--svg": args.svg}, db=args.db)
     with open_existing(args.db) as library:
-        record, contour = library.trace(trace_id), library.contour(trace_id)
+        record = require_sound(library.trace(trace_id))
+        contour = library.contour(trace_id)
     if args.csv:
         export_csv(contour, args.csv)
         print(f"wrote {len(contour)} points of trace {trace_id} to {args.csv}")
@@ -118,12 +136,42 @@ def run_assign(args: argparse.Namespace) -> int:
 
 
 def run_delete(args: argparse.Namespace) -> int:
-    """Delete a trace with its points and events."""
+    """Delete a trace with its points and events; on a terminal, ask first (unless --yes)."""
     trace_id = parse_trace_id(args.trace_id)
     with open_existing(args.db, readonly=False) as library:
-        points = library.trace(trace_id).points
+        record = library.trace(trace_id)
+        if not args.yes and sys.stdin.isatty() and not _confirm(record, args.db):
+            print(f"kept trace {trace_id}")
+            return 1
         library.delete_trace(trace_id)
-    print(f"deleted trace {trace_id} ({points} points) from {args.db}")
+    print(f"deleted trace {trace_id} ({record.points} points) from {printable(args.db)}")
+    return 0
+
+
+def _confirm(record: TraceRecord, db: str) -> bool:
+    """Ask on the terminal whether to delete the trace; True for y/yes."""
+    question = (f"delete trace {record.trace_id} ({printable(record.shape)}, {record.status}, "
+                f"{record.points} points) from {printable(db)}? [y/N] ")
+    try:
+        answer = input(question)
+    except EOFError:
+        return False
+    return answer.strip().lower() in ("y", "yes")
+
+
+def run_import(args: argparse.Namespace) -> int:
+    """Store an exported CSV (`parts export --csv`) as a new trace."""
+    from forcetrace.store.importing import import_csv, store_imported
+
+    refuse_overwrites({"--db": args.db}, inputs={"FILE.csv": args.csv_file})
+    contour = import_csv(args.csv_file)
+    with Library.open(args.db) as library:
+        trace_id = store_imported(library, contour, source=Path(args.csv_file).name)
+    if args.json:
+        print(dumps({"trace_id": trace_id, "points": len(contour), "source": args.csv_file}))
+    else:
+        print(f"imported {len(contour)} points from {printable(args.csv_file)} as trace "
+              f"{trace_id} in {printable(args.db)}")
     return 0
 
 
@@ -137,16 +185,18 @@ def _trace_table(records: list[TraceRecord], *, title: str):
     from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=escape(title))
+    table = Table(title=escape(printable(title)))
     for name in ("id", "part", "shape", "profile", "algorithm", "status", "points", "started (UTC)",
                  "rms_error_mm"):
         table.add_column(name, justify="right" if name in ("id", "points", "rms_error_mm") else "left")
     for r in records:
         rms = r.metrics.get("rms_error_mm")
         status = "incomplete" if r.status is TraceStatus.RUNNING else r.status  # running or killed
+        if r.damage:
+            status = f"damaged: {r.damage}"
         cells = (r.trace_id, r.part or "", r.shape, r.profile, r.algorithm, status, r.points,
-                 _short_time(r.started_utc), "" if rms is None else _number(rms))
-        table.add_row(*(escape(str(cell)) for cell in cells))
+                 _short_time(r.started_utc), "" if not isinstance(rms, (int, float)) else _number(rms))
+        table.add_row(*(escape(printable(cell)) for cell in cells))
     return table
 
 
@@ -158,7 +208,9 @@ def _metadata_table(record: TraceRecord):
               "table origin [m]": list(record.table_origin_m),
               "probe radius [m]": record.probe_radius_m,
               "outline vertices": len(record.outline_table_m),
-              "parameters": json.dumps(record.parameters, sort_keys=True)}
+              "faults injected": dumps(record.faults_injected),
+              "calibration id": record.calibration_id,
+              "parameters": dumps(record.parameters, sort_keys=True)}
     return _mapping_table(f"trace {record.trace_id}", fields)
 
 
@@ -166,11 +218,11 @@ def _mapping_table(title: str, mapping: dict):
     from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=escape(title), show_header=False)
+    table = Table(title=escape(printable(title)), show_header=False)
     table.add_column("name", style="bold")
     table.add_column("value", overflow="fold")
     for name, value in mapping.items():
-        table.add_row(escape(str(name)), escape(_number(value)))
+        table.add_row(escape(printable(name)), escape(printable(_number(value))))
     return table
 
 

@@ -7,9 +7,9 @@ arm is the same arm; the stored joint angles are replayed without force control.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
+from forcetrace.strictjson import dumps
 from forcetrace.commands.common import (add_db_option, add_workstation_options, non_negative_int,
                                         open_workstation, print_summary)
 from forcetrace.errors import ForcetraceError
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     summary = {"trace_id": args.trace_id, "moves": result.moves, "sim_time_s": result.sim_time_s,
                "completed": result.completed, "trace_sim_time_s": record.metrics.get("sim_time_s")}
     if args.json:
-        sys.stdout.write(json.dumps(summary) + "\n")
+        sys.stdout.write(dumps(summary) + "\n")
     else:
         print_summary(f"retrace of trace {args.trace_id}", summary)
     return 0

@@ -14,7 +14,6 @@ line {"progress": {...}} on stdout, flushed, after each point is committed to th
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from collections.abc import Callable
@@ -22,10 +21,11 @@ from contextlib import ExitStack
 
 from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
                                         add_workstation_options, load_placed_shape, open_workstation,
-                                        output_file, positive_int, print_summary)
+                                        output_file, positive_int, print_summary, refuse_overwrites)
 from forcetrace.errors import UsageError
 from forcetrace.runner import TraceOutcome
 from forcetrace.session import trace_and_store
+from forcetrace.strictjson import dumps
 from forcetrace.trace import PAPER_CONFIG
 
 ALGORITHMS = ("paper", "improved")
@@ -75,6 +75,8 @@ def run(args: argparse.Namespace) -> int:
     """Trace on the chosen workstation, store, measure, report."""
     from forcetrace.store import Library
 
+    refuse_overwrites({"--plot": args.plot, "--video": args.video}, db=args.db,
+                      inputs={"--shape": args.shape})
     shape = load_placed_shape(args.shape, args.place, profile=args.profile, probe=args.probe,
                               layer=args.layer)
     config = PAPER_CONFIG
@@ -89,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
                                   config=config, profile=args.profile, algorithm=args.algorithm,
                                   probe=args.probe, seed=args.seed,
                                   on_point=_sinks(_watchers(stack, ws, args), _progress(args)),
-                                  runner=runner)
+                                  runner=runner, faults_injected=injected if args.faults else None,
+                                  calibration_id=used.get("calibration_id"))
     outcome.metrics.update(used)
     if args.faults:
         outcome.metrics["faults_injected"] = dict(sorted(injected.items()))
@@ -129,7 +132,7 @@ def _progress(args) -> Callable | None:
     def report(point) -> None:
         line = {"point": next(count), "t_s": float(point.t_s),
                 "p_base_m": [float(v) for v in point.p_base_m]}
-        sys.stdout.write(json.dumps({"progress": line}) + "\n")
+        sys.stdout.write(dumps({"progress": line}) + "\n")
         sys.stdout.flush()
     return report
 
@@ -167,7 +170,7 @@ def _report(args, outcome: TraceOutcome, ws) -> None:
         "table_origin_m": [float(v) for v in ws.table_origin_m],
     }
     if args.json:
-        sys.stdout.write(json.dumps(summary) + "\n")
+        sys.stdout.write(dumps(summary) + "\n")
     else:
         print_summary(f"trace {outcome.trace_id} of {args.shape} ({args.profile})", summary)
 

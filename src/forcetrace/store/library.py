@@ -4,11 +4,19 @@ Durable recording (issue 6): the file is in WAL journal mode with ``synchronous=
 ``add_point`` / ``add_event`` is its own committed transaction, so a process killed at any moment
 leaves a sound file holding every point recorded before the kill (the trace stays "running",
 i.e. incomplete). Readers open the same file while a writer records (WAL lets them).
+
+Never lose or merge a trace (issue 14): ids are never reused (AUTOINCREMENT); a trace that a
+live process is still recording cannot be deleted; a damaged row is listed as damaged
+(`TraceRecord.damage`), never an exception for the whole library; a library in a read-only
+folder can still be read.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
+import socket
 import sqlite3
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -93,7 +101,19 @@ class Library:
                 raise
 
     def _sqlite_connect(self) -> sqlite3.Connection:
-        target = f"file:{quote(str(self.path.resolve()))}?mode={'ro' if self.readonly else 'rwc'}"
+        connection = self._sqlite_open(f"mode={'ro' if self.readonly else 'rwc'}")
+        if self.readonly and not os.access(self.path.parent.resolve(), os.W_OK):
+            # A WAL file needs its -shm beside it; in a folder nobody can write, nobody can be
+            # writing either, so the file is opened as immutable (no -shm needed).
+            try:
+                connection.execute("SELECT count(*) FROM sqlite_master").fetchone()
+            except sqlite3.OperationalError:
+                connection.close()
+                connection = self._sqlite_open("mode=ro&immutable=1")
+        return connection
+
+    def _sqlite_open(self, query: str) -> sqlite3.Connection:
+        target = f"file:{quote(str(self.path.resolve()))}?{query}"
         connection = sqlite3.connect(target, uri=True, timeout=self.timeout_s,
                                      isolation_level=None)
         connection.row_factory = sqlite3.Row
@@ -120,15 +140,38 @@ class Library:
                     return  # another process created it while we waited for the lock
                 raise StoreError(f"{self.path}: not a forcetrace part library (it holds other "
                                  "tables; give a new file)")
-            for statement in schema.SCHEMA_V1.split(";"):
+            for statement in schema.SCHEMA.split(";"):
                 if statement.strip():
                     connection.execute(statement)
 
     def _check_version(self) -> None:
         found = schema.version(self._conn)
+        if found < schema.SCHEMA_VERSION and found in schema.MIGRATIONS:
+            if self.readonly:
+                return  # read as it is: the newer columns read as missing
+            self._migrate()
+            found = schema.version(self._conn)
         if found != schema.SCHEMA_VERSION:
             raise StoreError(f"{self.path}: part library schema version {found}; this forcetrace "
                              f"reads version {schema.SCHEMA_VERSION}")
+
+    def _migrate(self) -> None:
+        """Bring an older file up to SCHEMA_VERSION, one committed step per version."""
+        connection = self._conn
+        connection.execute("PRAGMA foreign_keys = OFF")  # a table rebuild must not cascade
+        try:
+            with self._write("upgrade the part library's schema"):
+                found = schema.version(connection)
+                while found in schema.MIGRATIONS:
+                    for statement in schema.MIGRATIONS[found]:
+                        connection.execute(statement)
+                    found = schema.version(connection)
+                problems = connection.execute("PRAGMA foreign_key_check").fetchall()
+                if problems:
+                    raise StoreError(f"{self.path}: schema upgrade left {len(problems)} dangling "
+                                     "references; the file is unchanged")
+        finally:
+            connection.execute("PRAGMA foreign_keys = ON")
 
     # --- plumbing --------------------------------------------------------------------------
 
@@ -179,12 +222,14 @@ class Library:
     def begin_trace(self, *, shape: str, outline_table_m: list[list[float]],
                     table_origin_m: tuple[float, float], probe_radius_m: float, profile: str,
                     algorithm: str, parameters: dict, seed: int | None = None,
-                    part: str | None = None) -> int:
+                    part: str | None = None, faults_injected: dict[str, int] | None = None,
+                    calibration_id: int | None = None) -> int:
         """Start recording a trace (status "running", start time now in UTC).
 
         Args:
             shape: Name or file of the traced shape.
-            outline_table_m: True outline vertices, shape (n, 2), in [m] in the table frame.
+            outline_table_m: True outline vertices, shape (n, 2), in [m] in the table frame;
+                empty when no outline is known (an imported contour).
             table_origin_m: (x, y) of the table frame in the base frame [m].
             probe_radius_m: Probe tip radius [m].
             profile: Workstation profile name.
@@ -192,25 +237,34 @@ class Library:
             parameters: The tracer's configuration (JSON-serialisable; numpy values allowed).
             seed: Random seed, or None.
             part: Name of a part to group the trace under (created if new), or None.
+            faults_injected: Faults injected into the simulated workstation {kind: count} (may
+                be updated by `finish_trace`), or None.
+            calibration_id: The arm calibration the tracer uses, or None.
 
         Returns:
-            The new trace id.
+            The new trace id (never one given out before in this file).
         """
-        outline = np.asarray(outline_table_m, dtype=float)
-        if outline.ndim != 2 or outline.shape[1] != 2 or len(outline) < 3:
-            raise StoreError(f"outline_table_m must be at least 3 [x, y] vertices, got shape "
-                             f"{outline.shape}")
+        outline = np.asarray(outline_table_m, dtype=float).reshape(-1, 2) if len(
+            outline_table_m) == 0 else np.asarray(outline_table_m, dtype=float)
+        if outline.ndim != 2 or outline.shape[1] != 2 or 0 < len(outline) < 3:
+            raise StoreError(f"outline_table_m must be at least 3 [x, y] vertices (or none: no "
+                             f"known outline), got shape {outline.shape}")
         origin = tuple(float(v) for v in table_origin_m)
-        if len(origin) != 2:
-            raise StoreError(f"table_origin_m must be (x, y), got {table_origin_m!r}")
+        if len(origin) != 2 or not all(math.isfinite(v) for v in origin):
+            raise StoreError(f"table_origin_m must be finite (x, y) [m], got {table_origin_m!r}")
+        if not np.all(np.isfinite(outline)):
+            raise StoreError("outline_table_m must be finite numbers [m]")
         with self._write("begin a trace") as connection:
             part_id = self._part_id(connection, part)
             cursor = connection.execute(
                 "INSERT INTO traces (part_id, shape, outline_table_m, table_origin_x_m, "
                 "table_origin_y_m, probe_radius_m, profile, algorithm, parameters, seed, status, "
-                "started_utc) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'running', ?)",
-                (part_id, shape, json.dumps(outline.tolist()), *origin, float(probe_radius_m),
-                 profile, algorithm, dumps(parameters), seed, utc_now()))
+                "started_utc, faults_injected, calibration_id, recorder_pid, recorder_host) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'running', ?, ?, ?, ?, ?)",
+                (part_id, shape, dumps(outline.tolist()), *origin, float(probe_radius_m),
+                 profile, algorithm, dumps(parameters), seed, utc_now(),
+                 None if faults_injected is None else dumps(faults_injected), calibration_id,
+                 os.getpid(), socket.gethostname()))
             return int(cursor.lastrowid)
 
     def add_point(self, trace_id: int, point: ContourPoint) -> int:
@@ -247,20 +301,53 @@ class Library:
                 "INSERT INTO events (trace_id, kind, t_s, detail, recorded_utc) "
                 "VALUES (?, ?, ?, ?, ?)", (trace_id, kind, float(t_s), detail, utc_now()))
 
-    def finish_trace(self, trace_id: int, status: TraceStatus, metrics: dict) -> None:
-        """Close a running trace with its final status and metrics (finish time now, UTC)."""
+    def finish_trace(self, trace_id: int, status: TraceStatus, metrics: dict, *,
+                     faults_injected: dict[str, int] | None = None) -> None:
+        """Close a running trace with its final status and metrics (finish time now, UTC).
+
+        Args:
+            trace_id: The trace.
+            status: complete, aborted or failed.
+            metrics: JSON-ready figures (NaN and infinities are stored as null).
+            faults_injected: What the fault injection actually did {kind: count}; replaces
+                what `begin_trace` stored when given.
+        """
         status = _final_status(status)
         with self._write(f"finish trace {trace_id}") as connection:
             self._require_running(connection, trace_id)
             connection.execute(
                 "UPDATE traces SET status = ?, metrics = ?, finished_utc = ? WHERE id = ?",
                 (str(status), dumps(metrics), utc_now(), trace_id))
+            if faults_injected is not None:
+                connection.execute("UPDATE traces SET faults_injected = ? WHERE id = ?",
+                                   (dumps(faults_injected), trace_id))
 
     def delete_trace(self, trace_id: int) -> None:
-        """Delete a trace with its points and events."""
+        """Delete a trace with its points and events.
+
+        Raises:
+            StoreError: no such trace, or a live process is still recording it (a trace left
+                "running" by a process that died can be deleted).
+        """
         with self._write(f"delete trace {trace_id}") as connection:
             self._require_trace(connection, trace_id)
+            recorder = self._live_recorder(connection, trace_id)
+            if recorder is not None:
+                raise StoreError(f"trace {trace_id} is still being recorded by process {recorder} "
+                                 "on this machine; let it finish or stop it (Ctrl-C) first")
             connection.execute("DELETE FROM traces WHERE id = ?", (trace_id,))
+
+    def _live_recorder(self, connection: sqlite3.Connection, trace_id: int) -> int | None:
+        """The pid of the live process on this host recording a running trace, else None."""
+        row = connection.execute("SELECT * FROM traces WHERE id = ?", (trace_id,)).fetchone()
+        if row is None or row["status"] != TraceStatus.RUNNING:
+            return None
+        keys = row.keys()
+        pid = row["recorder_pid"] if "recorder_pid" in keys else None
+        host = row["recorder_host"] if "recorder_host" in keys else None
+        if not isinstance(pid, int) or host != socket.gethostname():
+            return None
+        return pid if _process_alive(pid) else None
 
     def trace(self, trace_id: int) -> TraceRecord:
         """The metadata, status, metrics and point count of one trace."""
@@ -281,9 +368,9 @@ class Library:
     def contour(self, trace_id: int) -> Contour:
         """The recorded points of a trace, in order, with the trace's status."""
         record = self.trace(trace_id)
-        rows = self._read(f"SELECT {', '.join(schema.POINT_COLUMNS)} FROM points "
+        rows = self._read(f"SELECT idx, {', '.join(schema.POINT_COLUMNS)} FROM points "
                           "WHERE trace_id = ? ORDER BY idx", (trace_id,))
-        return Contour(points=[_point(row) for row in rows], status=record.status)
+        return Contour(points=[_point(row, trace_id) for row in rows], status=record.status)
 
     def events(self, trace_id: int) -> list[EventRecord]:
         """The events of a trace in the order they were recorded."""
@@ -344,9 +431,13 @@ class Library:
         if not rows:
             return None
         row = rows[0]
-        return {"id": row["id"], "arm_key": row["arm_key"],
-                "parameters": json.loads(row["parameters"]), "residual_mm": row["residual_mm"],
-                "created_utc": row["created_utc"]}
+        try:
+            parameters = json.loads(row["parameters"])
+        except (TypeError, ValueError) as error:
+            raise StoreError(f"{self.path}: calibration {row['id']} is damaged (parameters are not "
+                             f"JSON: {error})") from None
+        return {"id": row["id"], "arm_key": row["arm_key"], "parameters": parameters,
+                "residual_mm": row["residual_mm"], "created_utc": row["created_utc"]}
 
     # --- checks and messages ---------------------------------------------------------------
 
@@ -399,8 +490,27 @@ def _point_values(point: ContourPoint) -> tuple[float, ...]:
     return tuple(float(v) for v in values)
 
 
-def _point(row: sqlite3.Row) -> ContourPoint:
-    values = np.array(tuple(row), dtype=float)
+def _process_alive(pid: int) -> bool:
+    """True if a process with this pid exists on this machine."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return pid > 0
+    return True
+
+
+def _point(row: sqlite3.Row, trace_id: int) -> ContourPoint:
+    """A stored point (idx, then POINT_COLUMNS); StoreError naming it if a value is not a
+    finite number."""
+    raw = tuple(row)[1:]
+    bad = [name for name, v in zip(schema.POINT_COLUMNS, raw)
+           if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)]
+    if bad:
+        raise StoreError(f"point {row[0]} of trace {trace_id} is damaged: {', '.join(bad)} "
+                         "not a finite number")
+    values = np.array(raw, dtype=float)
     return ContourPoint(q_rad=values[0:5], p_base_m=values[5:8], f_base_n=values[8:11],
                         t_s=float(values[11]))
 
@@ -417,12 +527,59 @@ def _final_status(status: TraceStatus | str) -> TraceStatus:
 
 
 def _trace_record(row: sqlite3.Row) -> TraceRecord:
+    """A record of a stored row; what cannot be read is named in ``damage`` (never raised)."""
+    damage: list[str] = []
+    keys = row.keys()
+
+    def decoded(column: str, kind: type, default: Any) -> Any:
+        text = row[column] if column in keys else None
+        if text is None and column in ("faults_injected",):
+            return default
+        try:
+            value = json.loads(text, parse_constant=_no_constant)
+        except (TypeError, ValueError):
+            damage.append(f"{column} is not strict JSON")
+            return default
+        if not isinstance(value, kind):
+            damage.append(f"{column} is not a JSON {kind.__name__}")
+            return default
+        return value
+
+    def number(column: str) -> float:
+        value = row[column]
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+            return float(value)
+        damage.append(f"{column} is {value!r}, not a finite number")
+        return float("nan")
+
+    outline = decoded("outline_table_m", list, [])
+    if outline and not _is_outline(outline):
+        damage.append("outline_table_m is not a list of [x, y] numbers")
+        outline = []
+    try:
+        status = TraceStatus(row["status"])
+    except ValueError:
+        damage.append(f"status {row['status']!r} is unknown")
+        status = TraceStatus.FAILED
     return TraceRecord(
-        trace_id=row["id"], part=row["part_name"], shape=row["shape"],
-        outline_table_m=json.loads(row["outline_table_m"]),
-        table_origin_m=(row["table_origin_x_m"], row["table_origin_y_m"]),
-        probe_radius_m=row["probe_radius_m"], profile=row["profile"],
-        algorithm=row["algorithm"], parameters=json.loads(row["parameters"]), seed=row["seed"],
-        status=TraceStatus(row["status"]), started_utc=row["started_utc"],
-        finished_utc=row["finished_utc"], metrics=json.loads(row["metrics"]),
-        points=row["point_count"])
+        trace_id=row["id"], part=row["part_name"], shape=str(row["shape"]),
+        outline_table_m=outline,
+        table_origin_m=(number("table_origin_x_m"), number("table_origin_y_m")),
+        probe_radius_m=number("probe_radius_m"), profile=str(row["profile"]),
+        algorithm=str(row["algorithm"]), parameters=decoded("parameters", dict, {}),
+        seed=row["seed"] if isinstance(row["seed"], int) else None,
+        status=status, started_utc=str(row["started_utc"]),
+        finished_utc=row["finished_utc"], metrics=decoded("metrics", dict, {}),
+        points=row["point_count"], faults_injected=decoded("faults_injected", dict, None),
+        calibration_id=row["calibration_id"] if "calibration_id" in keys else None,
+        damage="; ".join(damage) or None)
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not JSON")
+
+
+def _is_outline(value: list) -> bool:
+    return all(isinstance(p, list) and len(p) == 2 and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in p)
+        for p in value)

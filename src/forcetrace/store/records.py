@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -11,6 +9,8 @@ from shapely.affinity import translate
 from shapely.geometry import Polygon
 
 from forcetrace.contour import TraceStatus
+from forcetrace.strictjson import dumps as strict_dumps
+from forcetrace.strictjson import finite
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,11 @@ class TraceRecord:
         finished_utc: Finish time, ISO 8601 in UTC, or None while running.
         metrics: Metrics given to ``finish_trace`` (empty until then).
         points: Number of recorded points.
+        faults_injected: Faults injected into the simulated workstation, {kind: count}, or
+            None if none were asked for.
+        calibration_id: Id of the arm calibration the tracer used, or None.
+        damage: What is wrong with the stored row if part of it cannot be read (bad JSON,
+            a non-finite number, ...), else None. A damaged record is listed, never raised.
     """
 
     trace_id: int
@@ -50,10 +55,13 @@ class TraceRecord:
     finished_utc: str | None
     metrics: dict[str, Any] = field(default_factory=dict)
     points: int = 0
+    faults_injected: dict[str, int] | None = None
+    calibration_id: int | None = None
+    damage: str | None = None
 
     def outline_base(self) -> Polygon:
         """The true object outline placed in the base frame, coordinates in [m]."""
-        polygon = Polygon(self.outline_table_m)
+        polygon = Polygon(self.outline_table_m if len(self.outline_table_m) >= 3 else [])
         return translate(polygon, xoff=self.table_origin_m[0], yoff=self.table_origin_m[1])
 
     def to_json(self) -> dict[str, Any]:
@@ -61,7 +69,7 @@ class TraceRecord:
         data = asdict(self)
         data["status"] = str(self.status)
         data["table_origin_m"] = list(self.table_origin_m)
-        return finite_json(data)
+        return finite(data)
 
 
 @dataclass(frozen=True)
@@ -97,24 +105,20 @@ class EventRecord:
 
 
 def finite_json(value: Any) -> Any:
-    """Replace NaN and infinities in a JSON-like structure by None."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {key: finite_json(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_json(item) for item in value]
-    return value
+    """Replace NaN and infinities in a JSON-like structure by None (`forcetrace.strictjson`)."""
+    return finite(value)
 
 
 def dumps(value: Any) -> str:
-    """JSON text of a parameters/metrics dict; numpy scalars and arrays become plain numbers."""
-    return json.dumps(value, default=_plain, sort_keys=True)
+    """Strict JSON text of a parameters/metrics dict (keys sorted; NaN stored as null)."""
+    return strict_dumps(value, sort_keys=True)
 
 
-def _plain(value: Any) -> Any:
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if hasattr(value, "value") and isinstance(value.value, (str, int, float)):
-        return value.value
-    raise TypeError(f"cannot store {type(value).__name__} {value!r} as JSON")
+def require_sound(record: TraceRecord) -> TraceRecord:
+    """The record itself, or StoreError if its row is damaged (before anything uses it)."""
+    if record.damage:
+        from forcetrace.errors import StoreError
+
+        raise StoreError(f"trace {record.trace_id} is damaged ({record.damage}); it can be listed "
+                         "and deleted, not used")
+    return record

@@ -1,19 +1,67 @@
 """The part library's SQLite schema and its version.
 
 Points are stored as REAL columns (IEEE-754 doubles, so every float round-trips exactly);
-parameters, metrics and outlines are JSON text. Deleting a trace deletes its points and events.
+parameters, metrics and outlines are strict JSON text (``json_valid``: no NaN). Deleting a trace
+deletes its points and events. Trace ids are AUTOINCREMENT: an id is never given out twice, so
+points recorded under an id always belong to one trace, even after a delete (version 2).
 """
 
 from __future__ import annotations
 
 import sqlite3
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 """Bump when the tables change, and add the migration step to ``MIGRATIONS``."""
 
 STATUSES = ("running", "complete", "aborted", "failed")
 
-SCHEMA_V1 = f"""
+_STATUS_CHECK = f"status IN ({', '.join(repr(s) for s in STATUSES)})"
+
+TRACE_COLUMNS_V1 = ("id", "part_id", "shape", "outline_table_m", "table_origin_x_m",
+                    "table_origin_y_m", "probe_radius_m", "profile", "algorithm", "parameters",
+                    "seed", "status", "started_utc", "finished_utc", "metrics")
+
+
+def _traces_table(name: str) -> str:
+    """The traces table of version 2 under `name` (AUTOINCREMENT ids, strict JSON columns,
+    what was injected and which calibration was used, who is recording it)."""
+    return f"""CREATE TABLE {name} (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    part_id INTEGER REFERENCES parts(id) ON DELETE SET NULL,
+    shape TEXT NOT NULL,
+    outline_table_m TEXT NOT NULL CHECK (json_valid(outline_table_m)),
+    table_origin_x_m REAL NOT NULL,
+    table_origin_y_m REAL NOT NULL,
+    probe_radius_m REAL NOT NULL,
+    profile TEXT NOT NULL,
+    algorithm TEXT NOT NULL,
+    parameters TEXT NOT NULL CHECK (json_valid(parameters)),
+    seed INTEGER,
+    status TEXT NOT NULL CHECK ({_STATUS_CHECK}),
+    started_utc TEXT NOT NULL,
+    finished_utc TEXT,
+    metrics TEXT NOT NULL DEFAULT '{{}}' CHECK (json_valid(metrics)),
+    faults_injected TEXT CHECK (faults_injected IS NULL OR json_valid(faults_injected)),
+    calibration_id INTEGER,
+    recorder_pid INTEGER,
+    recorder_host TEXT
+)"""
+
+
+TRACES_V2 = _traces_table("traces") + ";"
+
+MIGRATIONS = {
+    1: [_traces_table("traces_v2"),
+        f"INSERT INTO traces_v2 ({', '.join(TRACE_COLUMNS_V1)}) "
+        f"SELECT {', '.join(TRACE_COLUMNS_V1)} FROM traces",
+        "DROP TABLE traces",
+        "ALTER TABLE traces_v2 RENAME TO traces",
+        "CREATE INDEX traces_part ON traces(part_id)",
+        "UPDATE schema_version SET version = 2"],
+}
+"""Statements taking a file of version N to N + 1 (run in one transaction, foreign keys off)."""
+
+SCHEMA = f"""
 CREATE TABLE schema_version (
     version INTEGER NOT NULL
 );
@@ -22,23 +70,7 @@ CREATE TABLE parts (
     name TEXT NOT NULL UNIQUE CHECK (length(name) > 0),
     created_utc TEXT NOT NULL
 );
-CREATE TABLE traces (
-    id INTEGER PRIMARY KEY,
-    part_id INTEGER REFERENCES parts(id) ON DELETE SET NULL,
-    shape TEXT NOT NULL,
-    outline_table_m TEXT NOT NULL,
-    table_origin_x_m REAL NOT NULL,
-    table_origin_y_m REAL NOT NULL,
-    probe_radius_m REAL NOT NULL,
-    profile TEXT NOT NULL,
-    algorithm TEXT NOT NULL,
-    parameters TEXT NOT NULL,
-    seed INTEGER,
-    status TEXT NOT NULL CHECK (status IN ({", ".join(repr(s) for s in STATUSES)})),
-    started_utc TEXT NOT NULL,
-    finished_utc TEXT,
-    metrics TEXT NOT NULL DEFAULT '{{}}'
-);
+{TRACES_V2}
 CREATE INDEX traces_part ON traces(part_id);
 CREATE TABLE points (
     trace_id INTEGER NOT NULL REFERENCES traces(id) ON DELETE CASCADE,
@@ -67,7 +99,7 @@ CREATE TABLE calibrations (
     created_utc TEXT NOT NULL
 );
 CREATE INDEX calibrations_arm ON calibrations(arm_key, id);
-INSERT INTO schema_version (version) VALUES (1);
+INSERT INTO schema_version (version) VALUES (2);
 """
 
 POINT_COLUMNS = ("q1_rad", "q2_rad", "q3_rad", "q4_rad", "q5_rad", "x_m", "y_m", "z_m",
