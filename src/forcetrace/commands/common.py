@@ -120,8 +120,8 @@ def add_workstation_options(parser: argparse.ArgumentParser) -> None:
     """Add --robot sim|serial:PORT and --sensor sim|serial:PORT (default: the simulator)."""
     parser.add_argument("--robot", default="sim", metavar="sim|serial:PORT",
                         help="the arm: the simulator (default) or a controller on a serial port")
-    parser.add_argument("--sensor", default=None, metavar="sim|serial:PORT",
-                        help="the force controller (default: like --robot)")
+    parser.add_argument("--sensor", default=None, metavar="sim|serial:PORT|netft://HOST[:PORT]",
+                        help="the force controller, or an ATI Net F/T (default: like --robot)")
 
 
 def open_workstation(args: argparse.Namespace, shape, *, profile: str, seed: int,
@@ -144,17 +144,19 @@ def open_workstation(args: argparse.Namespace, shape, *, profile: str, seed: int
         return Workstation.from_profile(profile, shape=shape, seed=seed, probe=probe,
                                         table_origin_m=origin)
     if "sim" in (args.robot, sensor):
-        raise UsageError("--robot and --sensor must both be sim or both serial:PORT")
+        raise UsageError("--robot and --sensor must both be sim, or serial:PORT and serial:PORT or "
+                         "netft://HOST[:PORT]")
     return _serial_workstation(args.robot, sensor, profile=profile, table_origin_m=table_origin_m)
 
 
 def _serial_workstation(robot: str, sensor: str, *, profile: str, table_origin_m):
+    from forcetrace.hardware.sensor_url import sensor_address
     from forcetrace.hardware.serial_workstation import SerialWorkstation, serial_port
     from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M
     from forcetrace.sim.profile import Profile
 
     origin = DEFAULT_TABLE_ORIGIN_M if table_origin_m is None else table_origin_m
-    return SerialWorkstation(serial_port(robot, "--robot"), serial_port(sensor, "--sensor"),
+    return SerialWorkstation(serial_port(robot, "--robot"), sensor_address(sensor, "--sensor"),
                              table_origin_m=origin,
                              probe_radius_m=Profile.named(profile).probe_radius_m)
 

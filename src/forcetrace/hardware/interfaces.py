@@ -25,8 +25,8 @@ class ForceReading:
 
     Attributes:
         wrench: Fx, Fy, Fz [N] and Tx, Ty, Tz [N m], shape (6,), in the sensor frame, bias removed.
-        counts: The raw 16-bit counts the force controller sent, shape (6,), dtype int16, bias
-            removed.
+        counts: The raw counts the force controller sent, shape (6,), bias removed: int16 for
+            the serial force controller and the simulator, int32 for a Net F/T.
         t_s: Workstation time of the sample [s].
     """
 
@@ -100,6 +100,15 @@ class ForceSensor(ABC):
         Raises:
             SensorNotInitialised: called before `initialise`.
         """
+
+    def clear_bias(self) -> None:
+        """Forget the bias: later readings include the table's weight again, as after the force
+        controller was re-initialised (the emulator's ``FT``). Optional.
+
+        Raises:
+            NotImplementedError: this sensor cannot (the default).
+        """
+        raise NotImplementedError(f"{type(self).__name__} cannot clear its bias")
 
     @abstractmethod
     def read(self) -> ForceReading:

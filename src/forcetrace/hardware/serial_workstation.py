@@ -33,7 +33,8 @@ class SerialWorkstation:
 
     Args:
         arm_port: Robot controller's port (device path or pyserial URL).
-        sensor_port: Force controller's port.
+        sensor_port: Force controller's port, or a ``netft://`` URL (an ATI Net F/T; see
+            `forcetrace.hardware.sensor_url`).
         table_origin_m: Force-table origin in the base frame, shape (2,), in [m].
         probe_radius_m: Probe tip radius [m].
         geometry: Nominal geometry (maps angles to controller units).
@@ -62,13 +63,14 @@ class SerialWorkstation:
         return self
 
     def _open(self) -> None:
-        arm_class, sensor_class = _drivers()
+        from forcetrace.hardware.sensor_url import sensor_from_url
+
+        arm_class = _drivers()
         with ExitStack() as stack:
             self.arm = stack.enter_context(arm_class.from_url(self.arm_port,
                                                               geometry=self.nominal_geometry))
             self.clock = _clock(self.arm)
-            self.sensor = stack.enter_context(sensor_class.from_url(self.sensor_port,
-                                                                    clock=self.clock))
+            self.sensor = stack.enter_context(sensor_from_url(self.sensor_port, clock=self.clock))
             self._stack = stack.pop_all()
 
     def __exit__(self, *exc_info: object) -> None:
@@ -90,10 +92,9 @@ def _clock(arm):
 
 
 def _drivers():
-    """SerialArm and SerialForceSensor, or a one-line UsageError if they are not installed."""
+    """SerialArm, or a one-line UsageError if the serial drivers are not installed."""
     try:
         from forcetrace.hardware.serial_arm import SerialArm
-        from forcetrace.hardware.serial_sensor import SerialForceSensor
     except ImportError as error:
         raise UsageError(f"serial drivers not available ({error})") from None
-    return SerialArm, SerialForceSensor
+    return SerialArm

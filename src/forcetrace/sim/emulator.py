@@ -195,8 +195,10 @@ class ArmControllerServer(_DeviceServer):
     def _execute(self, command: Command) -> Reply | None:
         try:
             return getattr(self, f"_do_{command.name.lower()}")(command)
-        except ControllerLocked as error:
-            logger.warning("controller locked up: %s", error)
+        except ControllerLocked:
+            answers = "nothing but RS and TM" if self.lock_mode == "silent" else "S LOCKED to ST, E 5 to the rest"
+            logger.warning("the arm jammed during %s: the controller is locked and answers %s until "
+                           "the host sends RS", command.name, answers)
             self.locked = True
             return self._locked_reply(command)
         except ForcetraceError as error:
@@ -281,8 +283,8 @@ class ForceControllerServer(_DeviceServer):
             return Reply("OK")
         if not self.op:
             return error_reply(ErrorCode.NOT_INITIALISED, f"send OP before {name}")
-        if name == "FT":
-            error = self._guarded(self.sensor.initialise)
+        if name == "FT":  # re-initialises the device: the bias is gone until the next BI
+            error = self._guarded(self._reinitialise)
             self.initialised, self.biased = error is None, False
             return error or Reply("OK")
         if not self.initialised:
@@ -290,6 +292,14 @@ class ForceControllerServer(_DeviceServer):
         error = self._guarded(self.sensor.bias)
         self.biased = self.biased or error is None
         return error or Reply("OK")
+
+    def _reinitialise(self) -> None:
+        self.sensor.initialise()
+        try:
+            self.sensor.clear_bias()
+        except NotImplementedError:
+            logger.warning("sensor server: %s cannot clear its bias; frames stay biased after FT",
+                           type(self.sensor).__name__)
 
     def _frame(self) -> bytes:
         if not self.initialised:

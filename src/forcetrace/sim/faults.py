@@ -126,6 +126,10 @@ class FaultySensor(ForceSensor):
         """Bias the real sensor (never faulted)."""
         self.inner.bias()
 
+    def clear_bias(self) -> None:
+        """Clear the real sensor's bias (never faulted)."""
+        self.inner.clear_bias()
+
     def read(self) -> ForceReading:
         """A reading of the real sensor, or a fault due at this read count."""
         self._reads += 1

@@ -54,6 +54,11 @@ class SimForceSensor(ForceSensor):
         self._check_ready()
         self._bias_counts = np.mean([self._raw_counts() for _ in range(self._samples)], axis=0)
 
+    def clear_bias(self) -> None:
+        """Forget the bias (the force controller was re-initialised): readings carry the table's
+        weight again until the next `bias`."""
+        self._bias_counts = np.zeros(6)
+
     def read(self) -> ForceReading:
         """One sample, bias removed: wrench [N, N m] = counts x LSB in the sensor frame.
 
