@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     fit, reference_metrics = calibrate(args.profile, args.seed, args.reference)
     specs = [s for s in args.shapes.split(",") if s]
     specs += [f"hidden-{HIDDEN_BASE_SEED + k}" for k in range(args.hidden)]
-    jobs = [(s, a, args.profile, args.seed, fit.geometry) for s in specs for a in ("paper", "improved")]
+    jobs = [(s, a, args.profile, args.seed, fit.geometry, fit.compliance) for s in specs for a in ("paper", "improved")]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(run_one, jobs))
     print(f"calibration on {args.reference} (arm sim:{args.profile}:{args.seed}): residual "

@@ -163,3 +163,62 @@ def test_calibrate_command_stores_a_calibration_that_trace_improved_uses(tmp_pat
     assert main(["trace", "--shape", "circle", "--profile", "paper", "--seed", "4",
                  "--algorithm", "improved", "--db", db, "--json"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["calibration_id"] is None
+
+
+def _reference_at_forces(true_geometry, outline, c_local, forces_n, rng, *, radius_m=0.003, n=300):
+    """Sensor angles and forces of an arm with true_geometry commanded with the NOMINAL geometry
+    (so its wrist is not level), its ball on the probe path, the set point beyond it by C F."""
+    from forcetrace.improved.calibration import tip_xy
+    from forcetrace.improved.compensation import Compliance
+
+    path = probe_centre_path(outline, radius_m)
+    ball = np.asarray([path.interpolate(s, normalized=True).coords[0] for s in np.linspace(0, 1, n)])
+    outward = ball - np.asarray(outline.centroid.coords[0])
+    outward /= np.linalg.norm(outward, axis=1, keepdims=True)
+    compliance = Compliance(*c_local)
+    q_all, f_all = [], []
+    for f_mag in forces_n:
+        f = -f_mag * outward
+        target = ball + np.einsum("nij,nj->ni", compliance.matrix_base(np.arctan2(ball[:, 1], ball[:, 0])), f)
+        cmd = target.copy()
+        for _ in range(3):  # set points that put the true rigid-arm tip at target
+            units = DEFAULT_GEOMETRY.to_controller(inverse(np.column_stack([cmd, np.full(n, 0.02)])))
+            cmd += target - tip_xy(true_geometry.from_controller(units), true_geometry)
+        q_all.append(DEFAULT_GEOMETRY.from_controller(units))
+        f_all.append(f + rng.normal(0.0, 0.07, f.shape))
+    return np.vstack(q_all), np.vstack(f_all)
+
+
+def test_two_force_calibration_separates_compliance_and_levels_the_wrist():
+    """Reference at 8 and 13 oz: the compliance comes out right (not mimicked by l2/l3), and the
+    wrist tilt the nominal commands had (zero errors of joints 2-4) does not leak into the
+    geometry: calibrated commands on another shape put the tip where asked."""
+    from dataclasses import replace
+
+    from forcetrace.improved.calibration import (calibrate_with_compliance, command_q,
+                                                 compliance_from_parameters, tip_xy)
+    from forcetrace.improved.compensation import Compliance
+
+    zeros = np.asarray(DEFAULT_GEOMETRY.zero_units, float) + np.array([1.0, -3.0, 4.0, 2.0, 0.0])
+    true = replace(perturbed(DEFAULT_GEOMETRY, np.array([0.0001, -0.0001, 0, 0, 0, 0.0001, 0])),
+                   zero_units=tuple(zeros))
+    c_true = (0.150e-3, -0.002e-3, 0.131e-3)  # m/N, radial frame
+    reference = box(0.275, -0.025, 0.325, 0.025)
+    q, f = _reference_at_forces(true, reference, c_true, (2.2, 3.6), np.random.default_rng(5))
+    prior = Compliance(0.17e-3, 0.02e-3, 0.15e-3)  # a probe estimate 10-15 % too soft
+    fit = calibrate_with_compliance(q, f, outline_base=reference, probe_radius_m=0.003,
+                                    nominal=DEFAULT_GEOMETRY, prior=prior)
+    assert fit.residual_before_mm > 0.15 and fit.residual_mm < 0.035  # force noise, rounding
+    assert fit.compliance.c_rr == pytest.approx(c_true[0], rel=0.03)
+    assert fit.compliance.c_tt == pytest.approx(c_true[2], rel=0.03)
+    assert 0 < fit.sigma["c_rr"] < 0.02 * c_true[0]
+    stored = json.loads(json.dumps(fit.parameters()))
+    assert compliance_from_parameters(stored).c_rr == pytest.approx(fit.compliance.c_rr)
+    circle = np.asarray(Point(0.30, 0.003).buffer(0.026).exterior.coords)
+    p = np.column_stack([circle, np.full(len(circle), 0.02)])
+    def landed(g):
+        units = DEFAULT_GEOMETRY.to_controller(command_q(p, DEFAULT_GEOMETRY, g))
+        return np.linalg.norm(tip_xy(true.from_controller(units), true) - circle, axis=1)
+    rounding = np.sqrt(np.mean(landed(true) ** 2))  # set points are whole controller units
+    assert np.sqrt(np.mean(landed(DEFAULT_GEOMETRY) ** 2)) > 0.1e-3
+    assert np.sqrt(np.mean(landed(fit.geometry) ** 2)) < rounding + 0.01e-3

@@ -3,7 +3,8 @@
     forcetrace calibrate --shape REF [--place DX,DY,DEG] [--profile ideal|paper] [--seed N] [--db FILE] [--json]
 
 Traces the reference shape REF (known outline at the known table position) with the improved
-tracer, fits link lengths, zero offsets and gear ratios (`forcetrace.improved.calibration`) and
+tracer at two contact forces, fits link lengths, zero offsets, gear ratios and the tip compliance
+with their 1-sigma uncertainties (`forcetrace.improved.calibration`) and
 stores the calibration in the part library --db under the arm's key (in the simulator
 "sim:PROFILE:SEED": the same seed gives the same arm). A later `trace --algorithm improved` with
 the same --db, profile and seed uses the newest one. Prints the fitted parameters and residual;
@@ -49,6 +50,9 @@ def run(args: argparse.Namespace) -> int:
                "points": fit.points, "iterations": fit.iterations,
                "sim_time_s": outcome.result.sim_time_s, **fit.parameters()["fitted"],
                **{k: v for k, v in fit.extra.items() if k.endswith("_factor")}}
+    if fit.compliance is not None:
+        summary.update(compliance=fit.compliance.as_dict(), sigma=fit.sigma,
+                       reference_sim_time_s=fit.extra.get("reference_sim_time_s"))
     if args.json:
         sys.stdout.write(dumps(summary) + "\n")
     else:

@@ -31,6 +31,7 @@ import numpy as np
 from shapely.geometry import LineString, Polygon
 
 from forcetrace.errors import ForcetraceError
+from forcetrace.improved.compensation import Compliance
 from forcetrace.kinematics import ArmGeometry, forward, inverse
 from forcetrace.metrics import signed_errors_m
 from forcetrace.truth import probe_centre_path
@@ -65,10 +66,35 @@ def perturbed(nominal: ArmGeometry, x: np.ndarray) -> ArmGeometry:
                    units_per_rad=tuple(float(g) for g in gears))
 
 
+def tip_xy(q_rad: np.ndarray, geometry: ArmGeometry) -> np.ndarray:
+    """Tip xy from equation angles, the wrist pitch included: eqs 11-14 with theta234 free.
+
+    `forward` assumes the wrist constraint theta234 = 0; the arm holds it only as well as the
+    zeros of joints 2-4 are known. A tilt phi = theta2 + theta3 + theta4 swings the tool
+    (l4 along the wrist link, l5 down to the ball) about the wrist: the radius grows by
+    l4 (cos phi - 1) + l5 sin phi (0.12 m x 0.06 deg = 0.13 mm). A calibration that left it out
+    would absorb the reference run's tilt into the arm lengths and zeros, and the calibrated
+    commands, which level the wrist differently, would then be off by it.
+
+    Args:
+        q_rad: Equation angles, shape (..., 5) [rad].
+        geometry: The geometry they belong to.
+
+    Returns:
+        Tip positions, shape (..., 2), in [m] in the base frame.
+    """
+    q = np.asarray(q_rad, float)
+    phi = q[..., 1] + q[..., 2] + q[..., 3]
+    extra = geometry.l4 * (np.cos(phi) - 1.0) + geometry.l5 * np.sin(phi)
+    xy = forward(q, geometry)[..., :2]
+    return xy + extra[..., None] * np.stack([np.cos(q[..., 0]), np.sin(q[..., 0])], axis=-1)
+
+
 def measured_xy(q_sensor_rad: np.ndarray, nominal: ArmGeometry, cal: ArmGeometry) -> np.ndarray:
     """Tip xy from joint sensor angles read through the nominal geometry, via the calibration.
 
-    units = nominal.to_controller(q_sensor); q_true = cal.from_controller(units); forward(q_true, cal).
+    units = nominal.to_controller(q_sensor); q_true = cal.from_controller(units);
+    tip_xy(q_true, cal) (the wrist pitch included).
 
     Args:
         q_sensor_rad: Sensor angles as the arm reports them, shape (n, 5) [rad].
@@ -77,7 +103,7 @@ def measured_xy(q_sensor_rad: np.ndarray, nominal: ArmGeometry, cal: ArmGeometry
         Rigid-arm tip positions, shape (n, 2), in [m] in the base frame.
     """
     units = nominal.to_controller(q_sensor_rad)
-    return forward(cal.from_controller(units), cal)[..., :2]
+    return tip_xy(cal.from_controller(units), cal)
 
 
 def command_q(p_base_m: np.ndarray, nominal: ArmGeometry, cal: ArmGeometry) -> np.ndarray:
@@ -99,6 +125,11 @@ class Calibration:
         residual_before_mm: The same with the nominal geometry [mm].
         points: Reference points used.
         iterations: Gauss-Newton iterations.
+        extra: Further JSON-ready figures (reference shape, nuisance factors, probe estimate).
+        compliance: The secant tip compliance fitted with the geometry
+            (`calibrate_with_compliance`), or None.
+        sigma: 1-sigma uncertainty of each fitted parameter, by name (PARAMETERS in their
+            units, COMPLIANCE_PARAMETERS in [m/N]).
     """
 
     geometry: ArmGeometry
@@ -108,14 +139,30 @@ class Calibration:
     points: int
     iterations: int
     extra: dict = field(default_factory=dict)
+    compliance: Compliance | None = None
+    sigma: dict = field(default_factory=dict)
 
     def parameters(self) -> dict:
         """JSON-ready: the fitted changes and the full calibrated geometry."""
         g = self.geometry
-        return {"fitted": dict(zip(PARAMETERS, (float(v) for v in self.x))),
+        fitted = {"fitted": dict(zip(PARAMETERS, (float(v) for v in self.x)))}
+        if self.compliance is not None:
+            fitted["compliance"] = self.compliance.as_dict()
+            fitted["sigma"] = dict(self.sigma)
+        return {**fitted,
                 "geometry": {"l1": g.l1, "l2": g.l2, "l3": g.l3, "l4": g.l4, "l5": g.l5,
                              "zero_units": list(g.zero_units), "units_per_rad": list(g.units_per_rad)},
                 "residual_before_mm": self.residual_before_mm, "points": self.points, **self.extra}
+
+
+def compliance_from_parameters(parameters: dict) -> Compliance | None:
+    """The calibrated tip compliance stored by `Calibration.parameters`, or None (an older
+    calibration, fitted without the compliance)."""
+    c = parameters.get("compliance")
+    if not isinstance(c, dict) or "c_rr_mm_per_n" not in c or "sigma" not in parameters:
+        return None
+    return Compliance(c["c_rr_mm_per_n"] * 1e-3, c["c_rt_mm_per_n"] * 1e-3, c["c_tt_mm_per_n"] * 1e-3,
+                      samples=int(c.get("samples", 0)))
 
 
 def geometry_from_parameters(parameters: dict, nominal: ArmGeometry) -> ArmGeometry:
@@ -192,3 +239,85 @@ def calibrate(q_sensor_rad: np.ndarray, deflection_xy_m: np.ndarray, *, outline_
 
 def _rms_mm(r: np.ndarray) -> float:
     return float(np.sqrt(np.mean(r**2)) * 1e3)
+
+
+COMPLIANCE_PARAMETERS = ("c_rr", "c_rt", "c_tt")
+"""The secant tip compliance in the radial frame [m/N], identified jointly with the geometry."""
+
+
+def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, outline_base: Polygon,
+                              probe_radius_m: float, nominal: ArmGeometry, prior: Compliance,
+                              prior_rel: float = 0.3, noise_m: float = 2e-5, iterations: int = 15,
+                              tol: float = 1e-4) -> Calibration:
+    """Fit PARAMETERS and the tip compliance together, from a reference traced at several forces.
+
+    The point i is compensated as p_i - C(theta1_i) F_i with C the constant radial-frame
+    compliance (c_rr, c_rt, c_tt); its signed distance to the known probe-centre path is the
+    residual. At one force level a radial compliance error is a radial offset that l2, l3 and
+    the zeros mimic; with the force varied (the reference traced at two desired forces) the
+    deflection changes while the kinematics does not, so the two separate. C found here is the
+    secant compliance from a set point to where the ball's contact path lies (drives, probe and
+    the contact's own penetration), exactly what the compensation needs, unlike an incremental
+    stiffness from probe moves (whose commanded moves are off by the controller's rounding and
+    the servo's dead band).
+
+    Args:
+        q_sensor_rad: Joint sensor angles of the reference points, shape (n, 5) [rad].
+        f_xy_n: Force of the probe on the object at each point, shape (n, 2), [N] base frame.
+        outline_base: The reference shape's true outline in the base frame [m].
+        probe_radius_m: Probe tip radius [m].
+        nominal: The controller's nominal geometry.
+        prior: Compliance the run's probe moves gave: the prior mean.
+        prior_rel: Prior tolerance of each compliance term, relative to (c_rr + c_tt) / 2.
+        noise_m: Expected point noise [m].
+        iterations: Most Gauss-Newton steps.
+        tol: Stop when the step (in prior units) is smaller than this.
+
+    Returns:
+        The calibration; ``compliance`` holds the fitted C, ``sigma`` the 1-sigma uncertainty of
+        every parameter (PARAMETERS in their units, compliances [m/N]) from the Gauss-Newton
+        normal matrix scaled by the residual.
+
+    Raises:
+        CalibrationError: fewer points than twice the parameters.
+    """
+    q, f = np.asarray(q_sensor_rad, float), np.asarray(f_xy_n, float)
+    k = len(PARAMETERS)
+    if len(q) < 2 * (k + 3):
+        raise CalibrationError(f"{len(q)} reference points; need at least {2 * (k + 3)}")
+    path = probe_centre_path(outline_base, probe_radius_m)
+    c0 = np.array([prior.c_rr, prior.c_rt, prior.c_tt])
+    c_scale = prior_rel * 0.5 * (prior.c_rr + prior.c_tt)
+
+    def unpack(z: np.ndarray) -> tuple[ArmGeometry, Compliance]:
+        c = c0 + z[k:] * c_scale
+        return perturbed(nominal, z[:k] * PRIOR_SCALE), Compliance(float(c[0]), float(c[1]), float(c[2]))
+
+    def residuals(z: np.ndarray) -> np.ndarray:
+        geometry, compliance = unpack(z)
+        p = measured_xy(q, nominal, geometry)
+        theta1 = np.arctan2(p[:, 1], p[:, 0])
+        return signed_errors_m(p - np.einsum("nij,nj->ni", compliance.matrix_base(theta1), f), path)
+
+    z = np.zeros(k + 3)
+    before = residuals(z)
+    a = np.eye(k + 3)
+    for it in range(1, iterations + 1):
+        r = residuals(z)
+        jac = np.column_stack([(residuals(z + 1e-3 * e) - r) / 1e-3 for e in np.eye(len(z))])
+        a = np.vstack([jac / noise_m, np.eye(len(z))])
+        dz, *_ = np.linalg.lstsq(a, np.concatenate([-r / noise_m, -z]), rcond=None)
+        z = z + dz
+        if np.max(np.abs(dz)) < tol:
+            break
+    after = residuals(z)
+    geometry, compliance = unpack(z)
+    scale = np.concatenate([PRIOR_SCALE, np.full(3, c_scale)])
+    chi2 = max(float(np.mean((after / noise_m) ** 2)), 1.0)
+    sigma = np.sqrt(np.diag(np.linalg.inv(a.T @ a)) * chi2) * scale
+    fit = Calibration(geometry=geometry, x=z[:k] * PRIOR_SCALE, residual_mm=_rms_mm(after),
+                      residual_before_mm=_rms_mm(before), points=len(q), iterations=it,
+                      compliance=Compliance(compliance.c_rr, compliance.c_rt, compliance.c_tt,
+                                            samples=len(q), rms_residual_n=float("nan")),
+                      sigma=dict(zip(PARAMETERS + COMPLIANCE_PARAMETERS, (float(v) for v in sigma))))
+    return fit

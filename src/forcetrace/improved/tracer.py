@@ -121,10 +121,12 @@ class ImprovedTracer(_Tracer):
 
     def __init__(self, arm: Arm, sensor: ForceSensor, clock: Clock, config: TraceConfig,
                  geometry: ArmGeometry, on_point: PointSink | None, on_event: EventSink | None,
-                 should_abort, *, improved: ImprovedConfig, calibration: ArmGeometry | None):
+                 should_abort, *, improved: ImprovedConfig, calibration: ArmGeometry | None,
+                 compliance: Compliance | None = None):
         super().__init__(arm, sensor, clock, config, geometry, on_point, on_event, should_abort)
         ic = self.improved = improved
-        self.result = ImprovedResult(Contour())
+        self.result = ImprovedResult(Contour(), compliance=compliance)
+        self.calibrated_compliance = compliance
         self.cal = calibration if calibration is not None else geometry
         self.regulator = NormalRegulator(ic.f_desired_n, gain=ic.gain)
         self.stepper = AdaptiveStep(ic.step_min_m, ic.step_max_m, math.radians(ic.turn_per_step_deg),
@@ -197,7 +199,8 @@ class ImprovedTracer(_Tracer):
             reversal = previous is not None and previous * self.last_normal_dn < 0.0
             self.result.probe_samples.append(ProbeSample(n, dp, f_new[:2] - f_base[:2],
                                                          self.waist_angle(), reversal))
-            self.result.compliance = fit_compliance(self.result.probe_samples)
+            if self.calibrated_compliance is None:
+                self.result.compliance = fit_compliance(self.result.probe_samples)
         return f_new
 
     def move_xy(self, p_xy: np.ndarray) -> None:
@@ -220,7 +223,10 @@ class ImprovedTracer(_Tracer):
         return (math.atan2(n[1], n[0]) - self.waist_angle()) % math.pi
 
     def needs_probe(self, f_base: np.ndarray) -> bool:
-        """A normal unlike every probed one, or enough travel since the last probe."""
+        """A normal unlike every probed one, or enough travel since the last probe; never with a
+        calibrated compliance."""
+        if self.calibrated_compliance is not None:
+            return False
         a = self._normal_angle(_unit(f_base))
         gaps = [min(abs(a - b), math.pi - abs(a - b)) for b in self.probe_angles]
         return (min(gaps) > math.radians(self.improved.probe_new_direction_deg)
@@ -286,7 +292,8 @@ class ImprovedTracer(_Tracer):
         """Tip stiffness K = C^-1 (2, 2) [N/m] for the step bounds, with a safety factor while few
         normal directions have been probed (the estimate is then partly the isotropic prior)."""
         k = np.linalg.inv(self.result.compliance.matrix_base(self.waist_angle()))
-        few = len(self.probe_angles) < self.improved.probe_directions_trusted
+        few = (self.calibrated_compliance is None
+               and len(self.probe_angles) < self.improved.probe_directions_trusted)
         return k * (self.improved.early_stiffness_factor if few else 1.0)
 
     def relieve_spike(self, f_base: np.ndarray) -> np.ndarray:
@@ -319,7 +326,9 @@ class ImprovedTracer(_Tracer):
 
     def trace_loop(self, f_base: np.ndarray) -> None:
         """Probe, settle, then record/step until back in the stopping circle (Figure 9)."""
-        f_base = self.settle_force(self.probe_stiffness(f_base))
+        if self.calibrated_compliance is None:
+            f_base = self.probe_stiffness(f_base)
+        f_base = self.settle_force(f_base)
         self.stepper.shrink()
         stop = StoppingCircle(self.config.stop_radius_m)
         try:
@@ -358,18 +367,20 @@ class ImprovedTracer(_Tracer):
 def trace_improved(arm: Arm, sensor: ForceSensor, clock: Clock, *, start_xy_m, approach_dir_xy,
                    config: TraceConfig = PAPER_CONFIG, geometry: ArmGeometry = DEFAULT_GEOMETRY,
                    improved: ImprovedConfig = IMPROVED_CONFIG, calibration: ArmGeometry | None = None,
-                   on_point: PointSink | None = None, on_event: EventSink | None = None,
+                   compliance: Compliance | None = None, on_point: PointSink | None = None, on_event: EventSink | None = None,
                    should_abort=None) -> ImprovedResult:
     """Run the improved TRACE (arguments as `forcetrace.trace.trace`, plus these).
 
     Args:
         improved: The improved algorithm's parameters.
         calibration: A calibrated geometry (`forcetrace.improved.calibration`), or None for nominal.
+        compliance: The tip compliance a calibration identified: used for the compensation and
+            the step bounds, and no stiffness probes are made; None probes as usual.
 
     Returns:
         The result; ``contour`` holds the calibrated rigid-arm points as recorded,
         ``compensated`` the compensated probe-centre points, ``compliance`` the estimate.
     """
     tracer = ImprovedTracer(arm, sensor, clock, config, geometry, on_point, on_event, should_abort,
-                            improved=improved, calibration=calibration)
+                            improved=improved, calibration=calibration, compliance=compliance)
     return tracer.run(np.asarray(start_xy_m, float)[:2], np.asarray(approach_dir_xy, float)[:2])
