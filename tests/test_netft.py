@@ -282,3 +282,19 @@ def test_a_trace_with_the_net_ft_sensor_gives_the_in_process_contour(tmp_path):
         p_served, p_direct = a.contour(served["trace_id"]).p_base_m, b.contour(direct["trace_id"]).p_base_m
     assert len(p_served) == len(p_direct)
     assert np.sqrt(np.mean(np.sum((p_served - p_direct) ** 2, axis=1))) < 1e-4  # within 0.1 mm rms
+
+
+@pytest.mark.parametrize("args, mentions", [
+    (["trace", "--shape", "square", "--robot", "serial:/dev/null", "--sensor", "netft://h?gain=2"], "options are"),
+    (["trace", "--shape", "square", "--robot", "serial:/dev/null", "--sensor", "netft://h?cpf=1000"], "cpt"),
+    (["trace", "--shape", "square", "--sensor", "netft://127.0.0.1"], "both be sim"),
+    (["emulate", "--shape", "square", "--netft-port", "49152"], "--sensor-protocol netft"),
+    (["emulate", "--shape", "square", "--sensor-protocol", "netft", "--netft-port", "70000"], "1 to 65535"),
+    (["emulate", "--shape", "square", "--lock-mode", "loud"], "silent"),
+])
+def test_bad_net_ft_options_are_one_line_exit_2(tmp_path, args, mentions):
+    run = subprocess.run([sys.executable, "-m", "forcetrace.cli", *args], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": SRC}, timeout=60, cwd=tmp_path)
+    assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and mentions in lines[0], lines

@@ -169,23 +169,52 @@ def test_the_documents_line_rules(emulated):
     assert ask(arm, b"TM\n").startswith(b"T ")
 
 
-def test_every_error_example_of_the_document(emulated):
+class JammingArm:
+    """An arm whose waist jams past 1 rad and whose drive breaks below -1 rad (no MuJoCo)."""
+
+    def __init__(self):
+        self.q = np.zeros(5)
+
+    def move(self, q):
+        from forcetrace.errors import ControllerLocked
+
+        if q[0] > 1.0:
+            raise ControllerLocked("controller locked up; reset() it")
+        if q[0] < -1.0:
+            raise RuntimeError("waist drive fault")
+        self.q = np.array(q, dtype=float)
+
+    def joints(self):
+        return self.q.copy()
+
+    def reset(self):
+        pass
+
+
+def test_every_error_example_of_the_document(emulated, caplog):
     _, arm, sensor = emulated
     table = DOC.split("### Error replies")[1].split("### Lock-up")[0]
     examples = re.findall(r"`> ([^`]+)` `< (E \d [^`]+)`", table)
-    checked = 0
-    for sent, reply in examples:
-        if sent.startswith("XXXX"):
-            sent = "X" * 100
-        if sent == "RJ<TAB>x":
-            sent = "RJ\tx"
-        if reply.startswith(("E 5", "E 6")) or sent == "MJ ...":
-            continue  # report mode and a broken drive: tests/test_emulator.py
-        fd = sensor if reply.startswith("E 7") else arm
-        eol = b"\r" if fd == sensor else b"\n"
-        assert ask(fd, sent.encode() + eol).rstrip(b"\r\n") == reply.encode(), sent
-        checked += 1
-    assert checked == 8
+    assert sorted({reply[:3] for _, reply in examples}) == [f"E {code}" for code in range(1, 8)]
+    with PseudoTerminal() as pty, ArmControllerServer(JammingArm(), lock_mode="report").serving(pty.master_fd):
+        reporting = open_raw(pty.port)
+        try:
+            for sent, reply in examples:
+                sent = {"XXXX...": "X" * 100, "RJ<TAB>x": "RJ\tx"}.get(sent, sent)
+                if reply.startswith("E 6"):
+                    sent = "MJ -15000 9000 -9000 0 0"  # the broken drive: -150 deg
+                if reply.startswith("E 5"):  # jam it first (report mode), then the example
+                    assert ask(reporting, b"MJ 6000 9000 -9000 0 0\n", move=True) == b"E 5 controller locked, send RS\n"
+                    assert ask(reporting, b"ST\n") == b"S LOCKED\n"
+                fd = sensor if reply.startswith("E 7") else reporting if reply[:3] in ("E 5", "E 6") else arm
+                eol = b"\r" if fd == sensor else b"\n"
+                assert ask(fd, sent.encode() + eol, move=True).rstrip(b"\r\n") == reply.encode(), sent
+                if reply.startswith("E 5"):
+                    assert ask(reporting, b"RS\n") == b"OK\n" and ask(reporting, b"ST\n") == b"S READY\n"
+        finally:
+            os.close(reporting)
+    logged = " ".join(record.getMessage() for record in caplog.records)
+    assert "locked" in logged and "reset() it" not in logged  # the emulator's stderr: what to send
 
 
 def test_the_force_controller_session_of_the_document(fresh):

@@ -1,12 +1,13 @@
 """`forcetrace calibrate`: identify the arm's parametric errors from a known artefact.
 
     forcetrace calibrate --shape REF [--place DX,DY,DEG] [--profile ideal|paper] [--seed N] [--db FILE] [--json]
+                         [--robot sim|serial:PORT] [--sensor sim|serial:PORT|netft://HOST[:PORT]]
 
 Traces the reference shape REF (known outline at the known table position) with the improved
 tracer at two contact forces, fits link lengths, zero offsets, gear ratios and the tip compliance
 with their 1-sigma uncertainties (`forcetrace.improved.calibration`) and
 stores the calibration in the part library --db under the arm's key (in the simulator
-"sim:PROFILE:SEED": the same seed gives the same arm). A later `trace --algorithm improved` with
+"sim:PROFILE:SEED": the same seed gives the same arm; over serial the --robot value). A later `trace --algorithm improved` with
 the same --db, profile and seed uses the newest one. Prints the fitted parameters and residual;
 with --json one JSON object on the last stdout line.
 """
@@ -18,7 +19,8 @@ import sys
 
 from forcetrace.strictjson import dumps
 from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
-                                        load_placed_shape, print_summary)
+                                        add_workstation_options, load_placed_shape, open_workstation,
+                                        print_summary)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -28,21 +30,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_place_option(parser)
     add_profile_options(parser, default="paper")
     add_db_option(parser)
+    add_workstation_options(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Trace the reference, fit, store, report."""
-    from forcetrace.improved.run import arm_key, calibrate_on
-    from forcetrace.sim import Workstation
+    from forcetrace.improved.run import arm_key_for, calibrate_on
     from forcetrace.store import Library
 
     shape = load_placed_shape(args.shape, args.place, profile=args.profile)
     with Library.open(args.db) as library:
-        with Workstation.from_profile(args.profile, shape=shape, seed=args.seed) as ws:
+        with open_workstation(args, shape, profile=args.profile, seed=args.seed) as ws:
             fit, outcome = calibrate_on(ws, shape)
-        key = arm_key(args.profile, args.seed)
+        key = arm_key_for(args.robot, args.profile, args.seed)
         calibration_id = library.save_calibration(arm_key=key, parameters=fit.parameters(),
                                                   residual_mm=fit.residual_mm)
     summary = {"calibration_id": calibration_id, "arm_key": key, "reference_shape": shape.name,

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import signal
 import threading
 from collections.abc import Iterator
 
+from forcetrace.strictjson import dumps
 from forcetrace.commands.common import add_place_option, add_profile_options, load_placed_shape
 
 
@@ -95,7 +95,7 @@ def _sensor_server(args: argparse.Namespace, sensor, device_lock: threading.Lock
 
 def _announce(addresses: dict[str, str], *, as_json: bool) -> None:
     if as_json:
-        print(json.dumps(addresses), flush=True)
+        print(dumps(addresses), flush=True)
         return
     names = {"arm_port": "robot controller on", "sensor_port": "force controller on",
              "sensor_url": "Net F/T (RDT over UDP) at", "http_url": "its netftapi2.xml at"}

@@ -300,9 +300,10 @@ def parse_url(url: str) -> tuple[str, int, dict[str, float]]:
         raise UsageError(f"{url!r} is not a Net F/T URL: {valid}")
     options: dict[str, float] = {}
     for key, values in parse_qs(parts.query, keep_blank_values=True, strict_parsing=False).items():
-        if key not in URL_OPTIONS or len(values) != 1:
-            raise UsageError(f"{url!r}: option {key!r} given {len(values)} times or unknown; the options "
-                             f"are {', '.join(URL_OPTIONS)}")
+        if key not in URL_OPTIONS:
+            raise UsageError(f"{url!r}: unknown option {key!r}; the options are {', '.join(URL_OPTIONS)}")
+        if len(values) != 1:
+            raise UsageError(f"{url!r}: option {key!r} given {len(values)} times; give it once")
         try:
             options[key] = float(values[0])
         except ValueError:
