@@ -298,3 +298,23 @@ def test_bad_net_ft_options_are_one_line_exit_2(tmp_path, args, mentions):
     assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and mentions in lines[0], lines
+
+
+def test_the_packet_parsers_take_any_bytes():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from forcetrace.errors import ProtocolError
+    from forcetrace.hardware.rdt import decode_records, decode_request
+
+    @settings(max_examples=300, deadline=None)
+    @given(st.binary(max_size=200))
+    def parse(data):
+        for parser in (decode_request, decode_records, parse_settings):
+            try:
+                parser(data)
+            except ProtocolError:
+                pass
+
+    parse()
+    assert decode_records(ScriptedPeer.record(3) * 2)[1].counts[0] == 3_000_000  # buffered: 2 records

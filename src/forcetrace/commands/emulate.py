@@ -21,8 +21,9 @@ import signal
 import threading
 from collections.abc import Iterator
 
-from forcetrace.strictjson import dumps
 from forcetrace.commands.common import add_place_option, add_profile_options, load_placed_shape
+from forcetrace.hardware.interfaces import ForceSensor
+from forcetrace.strictjson import dumps
 
 
 def _port_number(text: str) -> int:
@@ -66,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     workstation = Workstation.from_profile(args.profile, shape=shape, seed=args.seed)
     with _stopping_on_signals(stop), workstation as ws, PseudoTerminal() as arm_pty, contextlib.ExitStack() as stack:
+        if ws.arm is None or ws.sensor is None or arm_pty.port is None:
+            raise RuntimeError("the workstation or the pseudo-terminal did not open")
         device_lock = threading.Lock()  # one MuJoCo model: never stepped from two threads
         arm = ArmControllerServer(ws.arm, ws.nominal_geometry, clock=ws.clock, lock_mode=args.lock_mode,
                                   device_lock=device_lock)
@@ -78,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 @contextlib.contextmanager
-def _sensor_server(args: argparse.Namespace, sensor, device_lock: threading.Lock) -> Iterator[dict[str, str]]:
+def _sensor_server(args: argparse.Namespace, sensor: ForceSensor,
+                   device_lock: threading.Lock) -> Iterator[dict[str, str]]:
     """Serve the sensor as --sensor-protocol says; yield what the announcement lists for it."""
     if args.sensor_protocol == "netft":
         from forcetrace.sim.netft_server import NetFTServer
@@ -90,7 +94,7 @@ def _sensor_server(args: argparse.Namespace, sensor, device_lock: threading.Lock
 
     with PseudoTerminal() as sensor_pty, \
             ForceControllerServer(sensor, device_lock=device_lock).serving(sensor_pty.master_fd):
-        yield {"sensor_port": sensor_pty.port}
+        yield {"sensor_port": str(sensor_pty.port)}
 
 
 def _announce(addresses: dict[str, str], *, as_json: bool) -> None:
