@@ -318,3 +318,34 @@ def test_the_packet_parsers_take_any_bytes():
 
     parse()
     assert decode_records(ScriptedPeer.record(3) * 2)[1].counts[0] == 3_000_000  # buffered: 2 records
+
+
+def test_a_third_party_net_ft_client_works_unchanged_against_port_49152():
+    """The `NetFT` package from PyPI (its port 49152 is fixed in its code), used as its README
+    says: single measurements, its host tare, the sensor's bias through its send(), streaming."""
+    NetFT = pytest.importorskip("NetFT")
+    env = {**os.environ, "PYTHONPATH": SRC}
+    process = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", "--shape", "square",
+                                "--sensor-protocol", "netft", "--netft-port", "49152", "--json"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    try:
+        line = process.stdout.readline()
+        if not line and process.wait(timeout=10) == 2 and "49152" in process.stderr.read():
+            pytest.skip("udp port 49152 is in use on this machine")
+        assert json.loads(line)["sensor_url"] == "netft://127.0.0.1:49152"
+        sensor = NetFT.Sensor("127.0.0.1")
+        sensor.sock.settimeout(5.0)  # the harness's guard: the client itself would wait forever
+        weight = sensor.getMeasurement()
+        assert weight[2] / 1e6 > 1.0 and weight[:2] == [0, 0]  # counts: the table's weight in Fz
+        sensor.send(0x42)  # the sensor's software bias
+        assert np.abs(sensor.getMeasurement()).max() <= 1
+        sensor.startStreaming()
+        time.sleep(0.2)
+        assert np.abs(sensor.measurement()).max() <= 1
+        sensor.stopStreaming()
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(timeout=10) == 0, process.stderr.read()
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
