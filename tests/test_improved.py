@@ -222,3 +222,77 @@ def test_two_force_calibration_separates_compliance_and_levels_the_wrist():
     rounding = np.sqrt(np.mean(landed(true) ** 2))  # set points are whole controller units
     assert np.sqrt(np.mean(landed(DEFAULT_GEOMETRY) ** 2)) > 0.1e-3
     assert np.sqrt(np.mean(landed(fit.geometry) ** 2)) < rounding + 0.01e-3
+
+
+def test_corner_watch_relaxes_the_bound_only_on_convex_and_straight_stretches():
+    from forcetrace.improved.adaptive import AdaptiveStep, concave_bound_m
+    from forcetrace.units import ozf_to_newtons
+
+    step = AdaptiveStep(0.0002, 0.0012, np.radians(8.0), np.radians(3.0), 1.3, 0.7,
+                        float(ozf_to_newtons(19.5)), f_bound_relaxed_n=float(ozf_to_newtons(25.0)))
+    k = np.diag([6500.0, 7600.0])
+    f, t = np.array([2.78, 0.0]), np.array([0.0, 1.0])
+    tight = concave_bound_m(f, t, k, float(ozf_to_newtons(19.5)))
+    assert step.bound_n() == pytest.approx(ozf_to_newtons(19.5))  # just after contact
+    for _ in range(6):  # a gently convex stretch: 1 deg per 0.8 mm
+        step.observe(np.radians(1.0), 0.0008)
+    assert not step.corners.likely()
+    grown = [step.next_m(f, t, k) for _ in range(10)][-1]  # grows by 1.3 a step
+    assert grown > 1.2 * tight  # about 0.8 mm against 0.61
+    for _ in range(4):  # the normal turns the concave way (path radius 20 mm): seen in 4 steps
+        step.observe(-0.0008 / 0.02, 0.0008)
+    assert step.corners.likely() and step.bound_n() == pytest.approx(ozf_to_newtons(19.5))
+    step.shrink()  # a loss or a spike: likely again, whatever the trend
+    assert step.corners.likely()
+
+
+def test_echo_arm_reads_only_to_verify_and_stops_trusting_a_wrong_echo():
+    from forcetrace.improved.echo import EchoArm
+
+    class Arm:
+        def __init__(self):
+            self.q, self.reads, self.offset = np.zeros(5), 0, np.zeros(5)
+        def move(self, q):
+            self.q = DEFAULT_GEOMETRY.from_controller(DEFAULT_GEOMETRY.to_controller(q))
+        def joints(self):
+            self.reads += 1
+            return self.q + self.offset
+        def reset(self):
+            pass
+
+    inner = Arm()
+    arm = EchoArm(inner, DEFAULT_GEOMETRY, verify_every=10)
+    q = inverse(np.array([0.30, 0.01, 0.02]))
+    for i in range(30):
+        arm.move(q + 1e-5 * i)
+        assert np.allclose(arm.reading(), inner.q, atol=1e-12)
+    assert inner.reads == 3  # one in ten
+    arm.reading(verify=True)
+    assert inner.reads == 4 and arm.trusted
+    inner.offset = np.array([0.0, 3.0 / DEFAULT_GEOMETRY.units_per_rad[1], 0, 0, 0])  # 3 counts off
+    arm.move(q)
+    arm.reading(verify=True)
+    assert not arm.trusted and arm.mismatches == 1
+    before = inner.reads
+    arm.move(q)
+    arm.reading()
+    assert inner.reads == before + 1  # no echo once it was found wrong
+    arm.reset()
+    arm.move(q)
+
+
+def test_setup_paths_respect_the_envelope_step():
+    from forcetrace.improved.setup import long_joint_path, long_line_path
+    from forcetrace.kinematics import forward
+    from forcetrace.safety.envelope import DEFAULT_ENVELOPE, check_set_point
+
+    q_safe = inverse(np.array([0.22, 0.0, 0.09]))
+    path = long_joint_path(np.zeros(5), q_safe, DEFAULT_GEOMETRY)
+    assert np.allclose(path[-1], q_safe) and len(path) <= 12  # the baseline's 5 deg steps: 24
+    previous = np.zeros(5)
+    for q in path:
+        check_set_point(DEFAULT_ENVELOPE, q, previous)
+        previous = q
+    line = long_line_path(np.array([0.22, 0.0, 0.09]), np.array([0.264, 0.0, 0.09]))
+    assert len(line) == 2 and np.allclose(line[-1], [0.264, 0.0, 0.09])
+    assert np.max(np.linalg.norm(np.diff(forward(inverse(line)), axis=0), axis=1)) <= 0.036

@@ -15,12 +15,22 @@ in the corner; the set point ends C F1 + s t from it, so F = F1 + s K t (K = C^-
 sliding out along one wall only lowers the spring energy. s_concave solves |F1 + s K t| = f_bound:
 about sqrt(f_bound^2 - |F1|^2) / |K t|, longer where the step runs along the arm's softer
 (radial) direction.
+
+Anticipating corners. The bound at 19.5 oz caps the step at about 0.6 mm wherever a concave
+corner could come. `CornerWatch` says where one is likely, from the force direction's trend
+(the turn of the normal is positive on convex stretches, tracing with the object on the left):
+a concave trend over the last few steps (the summed turn, whose direction noise does not grow
+with the window, below -concave_per_m per metre), a sudden turn (a corner just passed, more may
+follow), the first steps after contact, a loss or a force spike. Elsewhere (straight and convex
+stretches) the bound is computed for f_bound_relaxed (25 oz: a sharp concave corner met
+unforeseen stays under the 27 oz watchdog and far from the 40 oz jam), about 0.85 mm.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -75,11 +85,20 @@ class AdaptiveStep:
     f_bound_n: float
     step_m: float = 0.0
     kappa_per_m: float = 0.0
+    f_bound_relaxed_n: float | None = None
+    corners: CornerWatch = field(default_factory=lambda: CornerWatch())
+
+    def bound_n(self) -> float:
+        """The force bound the next step is planned for [N]: f_bound_n where a concave corner
+        is likely (or always, without f_bound_relaxed_n), else f_bound_relaxed_n."""
+        if self.f_bound_relaxed_n is None or self.corners.likely():
+            return self.f_bound_n
+        return self.f_bound_relaxed_n
 
     def next_m(self, f_xy_n: np.ndarray, tangent_xy: np.ndarray, stiffness_xy: np.ndarray) -> float:
         """The next step length [m] (arguments as `concave_bound_m`)."""
         turn = self.turn_per_step_rad / self.kappa_per_m if self.kappa_per_m > 0 else self.step_max_m
-        concave = concave_bound_m(f_xy_n, tangent_xy, stiffness_xy, self.f_bound_n)
+        concave = concave_bound_m(f_xy_n, tangent_xy, stiffness_xy, self.bound_n())
         grown = self.growth * self.step_m if self.step_m > 0 else self.step_min_m
         s = max(self.step_min_m, min(turn, grown, concave, self.step_max_m))
         self.step_m = s
@@ -89,7 +108,57 @@ class AdaptiveStep:
         """Remember the turn of the force direction over the last step (beyond the noise)."""
         excess = max(abs(turn_rad_) - self.turn_noise_rad, 0.0)
         self.kappa_per_m = max(excess / step_m, self.decay * self.kappa_per_m)
+        self.corners.observe(turn_rad_, step_m)
 
     def shrink(self) -> None:
         """Start again from the smallest step (after a contact loss or a force spike)."""
         self.step_m = self.step_min_m
+        self.corners.alert()
+
+
+@dataclass
+class CornerWatch:
+    """Whether a concave corner is likely within the next step (see module doc).
+
+    Attributes:
+        window: Steps whose turns are summed for the trend.
+        concave_per_m: Concave turn rate that counts as a trend [rad/m] (25 rad/m: a path
+            radius of 40 mm; the summed direction noise over a 4 mm window is about 12 rad/m).
+        jump_rad: A single turn larger than this is a corner passing [rad].
+        hold_steps: Steps a corner stays likely after a jump or an alert.
+    """
+
+    window: int = 5
+    concave_per_m: float = 25.0
+    jump_rad: float = math.radians(15.0)
+    hold_steps: int = 4
+    _turns: deque = field(default_factory=deque, repr=False)
+    _hold: int = 0
+
+    def __post_init__(self) -> None:
+        self.alert()
+
+    def observe(self, turn_rad_: float, step_m: float) -> None:
+        """Feed the signed turn of the normal over a step of step_m [m] (+ convex)."""
+        self._turns.append((turn_rad_, step_m))
+        while len(self._turns) > self.window:
+            self._turns.popleft()
+        self._hold = max(self._hold - 1, 0)
+        if abs(turn_rad_) > self.jump_rad:
+            self._hold = self.hold_steps
+
+    def alert(self) -> None:
+        """Contact, loss or force spike: forget the trend, a corner is likely for a while."""
+        self._turns.clear()
+        self._hold = self.hold_steps
+
+    def rate_per_m(self) -> float:
+        """Signed turn rate of the normal over the window [rad/m] (+ convex); 0 without data."""
+        travel = sum(s for _, s in self._turns)
+        return sum(t for t, _ in self._turns) / travel if travel > 0 else 0.0
+
+    def likely(self) -> bool:
+        """A concave corner may come within the next step."""
+        if self._hold > 0 or len(self._turns) < self.window:
+            return True
+        return self.rate_per_m() < -self.concave_per_m

@@ -3,8 +3,9 @@ Figure 9 stopping rule) with compensation, calibration, blended force regulation
 step. It reuses the baseline's `_Tracer` primitives and, like it, sees only the Arm, ForceSensor
 and Clock interfaces.
 
-Per recorded point: one move (tangential step + normal correction), one force read, one joint
-read. From time to time (first contact, a new normal direction, every probe_every_m of travel)
+Per recorded point: one move (tangential step + normal correction) and one force read; the joint
+reading is the completed set point's echo, really read at contact events and every
+verify_joints_every points (`echo`). From time to time (first contact, a new normal direction, every probe_every_m of travel)
 four short probe moves along the force measure the tip stiffness (`compensation`).
 """
 
@@ -20,8 +21,11 @@ from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.improved.adaptive import AdaptiveStep, concave_bound_m, turn_rad
 from forcetrace.improved.calibration import command_q, measured_xy
 from forcetrace.improved.compensation import Compliance, ProbeSample, compensate, fit_compliance
+from forcetrace.improved.echo import EchoArm
 from forcetrace.improved.regulation import NormalRegulator
+from forcetrace.improved.setup import long_joint_path, long_line_path
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward
+from forcetrace.motion import line_path
 from forcetrace.trace import (PAPER_CONFIG, EventSink, PointSink, TraceConfig, TraceResult,
                               TraceStopped, _Tracer, bisect_towards, right_angle_step)
 from forcetrace.units import ozf_to_newtons
@@ -37,7 +41,9 @@ class ImprovedConfig:
             bound allow longer steps.
         f_guard_n: Above this after a step the set point backs off at once [N].
         f_bound_n: Bound on the force after a concave corner [N] (20 oz less 0.5 oz for noise
-            and the friction tilt).
+            and the friction tilt), where one is likely (`adaptive.CornerWatch`).
+        f_bound_relaxed_n: The bound where no corner is likely [N] (25 oz, under the 27 oz
+            watchdog); None plans every step for f_bound_n.
         step_min_m, step_max_m: Step length limits [m].
         turn_per_step_deg: Largest turn of the force direction per step [deg].
         turn_noise_deg: Turn per step explained by sensor noise (about 3 sigma of the direction
@@ -55,11 +61,15 @@ class ImprovedConfig:
         settle_tolerance_n: |F - F_desired| accepted after first contact [N].
         settle_moves: Most pure normal moves per settle.
         settle_gain: Fraction of the force error one settle move corrects.
+        verify_joints_every: A recorded point's joint reading is the echo of its completed set
+            point (`echo.EchoArm`); every this many points, and at contact events, the joints
+            are really read to verify it (0: read every point, as the baseline does).
     """
 
     f_desired_n: float = float(ozf_to_newtons(10.0))
     f_guard_n: float = float(ozf_to_newtons(17.0))
     f_bound_n: float = float(ozf_to_newtons(19.5))
+    f_bound_relaxed_n: float | None = float(ozf_to_newtons(25.0))
     step_min_m: float = 0.0002
     step_max_m: float = 0.0012
     turn_per_step_deg: float = 8.0
@@ -75,6 +85,7 @@ class ImprovedConfig:
     settle_tolerance_n: float = float(ozf_to_newtons(1.5))
     settle_moves: int = 6
     settle_gain: float = 0.7
+    verify_joints_every: int = 25
 
 
 IMPROVED_CONFIG = ImprovedConfig()
@@ -125,13 +136,16 @@ class ImprovedTracer(_Tracer):
                  compliance: Compliance | None = None):
         super().__init__(arm, sensor, clock, config, geometry, on_point, on_event, should_abort)
         ic = self.improved = improved
+        self.echo = EchoArm(arm, geometry, verify_every=max(ic.verify_joints_every, 1))
+        self.arm = self.echo
+        self.verify_next = ic.verify_joints_every <= 0
         self.result = ImprovedResult(Contour(), compliance=compliance)
         self.calibrated_compliance = compliance
         self.cal = calibration if calibration is not None else geometry
         self.regulator = NormalRegulator(ic.f_desired_n, gain=ic.gain)
         self.stepper = AdaptiveStep(ic.step_min_m, ic.step_max_m, math.radians(ic.turn_per_step_deg),
                                     math.radians(ic.turn_noise_deg), ic.step_growth, ic.turn_decay,
-                                    ic.f_bound_n)
+                                    ic.f_bound_n, f_bound_relaxed_n=ic.f_bound_relaxed_n)
         self.probe_angles: list[float] = []
         self.last_normal_dn: float | None = None
         self.n_good = np.array([1.0, 0.0])
@@ -144,9 +158,21 @@ class ImprovedTracer(_Tracer):
         self.move_joints(command_q(np.asarray(p_base_m, float), self.geometry, self.cal))
         self.p_last_good = np.asarray(p_base_m, dtype=float)
 
+    def event(self, kind: str, detail: str = "") -> None:
+        """As the baseline's; a contact event or fault also has the next point verify its joints."""
+        if kind not in ("probe", "band_correction"):
+            self.verify_next = True
+        super().event(kind, detail)
+
     def record(self, f_base: np.ndarray) -> ContourPoint:
-        """Record the joint sensors and the calibrated rigid-arm point (compensated at the end)."""
-        q = self.arm.joints()
+        """Record the joint reading (the set point's echo, verified from time to time) and the
+        calibrated rigid-arm point (compensated at the end)."""
+        mismatches = self.echo.mismatches
+        q = self.echo.reading(verify=self.verify_next)
+        self.verify_next = self.improved.verify_joints_every <= 0
+        if self.echo.mismatches > mismatches:
+            self.event("fault:joint_echo", "the joints were not at the set point the move reply "
+                       "confirmed; reading them at every point from now on")
         z = forward(self.cal.from_controller(self.geometry.to_controller(q)), self.cal)[2]
         p = np.array([*measured_xy(q, self.geometry, self.cal), z])
         point = ContourPoint(q_rad=q, p_base_m=p, f_base_n=f_base, t_s=self.clock.now())
@@ -158,6 +184,22 @@ class ImprovedTracer(_Tracer):
     def waist_angle(self) -> float:
         """Waist angle of the current set point [rad] (orients the radial frame)."""
         return math.atan2(self.p_xy[1], self.p_xy[0])
+
+    def initialise(self, start_xy: np.ndarray) -> None:
+        """SAFE, sensor initialise and bias, then down to the start (Figure 7), with the setup
+        moves as long as the envelope allows where the ball is high (`setup`); the descent
+        beside the part keeps the baseline's short line steps."""
+        safe = np.asarray(self.config.safe_p_base_m, dtype=float)
+        for q in long_joint_path(self.arm.joints(), command_q(safe, self.geometry, self.cal), self.geometry):
+            self.move_joints(q)
+        self.p_last_good = safe
+        self.sensor.initialise()
+        self.sensor.bias()
+        start = np.array([start_xy[0], start_xy[1], self.config.z_m])
+        above = np.array([start_xy[0], start_xy[1], safe[2]])
+        for p in np.vstack([long_line_path(safe, above), line_path(above, start)]):
+            self.move_to(p)
+        self.p_xy = np.asarray(start_xy, dtype=float)
 
     # -- stiffness probes -------------------------------------------------------------------
 
