@@ -24,6 +24,7 @@ COMMANDS = (
     "shell",
     "emulate",
     "render",
+    "inspect",
 )
 """Subcommand modules under forcetrace.commands; each has ``register(subparsers)``."""
 
