@@ -123,6 +123,9 @@ class SerialForceSensor(SerialLink, ForceSensor):
     def initialise(self) -> None:
         """Send ``OP`` then ``FT`` (each answered ``OK``); frames can be read afterwards.
 
+        ``FT`` re-initialises the device: a device bias (``BI``) is gone until `bias` is called
+        again (docs/protocol.md, section 2).
+
         Raises:
             SerialTimeout: the controller does not answer.
             ProtocolError: it answers with an error.
