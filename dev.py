@@ -2,7 +2,7 @@
 """Set up forcetrace from nothing and run its main job or its tests.
 
 Needs only python3 (>= 3.11): creates ``.venv`` beside this file, installs the package
-with its test extras into it (once, and again when pyproject.toml changes), then runs
+with its test and sweep extras into it (once, and again when pyproject.toml changes), then runs
 
     python3 dev.py demo   # a TRACE on the simulated workstation, writes out/trace.png
     python3 dev.py test   # the whole test suite
@@ -27,7 +27,7 @@ def _pyproject_digest() -> str:
 
 
 def ensure_venv() -> None:
-    """Create .venv and install forcetrace[test] into it unless already current."""
+    """Create .venv and install forcetrace[test,sweep] into it unless already current."""
     if STAMP.exists() and STAMP.read_text() == _pyproject_digest():
         return
     if not (BIN / "python").exists():
@@ -35,8 +35,8 @@ def ensure_venv() -> None:
         venv.create(VENV, with_pip=True)
     pip = [str(BIN / "python"), "-m", "pip", "--disable-pip-version-check", "-q"]
     subprocess.run(pip + ["install", "--upgrade", "pip"], check=True)
-    print("dev.py: installing forcetrace[test] (first run takes a minute)", flush=True)
-    subprocess.run(pip + ["install", "-e", f"{ROOT}[test]"], check=True)
+    print("dev.py: installing forcetrace[test,sweep] (first run takes a minute)", flush=True)
+    subprocess.run(pip + ["install", "-e", f"{ROOT}[test,sweep]"], check=True)
     STAMP.write_text(_pyproject_digest())
 
 

@@ -25,6 +25,8 @@ COMMANDS = (
     "emulate",
     "render",
     "inspect",
+    "sweep",
+    "sweep_plot",
 )
 """Subcommand modules under forcetrace.commands; each has ``register(subparsers)``."""
 

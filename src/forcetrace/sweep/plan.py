@@ -1,0 +1,170 @@
+"""What a sweep runs: one `RunSpec` per shape x placement x seed x algorithm.
+
+A run is a pure function of its spec: the same spec gives the same row on any worker, and the
+same row as `forcetrace trace` with the same arguments (`RunSpec.trace_args`). Specs carry only
+plain text and numbers, so they travel to any Dask worker; the shape itself is loaded, placed
+and checked on the client (`SweepPlan.build`) before anything runs, so a bad shape or
+placement is a one-line error (exit 2) and not a sweep of error rows.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from forcetrace.errors import ForcetraceError, UsageError
+
+RANDOM_SHIFT_M = 0.02
+"""--random-place draws DX, DY uniformly in +-this [m] (table frame)."""
+
+RANDOM_PLACE_TRIES = 200
+"""Draws per random placement before giving up on a shape that fits almost nowhere."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep: everything that decides its result.
+
+    Attributes:
+        shape: Shape name or file, as given to --shape.
+        place: Placement "DX,DY,DEG" [m, m, deg], exact decimal text (as --place takes it).
+        seed: Which simulated arm (parametric errors and noise).
+        profile: Workstation profile name.
+        algorithm: "paper" or "improved".
+        reference: Calibration shape of the improved algorithm (None for paper).
+        faults: Fault kinds injected, comma-separated ("" for none).
+    """
+
+    shape: str
+    place: str
+    seed: int
+    profile: str
+    algorithm: str
+    reference: str | None = None
+    faults: str = ""
+
+    @property
+    def key(self) -> str:
+        """A stable, unique name of this run (also its Dask task key and its row's ``run``)."""
+        text = "|".join(str(v) for v in asdict(self).values())
+        digest = hashlib.sha256(text.encode()).hexdigest()[:12]
+        return f"run-{self.shape}-{self.seed}-{self.algorithm}-{digest}"
+
+    @property
+    def arm(self) -> tuple[str, int, str | None]:
+        """(profile, seed, reference): the calibration this run needs (shared by an arm's runs)."""
+        return (self.profile, self.seed, self.reference)
+
+    def trace_args(self) -> list[str]:
+        """The `forcetrace trace` arguments of the same run (before --db and --json)."""
+        args = ["trace", "--shape", self.shape, "--place", self.place, "--profile", self.profile,
+                "--seed", str(self.seed), "--algorithm", self.algorithm]
+        return args + (["--faults", self.faults] if self.faults else [])
+
+
+@dataclass
+class SweepPlan:
+    """The runs of a sweep, in submission order, and the arms that need a calibration."""
+
+    runs: list[RunSpec] = field(default_factory=list)
+
+    @classmethod
+    def build(cls, *, shapes: Sequence[str], seeds: Iterable[int], profile: str,
+              algorithms: Sequence[str], places: Sequence[str] = ("0,0,0",),
+              random_places: int = 0, place_seed: int = 0, reference: str = "square",
+              faults: Sequence[str] = ()) -> SweepPlan:
+        """Every combination, shapes outermost, algorithms innermost.
+
+        Args:
+            shapes: --shape values (names or files).
+            seeds: Arms.
+            profile: Workstation profile.
+            algorithms: --algorithm values.
+            places: --place values ("DX,DY,DEG"); ignored with random_places.
+            random_places: --random-place N: N random placements per shape instead.
+            place_seed: Seed of the random placements.
+            reference: Calibration shape of the improved algorithm.
+            faults: Fault kinds to inject.
+
+        Raises:
+            ShapeError / UsageError: an unknown shape, a placement off the table or out of reach.
+        """
+        seeds = list(seeds)
+        fault_text = ",".join(faults)
+        runs = []
+        for shape in dict.fromkeys(shapes):
+            shape_places = (random_placements(shape, random_places, seed=place_seed, profile=profile)
+                            if random_places else [check_place(shape, p, profile=profile) for p in places])
+            for place in dict.fromkeys(shape_places):
+                for seed in seeds:
+                    for algorithm in dict.fromkeys(algorithms):
+                        runs.append(RunSpec(shape=shape, place=place, seed=seed, profile=profile,
+                                            algorithm=algorithm,
+                                            reference=reference if algorithm == "improved" else None,
+                                            faults=fault_text))
+        return cls(runs)
+
+
+def parse_seeds(text: str) -> range:
+    """--seeds "A-B" (inclusive) or "N" as a range of arm seeds.
+
+    Raises:
+        UsageError: not "A-B" or "N" with whole numbers 0 <= A <= B.
+    """
+    parts = text.strip().split("-")
+    try:
+        low, high = (int(parts[0]), int(parts[-1])) if len(parts) in (1, 2) else (-1, -1)
+    except ValueError:
+        low = high = -1
+    if not 0 <= low <= high < 2**63:
+        raise UsageError(f"--seeds {text!r}: give A-B (whole numbers, 0 <= A <= B) or one seed N")
+    return range(low, high + 1)
+
+
+def place_text(dx_m: float, dy_m: float, angle_deg: float) -> str:
+    """The --place text of a placement that parses back to exactly these floats."""
+    return ",".join(repr(float(v)) for v in (dx_m, dy_m, angle_deg))
+
+
+def check_place(shape: str, place: str, *, profile: str) -> str:
+    """The placement text, exact, after checking the shape loads there on the table and in reach.
+
+    Raises:
+        ShapeError / UsageError: the shape is unknown, or off the table or out of reach there.
+    """
+    from forcetrace.commands.common import load_placed_shape
+    from forcetrace.shapes import parse_placement
+
+    placement = parse_placement(place)
+    load_placed_shape(shape, placement, profile=profile)
+    return place_text(placement.dx_m, placement.dy_m, placement.angle_deg)
+
+
+def random_placements(shape: str, count: int, *, seed: int, profile: str) -> list[str]:
+    """`count` random placements of `shape` that lie on the table and within reach.
+
+    DX, DY uniform in +-RANDOM_SHIFT_M (rounded to 0.1 mm), DEG uniform in [0, 360) (rounded to
+    0.1 deg), from a generator seeded with (seed, crc of the shape's name): the same arguments
+    give the same placements, and each is exact as --place text.
+
+    Raises:
+        UsageError: the shape fits too rarely (RANDOM_PLACE_TRIES draws without success).
+    """
+    rng = np.random.default_rng([seed, int(hashlib.sha256(shape.encode()).hexdigest()[:8], 16)])
+    found: list[str] = []
+    for _ in range(count * RANDOM_PLACE_TRIES):
+        if len(found) == count:
+            break
+        dx, dy = (round(float(v), 4) for v in rng.uniform(-RANDOM_SHIFT_M, RANDOM_SHIFT_M, 2))
+        deg = round(float(rng.uniform(0.0, 360.0)), 1)
+        try:
+            found.append(check_place(shape, place_text(dx, dy, deg), profile=profile))
+        except ForcetraceError:
+            continue
+    if len(found) < count:
+        raise UsageError(f"--random-place: {shape} fits on the table in reach too rarely "
+                         f"(found {len(found)} of {count} placements)")
+    return found

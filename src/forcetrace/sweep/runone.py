@@ -1,0 +1,203 @@
+"""One run of a sweep on a worker: a row, never an exception.
+
+`run_one` is the sweep's only contact with the tracing code: the adapter `_trace` does what
+`forcetrace trace` does (placed shape, workstation, faults, algorithm, measurement) without the
+part library, so a row's figures are those `forcetrace trace --json` prints for the same
+arguments (`RunSpec.trace_args`). `calibrate_arm` does what `forcetrace calibrate` does; its
+result reaches the improved runs of that arm through Dask (one calibration per arm).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+import traceback
+from contextlib import ExitStack
+from typing import Any
+
+import numpy as np
+
+from forcetrace.errors import ForcetraceError
+from forcetrace.sweep.plan import RunSpec
+
+SPEC_COLUMNS = ("run", "shape", "place", "seed", "profile", "algorithm", "reference", "faults")
+"""Columns naming the run (its inputs)."""
+
+RESULT_COLUMNS = (
+    "exit", "status", "closed", "error", "calibration_residual_mm", "points", "contour_sha256",
+    "rms_error_mm", "max_error_mm", "mean_signed_error_mm", "largest_gap_mm",
+    "x_extent_error_mm", "y_extent_error_mm", "area_error_mm2", "area_error_fraction",
+    "true_perimeter_mm", "band_fraction", "mean_force_oz", "max_force_oz",
+    "reading_band_fraction", "message", "moves", "moves_per_mm", "contact_losses",
+    "unrecovered_losses", "recoveries", "band_corrections", "jams", "stopped_safely",
+    "faults_detected", "faults_injected", "compensated", "raw_rms_error_mm", "raw_max_error_mm",
+    "probes", "outline_rms_error_mm", "outline_max_error_mm", "compliance", "probe_radius_m",
+    "table_origin_m", "other", "sim_time_s", "wall_time_s", "worker",
+)
+"""Columns of the result. Lists and dicts are JSON text; NaN is None (null); figures that
+`forcetrace trace --json` prints and this list does not name go, as JSON, into ``other``."""
+
+COLUMNS = SPEC_COLUMNS + RESULT_COLUMNS
+"""Every column of a sweep table, in order."""
+
+VARIABLE_COLUMNS = ("wall_time_s", "worker")
+"""Columns that depend on where and when a run ran (everything else is a function of the spec)."""
+
+NOT_IN_ROW = ("trace_id", "calibration_id", "compensated_trace_id", "wall_time_s")
+"""`trace --json` keys that name part-library records (a sweep has none) or vary by machine."""
+
+
+def calibrate_arm(profile: str, seed: int, reference: str) -> dict:
+    """Calibrate arm (profile, seed) on the reference shape, as `forcetrace calibrate` does.
+
+    Returns:
+        ``{"parameters": dict, "residual_mm": float}`` (parameters as the part library stores
+        them: through JSON), or ``{"error": "one line"}`` if it could not.
+    """
+    try:
+        from forcetrace.improved.run import calibrate_on
+        from forcetrace.shapes import load_shape
+        from forcetrace.sim import Workstation
+        from forcetrace.store.records import dumps
+
+        shape = load_shape(reference)
+        with Workstation.from_profile(profile, shape=shape, seed=seed) as ws:
+            fit, _ = calibrate_on(ws, shape)
+        return {"parameters": json.loads(dumps(fit.parameters())), "residual_mm": fit.residual_mm}
+    except Exception as error:  # noqa: BLE001 - a run's failure is data, not a dead sweep
+        return {"error": f"calibration on {reference} failed: {_one_line(error)}"}
+
+
+def run_one(spec: RunSpec, calibration: dict | None = None) -> dict[str, Any]:
+    """Trace one run and return its row (COLUMNS); an exception becomes a row with ``error``.
+
+    Args:
+        spec: The run.
+        calibration: `calibrate_arm`'s result for the improved algorithm (None for paper).
+    """
+    row: dict[str, Any] = {c: None for c in COLUMNS}
+    row.update(run=spec.key, shape=spec.shape, place=spec.place, seed=spec.seed,
+               profile=spec.profile, algorithm=spec.algorithm, reference=spec.reference,
+               faults=spec.faults, worker=_worker_name())
+    t0 = time.perf_counter()
+    try:
+        if calibration is not None and "error" in calibration:
+            raise _RunFailed(calibration["error"])
+        summary, digest = _trace(spec, calibration)
+        row.update(row_figures(summary), contour_sha256=digest,
+                   calibration_residual_mm=calibration["residual_mm"] if calibration else None)
+    except Exception as error:  # noqa: BLE001 - a run's failure is data, not a dead sweep
+        row.update(status="error", closed=False, error=_one_line(error),
+                   exit=2 if isinstance(error, (ForcetraceError, OSError)) else 1)
+    row["wall_time_s"] = time.perf_counter() - t0
+    return row
+
+
+def row_figures(summary: dict[str, Any]) -> dict[str, Any]:
+    """The result columns of a `trace --json` summary (plus ``exit``), as stored in a row."""
+    figures = {k: v for k, v in summary.items() if k not in NOT_IN_ROW}
+    known = {k: _cell(figures.pop(k)) for k in list(figures) if k in RESULT_COLUMNS}
+    known["other"] = _cell(figures) if figures else None
+    known["exit"] = 0 if summary.get("closed") else 1
+    return known
+
+
+def contour_digest(q_rad: np.ndarray, p_base_m: np.ndarray, f_base_n: np.ndarray,
+                   t_s: np.ndarray) -> str:
+    """SHA-256 of a contour's points (joint angles, points, forces, times as float64 bytes):
+    equal digests mean the same points to the last bit."""
+    h = hashlib.sha256()
+    for values in (q_rad, p_base_m, f_base_n, t_s):
+        h.update(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+class _RunFailed(ForcetraceError):
+    """The run could not start (for example its arm's calibration failed)."""
+
+
+def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str]:
+    """The adapter: `forcetrace trace`'s run without the part library; (summary, digest)."""
+    from forcetrace.commands.common import load_placed_shape
+    from forcetrace.runner import prepare_approach, run_trace
+    from forcetrace.shapes import parse_placement
+    from forcetrace.sim import Workstation
+    from forcetrace.sim.faults import parse_faults, with_faults
+    from forcetrace.trace import PAPER_CONFIG
+
+    shape = load_placed_shape(spec.shape, parse_placement(spec.place), profile=spec.profile)
+    config = PAPER_CONFIG
+    with ExitStack() as stack:
+        ws = stack.enter_context(Workstation.from_profile(spec.profile, shape=shape, seed=spec.seed))
+        faults = parse_faults(spec.faults) if spec.faults else ()
+        ws, injected = stack.enter_context(with_faults(ws, faults, seed=spec.seed))
+        outline_base = shape.placed(ws.table_origin_m)
+        runner = run_trace if spec.algorithm == "paper" else _improved_runner(ws, calibration)
+        approach = prepare_approach(outline_base, ws.probe_radius_m, config=config,
+                                    geometry=ws.nominal_geometry)
+        outcome = runner(ws.arm, ws.sensor, ws.clock, outline_base=outline_base,
+                         probe_radius_m=ws.probe_radius_m, approach=approach, config=config,
+                         geometry=ws.nominal_geometry)
+    if faults:
+        outcome.metrics["faults_injected"] = dict(sorted(injected.items()))
+    contour = outcome.result.contour
+    summary = {"points": len(contour), **outcome.metrics, "probe_radius_m": ws.probe_radius_m,
+               "table_origin_m": [float(v) for v in ws.table_origin_m]}
+    return summary, contour_digest(contour.q_rad, contour.p_base_m, contour.f_base_n, contour.t_s)
+
+
+def _improved_runner(ws, calibration: dict | None):
+    """The improved runner with the arm's calibration (as `trace --algorithm improved` uses the
+    part library's newest one), or with the nominal geometry when there is none."""
+    from forcetrace.improved.calibration import geometry_from_parameters
+    from forcetrace.improved.run import improved_runner
+
+    if calibration is None:
+        return improved_runner(None)
+    return improved_runner(geometry_from_parameters(calibration["parameters"], ws.nominal_geometry))
+
+
+def _cell(value: Any) -> Any:
+    """A table cell: None for NaN, JSON text for lists and dicts, plain Python scalars."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, (dict, list, tuple)):
+        return json.dumps(_finite(value), sort_keys=True)
+    return value
+
+
+def _finite(value: Any) -> Any:
+    """The value with every NaN or infinity inside replaced by None (strict JSON)."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _one_line(error: BaseException) -> str:
+    """``Type: message`` on one line, with where it was raised for unexpected errors."""
+    text = " ".join(str(error).split()) or type(error).__name__
+    if isinstance(error, ForcetraceError):
+        return text
+    where = traceback.extract_tb(error.__traceback__)[-1:] if error.__traceback__ else []
+    at = f" (at {where[0].filename.rsplit('/', 1)[-1]}:{where[0].lineno})" if where else ""
+    return f"{type(error).__name__}: {text}{at}"
+
+
+def _worker_name() -> str:
+    """The Dask worker running this (its address), or "local" outside a worker."""
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return "local"

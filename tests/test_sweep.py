@@ -1,0 +1,180 @@
+"""`forcetrace sweep`: rows equal sequential runs and `forcetrace trace`; a killed worker costs a
+retry, never a lost or duplicated row; a run that raises is a row with its error.
+
+Kept lean: the ideal profile and a 6 mm disc (a quarter of the square's perimeter).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from forcetrace.cli import main
+from forcetrace.errors import UsageError
+from forcetrace.store import Library
+from forcetrace.sweep.engine import embedded_cluster, sweep
+from forcetrace.sweep.plan import SweepPlan, parse_seeds
+from forcetrace.sweep.runone import VARIABLE_COLUMNS, contour_digest, run_one
+from forcetrace.sweep.table import read_rows
+
+pytestmark = pytest.mark.slow
+
+SRC = Path(__file__).resolve().parent.parent / "src"
+DISC = {"name": "disc", "circle": {"radius": 0.006}}
+
+
+@pytest.fixture
+def disc(tmp_path: Path) -> str:
+    path = tmp_path / "disc.json"
+    path.write_text(json.dumps(DISC))
+    return str(path)
+
+
+def _fixed(row: dict) -> dict:
+    """A row without the columns that depend on where and when it ran."""
+    return {k: v for k, v in row.items() if k not in VARIABLE_COLUMNS}
+
+
+def _cli(argv: list[str]) -> tuple[int, str]:
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(argv)
+    return code, out.getvalue()
+
+
+def test_a_local_cluster_sweep_equals_sequential_runs_row_for_row(disc, tmp_path):
+    runs = SweepPlan.build(shapes=[disc], seeds=range(2), profile="ideal", algorithms=["paper"],
+                           places=["0,0,0", "0.01,0,30"]).runs
+    gone_file = tmp_path / "gone.json"
+    gone_file.write_text(json.dumps(DISC))
+    gone = SweepPlan.build(shapes=[str(gone_file)], seeds=[0], profile="ideal",
+                           algorithms=["paper"]).runs
+    gone_file.unlink()  # this run raises on the worker: a row with its error, not a dead sweep
+    specs = runs[:3] + gone
+    with embedded_cluster(workers=2) as client:
+        rows = {row["run"]: row for row in sweep(client, specs)}
+    assert sorted(rows) == sorted(s.key for s in specs)
+    sequential = {s.key: run_one(s) for s in specs}
+    for key, row in rows.items():
+        assert _fixed(row) == _fixed(sequential[key])  # exact: same floats, same contour digest
+        assert row["worker"].startswith("tcp://127.0.0.1:")
+    error = rows[gone[0].key]
+    assert error["status"] == "error" and error["exit"] == 2 and "gone.json" in error["error"]
+    assert all(rows[s.key]["status"] == "complete" for s in specs[:3])
+
+
+def test_a_sweep_row_is_the_trace_commands_result_with_the_same_arguments(disc, tmp_path):
+    out = tmp_path / "r.csv"
+    code, text = _cli(["sweep", "--shape", disc, "--place", "0.005,-0.01,45", "--seeds", "1",
+                       "--profile", "ideal", "--workers", "1", "--out", str(out), "--json"])
+    assert code == 0
+    summary = json.loads(text.strip().splitlines()[-1])
+    assert summary["runs"] == 1 and summary["failed"] == 0 and summary["runs_per_s"] > 0
+    assert set(summary["by_shape"][disc]["paper"]["rms_error_mm"]) == {"median", "p95", "max"}
+    (row,) = read_rows(str(out))
+    db = tmp_path / "t.db"
+    code, text = _cli(["trace", "--shape", disc, "--place", row["place"], "--seed", "1",
+                       "--profile", "ideal", "--db", str(db), "--json"])
+    traced = json.loads(text.strip().splitlines()[-1])
+    for key, value in traced.items():
+        if key in ("trace_id", "wall_time_s"):
+            continue
+        cell = row[key] if key in row else json.loads(row["other"])[key]
+        expected = json.dumps(value, sort_keys=True) if isinstance(value, (dict, list)) else value
+        assert cell == expected, key  # exact, floats to the last bit
+    with Library.open(str(db)) as library:
+        contour = library.contour(traced["trace_id"])
+    assert row["contour_sha256"] == contour_digest(contour.q_rad, contour.p_base_m,
+                                                   contour.f_base_n, contour.t_s)
+    code = main(["sweep", "--shape", disc, "--seeds", "1", "--out", str(out)])
+    assert code == 2  # never overwrites a table it was not asked to resume
+
+
+def test_without_the_sweep_extra_the_sweep_is_one_line_and_exit_2(disc, capsys, monkeypatch):
+    import importlib.util
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "distributed" else find_spec(name, *a))
+    assert main(["sweep", "--shape", disc, "--out", "x.csv"]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "distributed" in line and "pip install 'forcetrace[sweep]'" in line
+
+
+def test_seeds_and_placements_are_checked_before_anything_runs(disc, capsys):
+    assert list(parse_seeds("0-3")) == [0, 1, 2, 3] and list(parse_seeds("7")) == [7]
+    for argv in (["--seeds", "3-1"], ["--place", "0.2,0,0"], ["--shape", "no-such-shape"]):
+        assert main(["sweep", "--shape", disc, *argv, "--out", "x.csv"]) == 2
+        assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def read_rows_if_any(table: Path) -> list[dict]:
+    """The complete rows of a table being written (none while its first row is half written)."""
+    try:
+        return [r for r in read_rows(str(table)) if r.get("worker")] if table.exists() else []
+    except (UsageError, ValueError):
+        return []
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _dask(*args: str, env: dict) -> subprocess.Popen:
+    dask = Path(sys.executable).with_name("dask")
+    command = [str(dask)] if dask.exists() else [sys.executable, "-m", "dask"]
+    return subprocess.Popen([*command, *args], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def test_through_a_dask_scheduler_a_killed_worker_costs_a_retry_and_every_row_is_there_once(
+        disc, tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    address_file = tmp_path / "scheduler.json"
+    processes = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                       "--scheduler-file", str(address_file), env=env)]
+    try:
+        deadline = time.monotonic() + 60
+        while not address_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        address = json.loads(address_file.read_text())["address"]
+        ports = [_free_port() for _ in range(2)]
+        workers = {f"tcp://127.0.0.1:{port}": _dask(
+            "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard", "--host",
+            "127.0.0.1", "--worker-port", str(port), env=env) for port in ports}
+        processes += workers.values()
+        out = tmp_path / "r.csv"
+        sweep_process = subprocess.Popen(
+            [sys.executable, "-m", "forcetrace.cli", "sweep", "--shape", disc, "--seeds", "0-4",
+             "--profile", "ideal", "--scheduler", address, "--out", str(out), "--json"],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        while sweep_process.poll() is None and not read_rows_if_any(out):
+            time.sleep(0.2)
+        first_worker = read_rows_if_any(out)[0]["worker"]
+        (busy,) = [w for w in workers if w != first_worker]  # started with it, still running
+        workers[busy].send_signal(signal.SIGKILL)  # mid-run: that run is lost and must be redone
+        stdout, stderr = sweep_process.communicate(timeout=300)
+    finally:
+        for process in processes:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    assert sweep_process.returncode == 0, stderr
+    rows = read_rows(str(out))
+    expected = SweepPlan.build(shapes=[disc], seeds=range(5), profile="ideal", algorithms=["paper"])
+    assert sorted(r["run"] for r in rows) == sorted(s.key for s in expected.runs)  # each once
+    assert all(r["status"] == "complete" and r["error"] is None for r in rows)
+    assert json.loads(stdout.strip().splitlines()[-1])["runs"] == 5
+    assert sum(r["worker"] == first_worker for r in rows) >= 4  # the lost run was redone there
