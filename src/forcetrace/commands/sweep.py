@@ -197,15 +197,16 @@ def _report(args: argparse.Namespace, rows: list[dict[str, Any]], *, plan_runs: 
     from forcetrace.sweep.table import dumps_summary, summary
 
     mine = [r for r in rows if r["run"]]
-    result = {"runs": len(mine), "failed": sum(1 for r in mine if r["exit"] != 0),
+    by_shape = summary(mine)
+    result: dict[str, Any] = {"runs": len(mine), "failed": sum(1 for r in mine if r["exit"] != 0),
               "wall_time_s": wall_s, "runs_per_s": ran / wall_s if wall_s > 0 else None,
               "ran": ran, "planned": plan_runs, "finished": not interrupted, "out": out,
-              "by_shape": summary(mine)}
+              "by_shape": by_shape}
     if args.json:
         sys.stdout.write(dumps_summary(result) + "\n")
         return
     print(f"{result['runs']} runs in {out} ({result['failed']} failed); ran {ran} in {wall_s:.1f} s")
-    for shape, algorithms in result["by_shape"].items():
+    for shape, algorithms in by_shape.items():
         for algorithm, figures in algorithms.items():
             rms = figures["rms_error_mm"]
             text = (f"rms error median {rms['median']:.4f} mm, p95 {rms['p95']:.4f}, max {rms['max']:.4f}"

@@ -26,12 +26,14 @@ from forcetrace.sweep.runone import COLUMNS, calibrate_arm, run_one
 def embedded_cluster(*, workers: int) -> Iterator[Any]:
     """A Client on a LocalCluster of `workers` single-threaded worker processes on this machine.
 
-    Each worker is its own process (MuJoCo and the tracer hold the GIL), with no dashboard.
+    Each worker is its own process (MuJoCo and the tracer hold the GIL), all on 127.0.0.1, with
+    no dashboard (the scheduler's health endpoint takes any free port, never a fixed one).
     """
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None, worker_dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         yield client
 

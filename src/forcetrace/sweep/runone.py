@@ -130,7 +130,8 @@ def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str
     shape = load_placed_shape(spec.shape, parse_placement(spec.place), profile=spec.profile)
     config = PAPER_CONFIG
     with ExitStack() as stack:
-        ws = stack.enter_context(Workstation.from_profile(spec.profile, shape=shape, seed=spec.seed))
+        ws: Any = stack.enter_context(Workstation.from_profile(spec.profile, shape=shape,
+                                                                seed=spec.seed))
         faults = parse_faults(spec.faults) if spec.faults else ()
         ws, injected = stack.enter_context(with_faults(ws, faults, seed=spec.seed))
         outline_base = shape.placed(ws.table_origin_m)
