@@ -54,15 +54,16 @@ def calibrate_arm(profile: str, seed: int, reference: str) -> dict:
 
     Returns:
         ``{"parameters": dict, "residual_mm": float}`` (parameters as the part library stores
-        them: through JSON), or ``{"error": "one line"}`` if it could not.
+        and returns them: through its JSON), or ``{"error": "one line"}`` if it could not.
     """
     try:
+        from forcetrace.commands.common import load_placed_shape
         from forcetrace.improved.run import calibrate_on
-        from forcetrace.shapes import load_shape
+        from forcetrace.shapes import NO_PLACEMENT
         from forcetrace.sim import Workstation
         from forcetrace.store.records import dumps
 
-        shape = load_shape(reference)
+        shape = load_placed_shape(reference, NO_PLACEMENT, profile=profile)
         with Workstation.from_profile(profile, shape=shape, seed=seed) as ws:
             fit, _ = calibrate_on(ws, shape)
         return {"parameters": json.loads(dumps(fit.parameters())), "residual_mm": fit.residual_mm}
@@ -149,15 +150,26 @@ def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str
     return summary, contour_digest(contour.q_rad, contour.p_base_m, contour.f_base_n, contour.t_s)
 
 
-def _improved_runner(ws, calibration: dict | None):
-    """The improved runner with the arm's calibration (as `trace --algorithm improved` uses the
-    part library's newest one), or with the nominal geometry when there is none."""
-    from forcetrace.improved.calibration import geometry_from_parameters
-    from forcetrace.improved.run import improved_runner
+def _improved_runner(ws: Any, calibration: dict | None) -> Any:
+    """The improved runner exactly as `trace --algorithm improved` builds it from the part
+    library's newest calibration of the arm (`library_runner`), here from `calibrate_arm`'s."""
+    from forcetrace.improved.run import library_runner
 
-    if calibration is None:
-        return improved_runner(None)
-    return improved_runner(geometry_from_parameters(calibration["parameters"], ws.nominal_geometry))
+    runner, _ = library_runner(_OneCalibration(calibration), key="sweep", nominal=ws.nominal_geometry)
+    return runner
+
+
+class _OneCalibration:
+    """Stands in for the part library: its newest calibration is this one (or none)."""
+
+    def __init__(self, calibration: dict | None) -> None:
+        self._calibration = calibration
+
+    def latest_calibration(self, key: str) -> dict | None:
+        if self._calibration is None:
+            return None
+        return {"id": None, "parameters": self._calibration["parameters"],
+                "residual_mm": self._calibration["residual_mm"]}
 
 
 def _cell(value: Any) -> Any:
