@@ -60,7 +60,7 @@ def test_a_local_cluster_sweep_equals_sequential_runs_row_for_row(disc, tmp_path
     gone = SweepPlan.build(shapes=[str(gone_file)], seeds=[0], profile="ideal",
                            algorithms=["paper"]).runs
     gone_file.unlink()  # this run raises on the worker: a row with its error, not a dead sweep
-    specs = runs[:3] + gone
+    specs = [runs[0], runs[3]] + gone  # two placements, two arms, one run that raises
     with embedded_cluster(workers=2) as client:
         rows = {row["run"]: row for row in sweep(client, specs)}
     assert sorted(rows) == sorted(s.key for s in specs)
@@ -70,7 +70,7 @@ def test_a_local_cluster_sweep_equals_sequential_runs_row_for_row(disc, tmp_path
         assert row["worker"].startswith("tcp://127.0.0.1:")
     error = rows[gone[0].key]
     assert error["status"] == "error" and error["exit"] == 2 and "gone.json" in error["error"]
-    assert all(rows[s.key]["status"] == "complete" for s in specs[:3])
+    assert all(rows[s.key]["status"] == "complete" for s in specs[:2])
 
 
 def test_a_sweep_row_is_the_trace_commands_result_with_the_same_arguments(disc, tmp_path):
