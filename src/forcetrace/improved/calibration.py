@@ -152,7 +152,8 @@ class Calibration:
         return {**fitted,
                 "geometry": {"l1": g.l1, "l2": g.l2, "l3": g.l3, "l4": g.l4, "l5": g.l5,
                              "zero_units": list(g.zero_units), "units_per_rad": list(g.units_per_rad)},
-                "residual_before_mm": self.residual_before_mm, "points": self.points, **self.extra}
+                "residual_before_mm": self.residual_before_mm, "residual_mm": self.residual_mm,
+                "points": self.points, **self.extra}
 
 
 def compliance_from_parameters(parameters: dict) -> Compliance | None:

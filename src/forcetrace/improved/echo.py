@@ -78,6 +78,11 @@ class EchoArm(Arm):
         self.echoes += 1
         return self._echo.copy()
 
+    def set_point(self) -> np.ndarray | None:
+        """The last completed set point rounded to counts, (5,) [rad], or None (none since the
+        last reset, or a move is under way or failed)."""
+        return None if self._echo is None else self._echo.copy()
+
     @property
     def trusted(self) -> bool:
         """False once a verification found the arm away from its set point."""
