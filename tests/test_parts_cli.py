@@ -78,7 +78,7 @@ def test_assign_then_delete(db, capsys):
     (["parts", "show", "17"], "no trace 17 in {db}; traces are 1-2"),
     (["parts", "delete", "x7"], "trace id must be a whole number like 3, got 'x7'"),
     (["parts", "export", "0", "--csv", "out.csv"], "trace id must be from 1 to 9223372036854775807, got 0"),
-    (["parts", "export", "1"], "parts export needs --csv OUT and/or --svg OUT"),
+    (["parts", "export", "1"], "parts export needs --csv OUT, --svg OUT and/or --dxf OUT"),
     (["plot", "3", "-o", "out.png"], "no trace 3 in {db}; traces are 1-2"),
 ])
 def test_bad_input_one_line_exit_2(db, capsys, argv, message):
@@ -124,3 +124,98 @@ def test_real_process_bad_id_no_traceback(db):
                              str(db)], capture_output=True, text=True, env=env, timeout=60)
     assert result.returncode == 2
     assert result.stderr == f"forcetrace: error: no trace 99 in {db}; traces are 1-2\n"
+
+
+# --- DXF export (issue 15) ---------------------------------------------------------------------
+
+def _lwpolylines(path, layer):
+    import ezdxf
+
+    doc = ezdxf.readfile(path)
+    return doc, [e for e in doc.modelspace().query("LWPOLYLINE") if e.dxf.layer == layer]
+
+
+def test_export_dxf_is_mm_with_a_closed_contour_matching_the_csv(db, tmp_path, capsys):
+    csv_path, dxf_path = tmp_path / "t1.csv", tmp_path / "t1.dxf"
+    code, out, _ = run(capsys, "parts", "export", "1", "--db", db, "--csv", csv_path, "--dxf", dxf_path)
+    assert code == 0 and "layers CONTOUR and OUTLINE" in out
+    doc, contour = _lwpolylines(dxf_path, "CONTOUR")
+    assert doc.header["$INSUNITS"] == 4  # millimetres
+    assert len(contour) == 1 and contour[0].closed
+    dxf_mm = np.array(contour[0].get_points("xy"))
+    with csv_path.open() as handle:
+        rows = list(csv.DictReader(handle))
+    csv_mm = np.array([[float(r["x_m"]), float(r["y_m"])] for r in rows]) * 1000.0
+    assert dxf_mm.shape == csv_mm.shape == (40, 2)
+    assert np.abs(dxf_mm - csv_mm).max() < 0.01  # mm
+    _, outline = _lwpolylines(dxf_path, "OUTLINE")
+    assert len(outline) == 1 and outline[0].closed
+    from shapely.geometry import Point, Polygon
+
+    ring = Polygon(dxf_mm).exterior
+    gaps = [ring.distance(Point(xy)) for xy in outline[0].get_points("xy")]
+    assert min(gaps) > 2.9 and np.median(gaps) == pytest.approx(3.0, abs=0.05)  # probe radius 3 mm
+
+
+def test_export_dxf_fits_lines_and_arcs_within_the_tolerance(db, tmp_path, capsys):
+    from ezdxf import path as ezpath
+    from shapely.geometry import LineString, Point, Polygon
+
+    plain, fitted = tmp_path / "plain.dxf", tmp_path / "fitted.dxf"
+    assert run(capsys, "parts", "export", "1", "--db", db, "--dxf", plain)[0] == 0
+    code, out, _ = run(capsys, "parts", "export", "1", "--db", db, "--dxf", fitted,
+                       "--fit-lines-arcs", "0.05")
+    assert code == 0
+    lines, arcs = (int(word) for word in out.split("OUTLINE as ")[1].split()[0:4:3])
+    assert arcs >= 1 and lines + arcs >= 2
+    _, (dense,) = _lwpolylines(plain, "OUTLINE")
+    _, (simple,) = _lwpolylines(fitted, "OUTLINE")
+    bulges = [b for *_, b in simple.get_points("xyseb")]
+    assert sum(b != 0 for b in bulges) == arcs and len(bulges) == lines + arcs
+    curve = np.array([tuple(v)[:2] for v in ezpath.make_path(simple).flattening(0.001)])
+    vertices = np.array(dense.get_points("xy"))
+    fitted_ring, dense_ring = LineString(curve), Polygon(vertices).exterior
+    assert max(fitted_ring.distance(Point(xy)) for xy in vertices) <= 0.05 + 0.002
+    assert max(dense_ring.distance(Point(xy)) for xy in curve) <= 0.05 + 0.002
+
+
+def test_export_never_overwrites_the_library(db, capsys):
+    for option in ("--dxf", "--csv", "--svg"):
+        code, _, err = run(capsys, "parts", "export", "1", "--db", db, option, db)
+        assert code == 2 and "would overwrite" in err and len(err.splitlines()) == 1
+    assert run(capsys, "parts", "list", "--db", db)[0] == 0
+
+
+def test_compare_two_traces_of_one_part_after_a_best_fit(tmp_path, capsys):
+    """B is A's part moved by 5 mm and 20 degrees with 0.1 mm more noise: the fit takes the move
+    out, the distances are the scatter."""
+    from test_store import begin
+
+    from forcetrace.contour import ContourPoint, TraceStatus
+    from forcetrace.store import Library
+
+    rng = np.random.default_rng(4)
+    angle = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    ellipse = np.column_stack([0.03 * np.cos(angle), 0.018 * np.sin(angle)])
+    turn = np.radians(20.0)
+    rotation = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    moved = ellipse @ rotation.T + [0.005, -0.002] + rng.normal(0, 1e-4, ellipse.shape)
+    db = tmp_path / "lib.db"
+    with Library.open(db) as library:
+        for xy in (ellipse, moved):
+            trace_id = begin(library)
+            for i, p in enumerate(xy):
+                point = ContourPoint(np.zeros(5), np.array([0.30 + p[0], 0.05 + p[1], 0.02]),
+                                     np.array([1.0, 0.0, 0.0]), 0.1 * i)
+                library.add_point(trace_id, point)
+            library.finish_trace(trace_id, TraceStatus.COMPLETE, {})
+    code, out, _ = run(capsys, "parts", "compare", "1", "2", "--db", db, "--json")
+    figures = json.loads(out)
+    assert code == 0 and (figures["a"], figures["b"]) == (1, 2)
+    assert figures["rotation_deg"] == pytest.approx(-20.0, abs=0.3)  # carries B onto A
+    assert 0.05 < figures["rms_distance_mm"] < 0.12  # the 0.1 mm scatter (normal component)
+    assert figures["max_distance_mm"] < 0.5
+    code, out, _ = run(capsys, "parts", "compare", "1", "1", "--db", db, "--json")
+    assert json.loads(out)["max_distance_mm"] < 1e-6  # a trace against itself
+    code, _, err = run(capsys, "parts", "compare", "1", "9", "--db", db)
+    assert code == 2 and len(err.splitlines()) == 1

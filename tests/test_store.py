@@ -189,23 +189,32 @@ def test_csv_to_a_file_path(tmp_path):
         export_csv(circle_contour(4), tmp_path / "no" / "such" / "dir.csv")
 
 
-def test_svg_parses_with_top_view_in_mm(tmp_path):
+def test_svg_is_closed_in_mm_with_the_csv_y_direction_and_a_scale_bar(tmp_path):
     db = tmp_path / "lib.db"
     trace_id, contour = stored_circle(db, n=40)
     with Library.open(db, readonly=True) as library:
         outline = library.trace(trace_id).outline_base()
-    export_svg(contour, tmp_path / "c.svg", outline_base=outline)
+    estimated = outline.buffer(-1e-4)
+    export_svg(contour, tmp_path / "c.svg", outline_base=outline, estimated_base=estimated)
     root = ET.parse(tmp_path / "c.svg").getroot()
     ns = {"svg": "http://www.w3.org/2000/svg"}
-    recorded = root.find("svg:polyline[@id='recorded-contour']", ns).get("points").split()
+    view = root.find("svg:g[@id='top-view']", ns)
+    assert view.get("transform") == "scale(1,-1)"  # drawn with y up; coordinates as in the CSV
+    recorded = view.find("svg:polygon[@id='recorded-contour']", ns).get("points").split()  # closed
     svg_xy = np.array([pair.split(",") for pair in recorded], dtype=float)
     assert len(svg_xy) == 40
-    assert np.allclose(svg_xy[:, 0], contour.p_base_m[:, 0] * 1000, atol=1e-4)  # mm
-    assert np.allclose(svg_xy[:, 1], -contour.p_base_m[:, 1] * 1000, atol=1e-4)  # y flipped
-    assert root.find("svg:polygon[@id='true-outline']", ns) is not None
+    assert np.allclose(svg_xy, contour.p_base_m[:, :2] * 1000, atol=1e-4)  # mm, same x and y as the CSV
+    assert view.find("svg:polygon[@id='true-outline']", ns) is not None
+    assert view.find("svg:polygon[@id='estimated-outline']", ns) is not None
+    assert root.get("width").endswith("mm") and root.get("height").endswith("mm")
     x0, y0, width, height = map(float, root.get("viewBox").split())
-    assert x0 <= svg_xy[:, 0].min() and svg_xy[:, 0].max() <= x0 + width
-    assert y0 <= svg_xy[:, 1].min() and svg_xy[:, 1].max() <= y0 + height
+    assert float(root.get("width")[:-2]) == pytest.approx(width)  # 1 user unit = 1 mm
+    flipped = np.column_stack([svg_xy[:, 0], -svg_xy[:, 1]])  # where scale(1,-1) puts them
+    assert x0 <= flipped[:, 0].min() and flipped[:, 0].max() <= x0 + width
+    assert y0 <= flipped[:, 1].min() and flipped[:, 1].max() <= y0 + height
+    bar = root.find("svg:g[@id='scale-bar']/svg:line", ns)
+    assert float(bar.get("x2")) - float(bar.get("x1")) == pytest.approx(10.0)
+    assert y0 <= float(bar.get("y1")) <= y0 + height
 
 
 # --- durability and concurrency (issue 6) ----------------------------------------------------

@@ -137,3 +137,53 @@ def inspect_points(points_table_m: ArrayLike, nominal_drawing_m: ArrayLike, *, p
     result = fit_ring(points, nominal, method=fit, offset_m=probe_radius_m)
     return Inspection(fit=result, points_table_m=points, nominal_drawing_m=nominal,
                       probe_radius_m=float(probe_radius_m), tolerance_m=float(tolerance_m))
+
+
+@dataclass(frozen=True)
+class Repeatability:
+    """Two traces of one part compared after a best fit of one onto the other.
+
+    Attributes:
+        transform: Carries trace B's points onto trace A's frame (p_A = R p_B + (dx, dy)).
+        distances_m: Unsigned distance of every point of A to B's closed contour and of B
+            (carried onto A) to A's, (n_a + n_b,) [m].
+        points_a, points_b: Point counts.
+    """
+
+    transform: RigidTransform
+    distances_m: np.ndarray
+    points_a: int
+    points_b: int
+
+    def as_json(self) -> dict:
+        """The figures in [mm] and [deg] (the `parts compare --json` keys)."""
+        d_mm = self.distances_m * 1e3
+        return {"dx_mm": self.transform.dx_m * 1e3, "dy_mm": self.transform.dy_m * 1e3,
+                "rotation_deg": self.transform.rotation_deg,
+                "rms_distance_mm": float(np.sqrt(np.mean(d_mm**2))),
+                "max_distance_mm": float(np.max(d_mm)),
+                "points_a": self.points_a, "points_b": self.points_b}
+
+
+def compare_contours(a_xy_m: ArrayLike, b_xy_m: ArrayLike) -> Repeatability:
+    """Repeatability of two recorded contours of one part: best fit, then distances both ways.
+
+    B's closed contour is fitted onto A's points (least squares, global start); the distances
+    are taken from A's points to the fitted B and from the fitted B's points to A, so neither
+    trace's point spacing decides the figure.
+
+    Args:
+        a_xy_m, b_xy_m: Recorded probe-centre points, (n, 2), n >= 3, [m] (any frames).
+
+    Raises:
+        AlignmentError: fewer than 3 points in either.
+    """
+    from forcetrace.alignment import RingDistance
+
+    a = np.asarray(a_xy_m, dtype=float).reshape(-1, 2)
+    b = np.asarray(b_xy_m, dtype=float).reshape(-1, 2)
+    fit = fit_ring(a, b)
+    b_on_a = fit.transform.apply(b)
+    back = np.abs(RingDistance(a).signed(b_on_a))
+    return Repeatability(transform=fit.transform, distances_m=np.concatenate([np.abs(fit.distances_m), back]),
+                         points_a=len(a), points_b=len(b))

@@ -13,7 +13,6 @@ Exit 0 within the profile tolerance, 1 outside it (the JSON line is printed eith
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -24,6 +23,7 @@ from forcetrace.commands.common import add_db_option, output_file, print_summary
 from forcetrace.commands.parts import open_existing, parse_trace_id, trace_id_argument
 from forcetrace.errors import UsageError
 from forcetrace.inspection import DEFAULT_TOLERANCE_M, Inspection
+from forcetrace.strictjson import dumps
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -62,11 +62,15 @@ def _millimetres(text: str) -> float:
 
 def run(args: argparse.Namespace) -> int:
     """Fit, measure, report; exit 0 within tolerance, 1 outside."""
+    from forcetrace.commands.common import refuse_overwrites
+    from forcetrace.store.records import require_sound
+
     trace_id = parse_trace_id(args.trace_id)
-    _refuse_overwrite(args)
+    refuse_overwrites({"-o": args.output}, db=args.db, inputs={"--nominal": args.nominal})
     nominal_m = nominal_outline(args.nominal, layer=args.layer)
     with open_existing(args.db) as library:
-        record, contour = library.trace(trace_id), library.contour(trace_id)
+        record = require_sound(library.trace(trace_id))
+        contour = library.contour(trace_id)
     if len(contour) < 3:
         raise UsageError(f"trace {trace_id} has {len(contour)} points; inspection needs at least 3")
     points_table_m = contour.p_base_m[:, :2] - np.asarray(record.table_origin_m, dtype=float)
@@ -115,7 +119,7 @@ def _inspect(points_table_m: np.ndarray, nominal_m: np.ndarray, args: argparse.N
 
 def _print(args: argparse.Namespace, figures: dict) -> None:
     if args.json:
-        sys.stdout.write(json.dumps(figures, allow_nan=False) + "\n")
+        sys.stdout.write(dumps(figures) + "\n")
         return
     word = "within" if figures["within_tolerance"] else "OUT OF"
     print_summary(f"trace {figures['trace_id']} against {args.nominal}: {word} tolerance",
@@ -140,14 +144,3 @@ def _picture(path: str, result: Inspection, *, trace_id: int, record, nominal: s
         figure = inspection_figure(result, title=title)
     figure.savefig(path, dpi=120)
     print(f"wrote {path}", file=sys.stderr)
-
-
-def _refuse_overwrite(args: argparse.Namespace) -> None:
-    """The picture must not overwrite the part library or the drawing."""
-    if not args.output:
-        return
-    target = Path(args.output).resolve()
-    for name, protected in (("the part library", args.db), ("the nominal drawing", args.nominal)):
-        protected_path = Path(protected).resolve()
-        if target == protected_path or str(target) in (f"{protected_path}-wal", f"{protected_path}-shm"):
-            raise UsageError(f"-o {args.output} would overwrite {name}; give another file")

@@ -14,6 +14,8 @@ import sys
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
+
 from forcetrace.commands.common import MAX_INT, add_db_option, printable, refuse_overwrites
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import StoreError, UsageError
@@ -48,7 +50,7 @@ def open_existing(path: str | Path, *, readonly: bool = True) -> Library:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `parts` subcommand and its actions."""
-    parser = subparsers.add_parser("parts", help="list, show, export or delete stored traces")
+    parser = subparsers.add_parser("parts", help="list, show, export, compare or delete stored traces")
     actions = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     listing = actions.add_parser("list", help="table of the stored traces")
     listing.add_argument("--part", help="only the traces of this part")
@@ -56,6 +58,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     export = actions.add_parser("export", help="write a trace's points as CSV and/or SVG")
     export.add_argument("--csv", metavar="OUT", help="CSV file (x_m,y_m,z_m,q1..q5,fx_n,fy_n,t_s)")
     export.add_argument("--svg", metavar="OUT", help="SVG file (top view in mm, with the true outline)")
+    add_dxf_export_options(export)
+    compare = add_compare_action(actions)
     assign = actions.add_parser("assign", help="group a trace under a named part")
     delete = actions.add_parser("delete", help="delete a trace with its points and events")
     delete.add_argument("--yes", action="store_true",
@@ -66,7 +70,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         trace_id_argument(action)
     assign.add_argument("part", metavar="PART", help="part name")
     for action, run in ((listing, run_list), (show, run_show), (export, run_export),
-                        (assign, run_assign), (delete, run_delete), (importing, run_import)):
+                        (compare, run_compare), (assign, run_assign), (delete, run_delete),
+                        (importing, run_import)):
         add_db_option(action)
         action.set_defaults(run=run)
     for action in (listing, show, importing):
@@ -109,21 +114,120 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    """Write a trace's points to --csv and/or --svg."""
+    """Write a trace's points to --csv, --svg and/or --dxf."""
     trace_id = parse_trace_id(args.trace_id)
-    if not (args.csv or args.svg):
-        raise UsageError("parts export needs --csv OUT and/or --svg OUT")
-    refuse_overwrites({"--csv": args.csv, "--svg": args.svg}, db=args.db)
+    if not (args.csv or args.svg or args.dxf):
+        raise UsageError("parts export needs --csv OUT, --svg OUT and/or --dxf OUT")
+    if args.fit_lines_arcs is not None and not args.dxf:
+        raise UsageError("--fit-lines-arcs needs --dxf OUT (the lines and arcs go into the DXF)")
+    refuse_overwrites({"--csv": args.csv, "--svg": args.svg, "--dxf": args.dxf}, db=args.db)
     with open_existing(args.db) as library:
         record = require_sound(library.trace(trace_id))
         contour = library.contour(trace_id)
     if args.csv:
         export_csv(contour, args.csv)
         print(f"wrote {len(contour)} points of trace {trace_id} to {args.csv}")
+    estimated = estimated_outline_base(contour, record.probe_radius_m)
     if args.svg:
-        export_svg(contour, args.svg, outline_base=record.outline_base())
+        export_svg(contour, args.svg, outline_base=_truth_base(record), estimated_base=estimated)
         print(f"wrote the top view of trace {trace_id} to {args.svg}")
+    if args.dxf:
+        _export_dxf(args, trace_id, contour, estimated)
     return 0
+
+
+def add_dxf_export_options(export: argparse.ArgumentParser) -> None:
+    """--dxf OUT and --fit-lines-arcs TOL_MM of `parts export`."""
+    export.add_argument("--dxf", metavar="OUT", help="DXF drawing in mm: layer CONTOUR (the probe-centre "
+                        "points, as the CSV) and OUTLINE (the estimated object outline)")
+    export.add_argument("--fit-lines-arcs", type=_tolerance_mm, default=None, metavar="TOL_MM",
+                        help="write OUTLINE as lines and arcs within TOL_MM of it (for CAD and CNC)")
+
+
+def _tolerance_mm(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of mm") from None
+    if not 0.0 < value <= 10.0:
+        raise argparse.ArgumentTypeError(f"{text} is not valid; give a tolerance in mm, 0 < TOL <= 10")
+    return value
+
+
+def estimated_outline_base(contour, probe_radius_m: float):
+    """The estimated object outline of a closed trace: its probe-centre polygon offset inwards
+    by the probe radius ([m], base frame), or None (trace not closed, too few points)."""
+    from forcetrace.errors import ForcetraceError
+    from forcetrace.improved.compensation import object_outline
+
+    if contour.status is not TraceStatus.COMPLETE or len(contour) < 3:
+        return None
+    try:
+        return object_outline(contour.p_base_m[:, :2], probe_radius_m)
+    except (ForcetraceError, ValueError):
+        return None
+
+
+def _truth_base(record: TraceRecord):
+    """The stored true outline in the base frame, or None when the trace stored none."""
+    if not record.outline_table_m or len(record.outline_table_m) < 3:
+        return None
+    return record.outline_base()
+
+
+def _export_dxf(args: argparse.Namespace, trace_id: int, contour, estimated) -> None:
+    from forcetrace.store import export_dxf
+
+    segments = None
+    if args.fit_lines_arcs is not None:
+        if estimated is None:
+            raise UsageError(f"trace {trace_id} has no estimated outline (it did not close), so "
+                             "there is nothing to fit lines and arcs to; drop --fit-lines-arcs")
+        from forcetrace.segments import fit_lines_arcs
+
+        outline_mm = np.asarray(estimated.exterior.coords)[:-1] * 1000.0
+        segments = fit_lines_arcs(outline_mm, args.fit_lines_arcs)
+    export_dxf(contour, args.dxf, estimated_base=estimated, outline_segments=segments)
+    layers = "CONTOUR" + (" and OUTLINE" if estimated is not None else " (no OUTLINE: the trace did not close)")
+    print(f"wrote {len(contour)} points of trace {trace_id} to {args.dxf} (mm, layers {layers})")
+    if segments is not None:
+        arcs = sum(segment.is_arc for segment in segments)
+        print(f"OUTLINE as {len(segments) - arcs} lines and {arcs} arcs within {args.fit_lines_arcs:g} mm")
+
+
+def add_compare_action(actions: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """`parts compare A B [--json]`: repeatability of two traces of one part."""
+    compare = actions.add_parser("compare", help="repeatability of two traces of one part (after "
+                                 "a best fit): rms and max distance")
+    compare.add_argument("trace_a", metavar="A", help="trace id")
+    compare.add_argument("trace_b", metavar="B", help="trace id")
+    compare.add_argument("--json", action="store_true", help="print one JSON object")
+    return compare
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    """Fit B onto A and print the rms and max distance between them [mm]."""
+    from forcetrace.commands.common import print_summary
+    from forcetrace.inspection import compare_contours
+
+    ids = parse_trace_id(args.trace_a), parse_trace_id(args.trace_b)
+    with open_existing(args.db) as library:
+        tables = [_table_points(library, trace_id) for trace_id in ids]
+    figures = {"a": ids[0], "b": ids[1], **compare_contours(*tables).as_json()}
+    if args.json:
+        print(dumps(figures))
+    else:
+        print_summary(f"trace {ids[1]} fitted onto trace {ids[0]}", figures)
+    return 0
+
+
+def _table_points(library: Library, trace_id: int) -> np.ndarray:
+    """A trace's probe-centre points in its force-table frame, (n, 2) [m]; at least 3."""
+    record = require_sound(library.trace(trace_id))
+    contour = library.contour(trace_id)
+    if len(contour) < 3:
+        raise UsageError(f"trace {trace_id} has {len(contour)} points; a comparison needs at least 3")
+    return contour.p_base_m[:, :2] - np.asarray(record.table_origin_m, dtype=float)
 
 
 def run_assign(args: argparse.Namespace) -> int:

@@ -1,4 +1,4 @@
-"""The SQLite part library: traces, points, events, parts, calibrations; CSV and SVG export.
+"""The SQLite part library: traces, points, events, parts, calibrations; CSV, SVG and DXF export.
 
 Usage::
 
@@ -8,9 +8,9 @@ Usage::
         library.finish_trace(trace_id, TraceStatus.COMPLETE, metrics)
 """
 
-from forcetrace.store.export import CSV_HEADER, export_csv, export_svg
+from forcetrace.store.export import CSV_HEADER, export_csv, export_dxf, export_svg
 from forcetrace.store.library import Library
 from forcetrace.store.records import EventRecord, PartRecord, TraceRecord
 
 __all__ = ["CSV_HEADER", "EventRecord", "Library", "PartRecord", "TraceRecord", "export_csv",
-           "export_svg"]
+           "export_dxf", "export_svg"]
