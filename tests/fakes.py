@@ -36,6 +36,10 @@ class FakeWorkstation:
         self.sensor = _FakeSensor(self)
         self.q = np.zeros(5)
         self.locked = False
+        self.table_origin_m = np.zeros(2)
+        self.probe_radius_m = float(probe_radius_m)
+        self.nominal_geometry = DEFAULT_GEOMETRY
+        self.scene = None  # no MuJoCo scene (forcetrace.workstation.Workstation)
 
     def force_base(self) -> np.ndarray:
         """Force of the probe on the object, (3,) [N] in the base frame."""

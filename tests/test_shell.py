@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 from fakes import FakeWorkstation
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import Unreachable, UsageError
+from forcetrace import parking
 from forcetrace.kinematics import DEFAULT_GEOMETRY, forward, inverse, wrist_error_rad
 from forcetrace.shapes import load_shape
 from forcetrace.shell import ShellContext, commands, motion
@@ -263,7 +264,7 @@ def test_retreat_backs_off_the_object_then_lifts(ctx):
     assert np.hypot(*ctx.ws.force_base()[:2]) > PAPER_CONFIG.f_contact_min_n
     motion.retreat(ctx)
     p = forward(ctx.ws.q)
-    assert np.allclose(p, [x_face + 0.0015 - motion.BACK_OFF_M, 0.0, SAFE_Z_M], atol=1e-6)
+    assert np.allclose(p, [x_face + 0.0015 - parking.BACK_OFF_M, 0.0, SAFE_Z_M], atol=1e-6)
     assert not ctx.ws.force_base().any()
 
 

@@ -13,6 +13,7 @@ from shapely.geometry import Polygon
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.kinematics import ArmGeometry, forward, inverse
 from forcetrace.motion import joint_path, line_path
+from forcetrace.parking import BACK_OFF_M, backed_off, park_path
 from forcetrace.runner import TraceOutcome, prepare_approach, run_trace
 from forcetrace.trace import TraceConfig
 
@@ -106,8 +107,9 @@ def _committing(library, trace_id: int, then: Callable[[ContourPoint], None] | N
     return sink
 
 
-RETRACE_CLEARANCE_M = 0.003
-"""The retrace comes down this far from the first point, against its recorded force [m]."""
+RETRACE_CLEARANCE_M = BACK_OFF_M
+"""The retrace comes down this far from the first point, against its recorded force [m]
+(`forcetrace.parking.BACK_OFF_M`: where a park after a trace backs off to)."""
 
 
 def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry,
@@ -134,12 +136,13 @@ def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry,
     here = forward(q_now_rad, geometry)
     up_here = np.array([*here[:2], max(here[2], safe[2])])
     beside_first = beside_point(contour.points[0], geometry)
-    beside_last = beside_point(contour.points[-1], geometry)
-    over_first, over_last = (np.array([*p[:2], safe[2]]) for p in (beside_first, beside_last))
+    over_first = np.array([*beside_first[:2], safe[2]])
     climb = inverse(line_path(here, up_here), geometry)
     approach = np.vstack([climb, joint_path(climb[-1], inverse(over_first, geometry)),
                           inverse(line_path(over_first, beside_first), geometry)])
-    lift_line = inverse(np.vstack([beside_last, line_path(beside_last, over_last)]), geometry)
+    last = contour.points[-1]
+    lift_line = inverse(park_path(forward(last.q_rad, geometry), last.f_base_n, lift_z_m=safe[2],
+                                  distance_m=RETRACE_CLEARANCE_M), geometry)
     lift = np.vstack([lift_line, joint_path(lift_line[-1], inverse(safe, geometry))])
     return {"approach_q_rad": approach, "lift_q_rad": lift}
 
@@ -147,7 +150,4 @@ def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry,
 def beside_point(point: ContourPoint, geometry: ArmGeometry) -> np.ndarray:
     """Where to come down for a replay: RETRACE_CLEARANCE_M from a recorded point, against its
     force, from its joint angles by nominal forward kinematics, (3,) [m] in the base frame."""
-    p = forward(point.q_rad, geometry)
-    f_xy = np.asarray(point.f_base_n, dtype=float)[:2]
-    p[:2] -= RETRACE_CLEARANCE_M * f_xy / max(float(np.hypot(*f_xy)), 1e-12)
-    return p
+    return backed_off(forward(point.q_rad, geometry), point.f_base_n, distance_m=RETRACE_CLEARANCE_M)

@@ -11,10 +11,15 @@ from __future__ import annotations
 
 import argparse
 from contextlib import ExitStack
+from typing import TYPE_CHECKING
 
 from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
                                         add_workstation_options, load_placed_shape, open_workstation)
 from forcetrace.errors import UsageError
+from forcetrace.workstation import Workstation
+
+if TYPE_CHECKING:
+    from forcetrace.render import LiveViewer
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -47,10 +52,10 @@ def run(args: argparse.Namespace) -> int:
                                       viewer=viewer))
 
 
-def _viewer(ws):
+def _viewer(ws: Workstation) -> LiveViewer:
     """MuJoCo's live viewer on the simulated workstation (a one-line error otherwise)."""
-    if not hasattr(ws, "model"):
+    if ws.scene is None:
         raise UsageError("--view needs the simulated workstation (--robot sim)")
     from forcetrace.render import LiveViewer
 
-    return LiveViewer(ws)
+    return LiveViewer(ws.scene)

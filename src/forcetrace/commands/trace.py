@@ -149,15 +149,15 @@ def _watchers(stack: ExitStack, ws, args) -> Callable | None:
     """Point sinks for --video and --view (simulated workstation only), or None."""
     if not (args.video or args.view):
         return None
-    if not hasattr(ws, "model"):
+    if ws.scene is None:
         raise UsageError("--video and --view need the simulated workstation (--robot sim)")
     from forcetrace.render import LiveViewer, VideoRecorder
 
     sinks = []
     if args.video:
-        sinks.append(stack.enter_context(VideoRecorder(ws, args.video, every=args.video_every)).on_point)
+        sinks.append(stack.enter_context(VideoRecorder(ws.scene, args.video, every=args.video_every)).on_point)
     if args.view:
-        sinks.append(stack.enter_context(LiveViewer(ws)).on_point)
+        sinks.append(stack.enter_context(LiveViewer(ws.scene)).on_point)
     return lambda point: [sink(point) for sink in sinks]
 
 

@@ -13,7 +13,9 @@ from contextlib import ExitStack
 import numpy as np
 
 from forcetrace.errors import UsageError
+from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.workstation import Scene
 
 
 def serial_port(spec: str, option: str) -> str:
@@ -46,7 +48,29 @@ class SerialWorkstation:
         self.table_origin_m = np.asarray(table_origin_m, dtype=float)
         self.probe_radius_m = float(probe_radius_m)
         self.nominal_geometry = geometry
+        self.scene: Scene | None = None
         self._stack: ExitStack | None = None
+        self._devices: tuple[Arm, ForceSensor, Clock] | None = None
+
+    @property
+    def arm(self) -> Arm:
+        """The robot controller's driver (once open)."""
+        return self._open_devices()[0]
+
+    @property
+    def sensor(self) -> ForceSensor:
+        """The force controller's driver (once open)."""
+        return self._open_devices()[1]
+
+    @property
+    def clock(self) -> Clock:
+        """The emulator's workstation clock if the controller has one, else wall-clock time."""
+        return self._open_devices()[2]
+
+    def _open_devices(self) -> tuple[Arm, ForceSensor, Clock]:
+        if self._devices is None:
+            raise UsageError("the serial workstation is not open: use it in a `with` block")
+        return self._devices
 
     def __enter__(self) -> SerialWorkstation:
         """Open both ports.
@@ -67,16 +91,17 @@ class SerialWorkstation:
 
         arm_class = _drivers()
         with ExitStack() as stack:
-            self.arm = stack.enter_context(arm_class.from_url(self.arm_port,
-                                                              geometry=self.nominal_geometry))
-            self.clock = _clock(self.arm)
-            self.sensor = stack.enter_context(sensor_from_url(self.sensor_port, clock=self.clock))
+            arm = stack.enter_context(arm_class.from_url(self.arm_port, geometry=self.nominal_geometry))
+            clock = _clock(arm)
+            sensor = stack.enter_context(sensor_from_url(self.sensor_port, clock=clock))
+            self._devices = (arm, sensor, clock)
             self._stack = stack.pop_all()
 
     def __exit__(self, *exc_info: object) -> None:
         if self._stack is not None:
             self._stack.close()
             self._stack = None
+        self._devices = None
 
 
 def _clock(arm):

@@ -5,6 +5,7 @@ The paper's algorithm (`forcetrace.trace`) stays the `paper` baseline; this one 
 against it on the same runs (benchmarks/compare.py).
 """
 
-from forcetrace.improved.tracer import IMPROVED_CONFIG, ImprovedConfig, ImprovedResult, trace_improved
+from forcetrace.improved.config import IMPROVED_CONFIG, ImprovedConfig
+from forcetrace.improved.tracer import ImprovedResult, trace_improved
 
 __all__ = ["IMPROVED_CONFIG", "ImprovedConfig", "ImprovedResult", "trace_improved"]

@@ -17,7 +17,8 @@ from shapely.geometry import Polygon
 
 from forcetrace.errors import ForcetraceError
 from forcetrace.improved.compensation import Compliance, object_outline, outline_errors_m
-from forcetrace.improved.tracer import IMPROVED_CONFIG, ImprovedConfig, ImprovedResult, trace_improved
+from forcetrace.improved.config import IMPROVED_CONFIG, ImprovedConfig
+from forcetrace.improved.tracer import ImprovedResult, trace_improved
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
 from forcetrace.runner import Approach, TraceOutcome, guard_arm, measure
 from forcetrace.trace import PAPER_CONFIG, TraceConfig

@@ -12,6 +12,7 @@ import numpy as np
 from forcetrace.hardware.interfaces import Arm
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward
 from forcetrace.safety.envelope import DEFAULT_ENVELOPE, Envelope, check_set_point
+from forcetrace.workstation import Workstation
 
 
 class GuardedArm(Arm):
@@ -103,12 +104,17 @@ def check_path(arm: Arm, q_path: np.ndarray) -> None:
 
 
 class GuardedWorkstation:
-    """A workstation whose ``arm`` is guarded; every other attribute is the original's."""
+    """A `Workstation` whose ``arm`` is guarded; everything else is the original's.
 
-    def __init__(self, ws: object, envelope: Envelope | None = None) -> None:
-        self._ws = ws
+    Args:
+        ws: The workstation.
+        envelope: The limits (default: for ws's probe radius).
+    """
+
+    def __init__(self, ws: Workstation, envelope: Envelope | None = None) -> None:
+        self.inner = ws
         envelope = envelope or Envelope.for_probe(ws.probe_radius_m)
-        self.arm = guarded(ws.arm, envelope, geometry=ws.nominal_geometry)
-
-    def __getattr__(self, name: str):
-        return getattr(self._ws, name)
+        self.arm: Arm = guarded(ws.arm, envelope, geometry=ws.nominal_geometry)
+        self.sensor, self.clock = ws.sensor, ws.clock
+        self.table_origin_m, self.probe_radius_m = ws.table_origin_m, ws.probe_radius_m
+        self.nominal_geometry, self.scene = ws.nominal_geometry, ws.scene

@@ -8,7 +8,9 @@ from shapely.geometry import Polygon
 
 from forcetrace.kinematics import ArmGeometry
 from forcetrace.shell.abort import AbortKey
-from forcetrace.trace import PAPER_CONFIG, TraceConfig
+from forcetrace.shapes import Shape
+from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
+from forcetrace.workstation import Workstation
 
 
 @dataclass
@@ -16,8 +18,7 @@ class ShellContext:
     """One interactive session.
 
     Attributes:
-        ws: The open workstation: ``arm``, ``sensor``, ``clock``, ``table_origin_m`` (base frame
-            [m]), ``probe_radius_m`` [m], ``nominal_geometry``.
+        ws: The open workstation.
         shape: The object on the force table (`forcetrace.shapes.Shape`).
         profile: Workstation profile name, stored with each trace.
         seed: Seed of the workstation, stored with each trace.
@@ -28,8 +29,8 @@ class ShellContext:
         viewer: A `forcetrace.render.LiveViewer` showing the workstation (shell --view), or None.
     """
 
-    ws: object
-    shape: object
+    ws: Workstation
+    shape: Shape
     profile: str
     seed: int
     db: str

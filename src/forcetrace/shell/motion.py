@@ -17,10 +17,8 @@ from forcetrace.errors import ControllerLocked, SensorNotInitialised, Unreachabl
 from forcetrace.kinematics import check_limits, forward, inverse
 from forcetrace.safety import check_path
 from forcetrace.motion import LINE_STEP_M, MAX_JOINT_STEP_RAD, joint_path, line_path
+from forcetrace.parking import backed_off, touching
 from forcetrace.shell.context import ShellContext
-
-BACK_OFF_M = 0.003
-"""How far the probe backs away from the object, against the contact force, on an abort [m]."""
 
 Abort = Callable[[], bool]
 
@@ -98,8 +96,9 @@ def lift(ctx: ShellContext, p_base_m: np.ndarray, *, should_abort: Abort = _neve
 def retreat(ctx: ShellContext, *, f_xy_hint: np.ndarray | None = None) -> None:
     """Park safely after an abort: reset a locked controller, back off the object, lift.
 
-    Backs off BACK_OFF_M against the sensed contact force (or `f_xy_hint`, (2,) [N] in the
-    base frame, when the sensor cannot tell), then goes straight up to the safe height.
+    Backs off `forcetrace.parking.BACK_OFF_M` against the sensed contact force (or `f_xy_hint`,
+    (2,) [N] in the base frame, when the sensor cannot tell), then goes straight up to the safe
+    height (`lift`: as high as it can where that is out of reach).
     """
     if _locked(ctx):
         ctx.ws.arm.reset()
@@ -107,8 +106,7 @@ def retreat(ctx: ShellContext, *, f_xy_hint: np.ndarray | None = None) -> None:
     f_xy = _contact_force_xy(ctx)
     f_xy = f_xy if f_xy is not None else f_xy_hint
     if f_xy is not None and np.hypot(*f_xy) > 0:
-        away = here.copy()
-        away[:2] -= BACK_OFF_M * np.asarray(f_xy) / np.hypot(*f_xy)
+        away = backed_off(here, f_xy)
         line_to(ctx, away)
         here = away
     lift(ctx, here)
@@ -129,4 +127,4 @@ def _contact_force_xy(ctx: ShellContext) -> np.ndarray | None:
     except SensorNotInitialised:
         return None
     f_xy = (ctx.ws.sensor.R_base_sensor @ reading.force)[:2]
-    return f_xy if np.hypot(*f_xy) > 0.25 * ctx.config.f_contact_min_n else None
+    return f_xy if touching(f_xy, ctx.config.f_contact_min_n) else None

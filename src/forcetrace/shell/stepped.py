@@ -14,6 +14,7 @@ import numpy as np
 from forcetrace.hardware.interfaces import Arm
 from forcetrace.motion import MAX_JOINT_STEP_RAD as MAX_STEP_RAD
 from forcetrace.motion import joint_path
+from forcetrace.workstation import Workstation
 
 
 class SteppedArm(Arm):
@@ -42,11 +43,16 @@ class SteppedArm(Arm):
 
 
 class SteppedWorkstation:
-    """A workstation seen through a `SteppedArm`; every other attribute is the original's."""
+    """A `Workstation` seen through a `SteppedArm`; everything else is the original's.
 
-    def __init__(self, ws: object, *, max_step_rad: float = MAX_STEP_RAD) -> None:
-        self._ws = ws
-        self.arm = SteppedArm(ws.arm, max_step_rad=max_step_rad)
+    Args:
+        ws: The workstation.
+        max_step_rad: Largest change of any joint per set point [rad].
+    """
 
-    def __getattr__(self, name: str):
-        return getattr(self._ws, name)
+    def __init__(self, ws: Workstation, *, max_step_rad: float = MAX_STEP_RAD) -> None:
+        self.inner = ws
+        self.arm: Arm = SteppedArm(ws.arm, max_step_rad=max_step_rad)
+        self.sensor, self.clock = ws.sensor, ws.clock
+        self.table_origin_m, self.probe_radius_m = ws.table_origin_m, ws.probe_radius_m
+        self.nominal_geometry, self.scene = ws.nominal_geometry, ws.scene

@@ -23,7 +23,7 @@ from __future__ import annotations
 import contextlib
 import threading
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Callable, Collection, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +31,7 @@ import numpy as np
 from forcetrace.errors import ControllerLocked, SerialTimeout, UsageError
 from forcetrace.hardware.interfaces import Arm, ForceReading, ForceSensor
 from forcetrace.units import ozf_to_newtons
+from forcetrace.workstation import Scene, Workstation
 
 FAULT_KINDS = ("dropout", "spike", "stuck", "lockup", "slip", "serial-noise")
 """The faults `--faults` can name."""
@@ -218,14 +219,14 @@ class FaultyArm(Arm):
             raise ControllerLocked("injected lock-up: the controller stopped answering; reset() it")
 
 
-def table_bumper(ws):
+def table_bumper(scene: Scene) -> Callable[[np.ndarray], None]:
     """A function that moves the simulated force table (and object) by d (2,) [m] at once."""
     import mujoco
 
     def bump(d_xy_m: np.ndarray) -> None:
-        table = ws.model.body("force_table").id
-        ws.model.body_pos[table, :2] += np.asarray(d_xy_m, dtype=float)
-        mujoco.mj_forward(ws.model, ws.data)
+        table = scene.model.body("force_table").id
+        scene.model.body_pos[table, :2] += np.asarray(d_xy_m, dtype=float)
+        mujoco.mj_forward(scene.model, scene.data)
     return bump
 
 
@@ -240,18 +241,18 @@ class FaultyWorkstation:
         log: Counter to add to (a new one by default).
     """
 
-    def __init__(self, ws, kinds, rng: np.random.Generator, *, plan: FaultPlan = DEFAULT_PLAN,
-                 log: FaultLog | None = None) -> None:
-        self._ws = ws
+    def __init__(self, ws: Workstation, kinds: Collection[str], rng: np.random.Generator, *,
+                 plan: FaultPlan = DEFAULT_PLAN, log: FaultLog | None = None) -> None:
+        self.inner = ws
         self.log = log if log is not None else FaultLog()
-        if "slip" in kinds and not hasattr(ws, "model"):
+        if "slip" in kinds and ws.scene is None:
             raise UsageError("the slip fault needs the simulated workstation (--robot sim)")
-        bump = table_bumper(ws) if "slip" in kinds else None
-        self.sensor = FaultySensor(ws.sensor, kinds, rng, self.log, plan=plan, bump=bump)
-        self.arm = FaultyArm(ws.arm, rng, self.log, plan=plan) if "lockup" in kinds else ws.arm
-
-    def __getattr__(self, name: str):
-        return getattr(self._ws, name)
+        bump = table_bumper(ws.scene) if "slip" in kinds and ws.scene is not None else None
+        self.sensor: ForceSensor = FaultySensor(ws.sensor, kinds, rng, self.log, plan=plan, bump=bump)
+        self.arm: Arm = FaultyArm(ws.arm, rng, self.log, plan=plan) if "lockup" in kinds else ws.arm
+        self.clock, self.scene = ws.clock, ws.scene
+        self.table_origin_m, self.probe_radius_m = ws.table_origin_m, ws.probe_radius_m
+        self.nominal_geometry = ws.nominal_geometry
 
 
 class NoisyForceControllerServer:
@@ -340,7 +341,7 @@ def with_faults(ws, kinds, *, seed: int, plan: FaultPlan = DEFAULT_PLAN) -> Iter
     if not kinds:
         yield ws, log
         return
-    if not hasattr(ws, "model"):
+    if ws.scene is None:
         raise UsageError("--faults needs the simulated workstation (--robot sim)")
     rng = np.random.default_rng([int(seed), 0xFA17])
     device_kinds = [kind for kind in kinds if kind != "serial-noise"]

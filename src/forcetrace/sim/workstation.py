@@ -10,8 +10,13 @@ Example:
 
 from __future__ import annotations
 
+from typing import TypeVar
+
+import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
+
+from forcetrace.errors import UsageError
 
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
 from forcetrace.shapes import Shape
@@ -45,10 +50,10 @@ class Workstation:
         self.table_origin_m = np.asarray(table_origin_m, dtype=float).reshape(2)
         self.table_top_z_m = 0.0
         self.probe_radius_m = profile.probe_radius_m
-        self.plant: Plant | None = None
-        self.arm: SimArm | None = None
-        self.sensor: SimForceSensor | None = None
-        self.clock: SimClock | None = None
+        self._plant: Plant | None = None
+        self._arm: SimArm | None = None
+        self._sensor: SimForceSensor | None = None
+        self._clock: SimClock | None = None
 
     @classmethod
     def from_profile(cls, profile: str | Profile = "ideal", *, shape: Shape, seed: int = 0,
@@ -80,39 +85,64 @@ class Workstation:
                     object_mass_kg=mass, name=f"forcetrace-{self.profile.name}-{self.shape.name}")
 
     def __enter__(self) -> Workstation:
-        self.plant = Plant(self.mjcf())
+        plant = self._plant = Plant(self.mjcf())
         zero_units = self.nominal_geometry.to_controller(np.zeros(5))
-        self.plant.set_motor_rad(self.true_geometry.from_controller(zero_units))
-        self.clock = SimClock()
-        self.arm = SimArm(self.plant, self.profile, nominal=self.nominal_geometry,
-                          true=self.true_geometry, clock=self.clock)
+        plant.set_motor_rad(self.true_geometry.from_controller(zero_units))
+        clock = self._clock = SimClock()
+        self._arm = SimArm(plant, self.profile, nominal=self.nominal_geometry,
+                           true=self.true_geometry, clock=clock)
         rng = np.random.default_rng([self.seed, 0x4654])  # the sensor's own stream ("FT")
-        self.sensor = SimForceSensor(self.plant.table_load, self.profile, rng, self.clock)
+        self._sensor = SimForceSensor(plant.table_load, self.profile, rng, clock)
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.plant = self.arm = self.sensor = None
+    def __exit__(self, *exc: object) -> None:
+        self._plant = self._arm = self._sensor = None
 
     @property
-    def model(self):
+    def plant(self) -> Plant:
+        """The MuJoCo plant (model, data, tip and table readings)."""
+        return self._built()
+
+    @property
+    def arm(self) -> SimArm:
+        """The simulated arm behind its controller."""
+        self._built()
+        return _opened(self._arm)
+
+    @property
+    def sensor(self) -> SimForceSensor:
+        """The simulated force table's sensor."""
+        self._built()
+        return _opened(self._sensor)
+
+    @property
+    def clock(self) -> SimClock:
+        """Simulated workstation time (exists once the workstation was opened)."""
+        return _opened(self._clock)
+
+    @property
+    def scene(self) -> Workstation:
+        """The MuJoCo scene (`forcetrace.workstation.Scene`): this workstation."""
+        return self
+
+    @property
+    def model(self) -> mujoco.MjModel:
         """The mujoco.MjModel (for rendering and inspection)."""
         return self._built().model
 
     @property
-    def data(self):
+    def data(self) -> mujoco.MjData:
         """The mujoco.MjData (for rendering and inspection)."""
         return self._built().data
 
     @property
     def jams(self) -> int:
         """Number of controller lock-ups so far."""
-        self._built()
         return self.arm.jams
 
     @property
     def move_count(self) -> int:
         """Number of move commands the controller accepted so far."""
-        self._built()
         return self.arm.move_count
 
     def tip_true_base_m(self) -> np.ndarray:
@@ -120,8 +150,18 @@ class Workstation:
         return self._built().tip_m()
 
     def _built(self) -> Plant:
-        if self.plant is None:
-            from forcetrace.errors import UsageError
+        return _opened(self._plant)
 
-            raise UsageError("the workstation is not open: use `with Workstation.from_profile(...) as ws:`")
-        return self.plant
+
+T = TypeVar("T")
+
+
+def _opened(part: T | None) -> T:
+    """A part of the workstation that exists once it is open.
+
+    Raises:
+        UsageError: the workstation is not open.
+    """
+    if part is None:
+        raise UsageError("the workstation is not open: use `with Workstation.from_profile(...) as ws:`")
+    return part

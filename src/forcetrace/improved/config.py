@@ -1,0 +1,67 @@
+"""`ImprovedConfig`: the improved algorithm's own parameters (the loop's are `TraceConfig`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from forcetrace.units import ozf_to_newtons
+
+
+@dataclass(frozen=True)
+class ImprovedConfig:
+    """Parameters of the improved algorithm (the paper's TraceConfig supplies the rest).
+
+    Attributes:
+        f_desired_n: Desired contact force [N]: the paper's desired 10 oz ("experimentally found
+            to be 10 ounces"); compensation removes its shrink, and a lower force lets the concave
+            bound allow longer steps.
+        f_guard_n: Above this after a step the set point backs off at once [N].
+        f_bound_n: Bound on the force after a concave corner [N] (20 oz less 0.5 oz for noise
+            and the friction tilt), where one is likely (`adaptive.CornerWatch`).
+        f_bound_relaxed_n: The bound where no corner is likely [N] (25 oz, under the 27 oz
+            watchdog); None plans every step for f_bound_n.
+        step_min_m, step_max_m: Step length limits [m].
+        turn_per_step_deg: Largest turn of the force direction per step [deg].
+        turn_noise_deg: Turn per step explained by sensor noise (about 3 sigma of the direction
+            noise at the desired force), not counted as curvature [deg].
+        step_growth: Largest ratio of consecutive steps.
+        turn_decay: Per-step decay of the remembered turn rate.
+        gain: Proportional gain of the normal regulation.
+        probe_m: Length of one stiffness-probe move [m].
+        probe_directions_trusted: Probed normal directions after which the compliance estimate
+            is trusted for the step bounds.
+        early_stiffness_factor: Safety factor on the stiffness before that.
+        probe_new_direction_deg: Probe again when the normal differs this much from every
+            earlier probe's (in the radial frame, modulo 180 deg) [deg].
+        probe_every_m: Probe again after this much travel [m].
+        settle_tolerance_n: |F - F_desired| accepted after first contact [N].
+        settle_moves: Most pure normal moves per settle.
+        settle_gain: Fraction of the force error one settle move corrects.
+        verify_joints_every: A recorded point's joint reading is the echo of its completed set
+            point (`echo.EchoArm`); every this many points, and at contact events, the joints
+            are really read to verify it (0: read every point, as the baseline does).
+    """
+
+    f_desired_n: float = float(ozf_to_newtons(10.0))
+    f_guard_n: float = float(ozf_to_newtons(17.0))
+    f_bound_n: float = float(ozf_to_newtons(19.5))
+    f_bound_relaxed_n: float | None = float(ozf_to_newtons(25.0))
+    step_min_m: float = 0.0002
+    step_max_m: float = 0.0012
+    turn_per_step_deg: float = 8.0
+    turn_noise_deg: float = 3.0
+    step_growth: float = 1.3
+    turn_decay: float = 0.7
+    gain: float = 0.8
+    probe_m: float = 0.00015
+    probe_directions_trusted: int = 3
+    early_stiffness_factor: float = 1.4
+    probe_new_direction_deg: float = 30.0
+    probe_every_m: float = 0.04
+    settle_tolerance_n: float = float(ozf_to_newtons(1.5))
+    settle_moves: int = 6
+    settle_gain: float = 0.7
+    verify_joints_every: int = 25
+
+
+IMPROVED_CONFIG = ImprovedConfig()

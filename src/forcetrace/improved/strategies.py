@@ -1,0 +1,329 @@
+"""The `improved` algorithm as strategies of the one tracing loop: calibrated kinematics, force
+settling, the adaptive step with the normal correction blended in, a bisection bounded by the
+concave-corner force limit, and the stiffness probes plus compliance compensation (finisher).
+
+Per recorded point: one move (tangential step + normal correction), one force read, one joint
+read. From time to time (first contact, a new normal direction, every probe_every_m of travel)
+four short probe moves along the force measure the tip stiffness (`compensation`). The
+strategies of one trace share an `ImprovedState`; build a fresh algorithm per trace.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from forcetrace.contour import Contour, ContourPoint
+from forcetrace.improved.adaptive import AdaptiveStep, concave_bound_m, turn_rad
+from forcetrace.improved.calibration import command_q, measured_xy
+from forcetrace.improved.compensation import Compliance, ProbeSample, compensate, fit_compliance
+from forcetrace.improved.config import IMPROVED_CONFIG, ImprovedConfig
+from forcetrace.improved.regulation import NormalRegulator
+from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward
+from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
+from forcetrace.tracing.paper import bisect_towards, magnitude_xy, right_angle_step
+from forcetrace.tracing.result import TraceResult
+from forcetrace.tracing.strategies import Algorithm, Loss, Tracer
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return np.asarray(v[:2], float) / float(np.hypot(v[0], v[1]))
+
+
+def waist_angle(p_xy: np.ndarray) -> float:
+    """Waist angle of a set point (2,) [m] [rad] (orients the radial frame)."""
+    return math.atan2(p_xy[1], p_xy[0])
+
+
+class CalibratedKinematics:
+    """Command and measure through a calibrated geometry, in the nominal geometry's units.
+
+    Args:
+        nominal: The geometry the controller maps angles with.
+        calibrated: The fitted geometry (`forcetrace.improved.calibration`); None: nominal.
+    """
+
+    def __init__(self, nominal: ArmGeometry, calibrated: ArmGeometry | None) -> None:
+        self.nominal = nominal
+        self.calibrated = calibrated if calibrated is not None else nominal
+
+    def command(self, p_base_m: np.ndarray) -> np.ndarray:
+        """Joint set points (5,) [rad] for p (3,) [m] by the calibrated inverse."""
+        return command_q(np.asarray(p_base_m, float), self.nominal, self.calibrated)
+
+    def measure(self, q_rad: np.ndarray) -> np.ndarray:
+        """The calibrated rigid-arm probe centre (3,) [m] for joint sensors q (5,) [rad]."""
+        cal = self.calibrated
+        z = forward(cal.from_controller(self.nominal.to_controller(q_rad)), cal)[2]
+        return np.array([*measured_xy(q_rad, self.nominal, cal), z])
+
+
+class ImprovedState:
+    """What the improved strategies of one trace share: the compliance (a calibrated one, or
+    the estimate from the probe moves), the regulator, the step planner, and the normal-move
+    history.
+
+    Args:
+        improved: The improved algorithm's parameters.
+        compliance: The tip compliance a calibration identified (no stiffness probes are then
+            made), or None to probe.
+    """
+
+    def __init__(self, improved: ImprovedConfig, compliance: Compliance | None = None) -> None:
+        ic = self.improved = improved
+        self.calibrated_compliance = compliance
+        self.compliance: Compliance | None = compliance
+        self.probe_samples: list[ProbeSample] = []
+        self.probe_angles: list[float] = []
+        self.regulator = NormalRegulator(ic.f_desired_n, gain=ic.gain)
+        self.stepper = AdaptiveStep(ic.step_min_m, ic.step_max_m, math.radians(ic.turn_per_step_deg),
+                                    math.radians(ic.turn_noise_deg), ic.step_growth, ic.turn_decay,
+                                    ic.f_bound_n)
+        self.n_good = np.array([1.0, 0.0])
+        self.travel_since_probe = 0.0
+        self._last_normal: tuple[float, int] | None = None  # (n . dp [m], tracer.xy_moves after it)
+
+    def estimate(self, tracer: Tracer) -> Compliance:
+        """The compliance estimate (the first probe made one, or the trace stopped safely)."""
+        if self.compliance is None:
+            tracer.stop_safely("no stiffness estimate to regulate with")
+        return self.compliance
+
+    def c_normal(self, tracer: Tracer, f_base: np.ndarray) -> float:
+        """Estimated compliance along the force [m/N]."""
+        return self.estimate(tracer).along(_unit(f_base), waist_angle(tracer.p_xy))
+
+    def planning_stiffness(self, tracer: Tracer) -> np.ndarray:
+        """Tip stiffness K = C^-1 (2, 2) [N/m] for the step bounds, with a safety factor while few
+        normal directions have been probed (the estimate is then partly the isotropic prior)."""
+        k = np.linalg.inv(self.estimate(tracer).matrix_base(waist_angle(tracer.p_xy)))
+        few = (self.calibrated_compliance is None
+               and len(self.probe_angles) < self.improved.probe_directions_trusted)
+        return k * (self.improved.early_stiffness_factor if few else 1.0)
+
+    def normal_move(self, tracer: Tracer, target_xy: np.ndarray, f_base: np.ndarray,
+                    n: np.ndarray) -> np.ndarray:
+        """Move the set point to target_xy along the normal n; returns the new F.
+
+        The move is kept as a stiffness sample (and the compliance refitted) if the probe was
+        in contact before and after; it counts as a reversal (see ProbeSample) only if the
+        previous move was a normal move the other way, with no other move in between.
+        """
+        dp = target_xy - tracer.p_xy
+        last = self._last_normal
+        previous = last[0] if last is not None and last[1] == tracer.xy_moves else None
+        tracer.move_xy(target_xy)
+        f_new = tracer.read()
+        dn = float(n @ dp)
+        self._last_normal = (dn, tracer.xy_moves)
+        in_contact = min(magnitude_xy(f_new), magnitude_xy(f_base)) > tracer.config.f_contact_min_n
+        if in_contact and abs(dn) > 1e-7:
+            reversal = previous is not None and previous * dn < 0.0
+            self.probe_samples.append(ProbeSample(n, dp, f_new[:2] - f_base[:2],
+                                                  waist_angle(tracer.p_xy), reversal))
+            if self.calibrated_compliance is None:
+                self.compliance = fit_compliance(self.probe_samples)
+        return f_new
+
+
+class SettleHold:
+    """Pure normal moves until |F| is near the desired force (after contact and spikes)."""
+
+    def __init__(self, state: ImprovedState) -> None:
+        self.state = state
+
+    def start(self, tracer: Tracer, f_base_n: np.ndarray) -> np.ndarray:
+        """Settle after the first probe; the step planner starts short."""
+        f_base_n = self.settle(tracer, f_base_n)
+        self.state.stepper.shrink()
+        return f_base_n
+
+    def hold(self, tracer: Tracer, f_base_n: np.ndarray) -> np.ndarray:
+        """Nothing before a record: the step's normal correction holds the force."""
+        return f_base_n
+
+    def settle(self, tracer: Tracer, f_base: np.ndarray) -> np.ndarray:
+        """Pure normal moves until |F| is within the tolerance of the desired force.
+
+        Each move corrects settle_gain of the force error through the estimated compliance, at
+        most probe_m, so an early, poor stiffness estimate cannot make it oscillate; it stops if
+        the contact is lost (the next step regains it).
+        """
+        state, ic = self.state, self.state.improved
+        for _ in range(ic.settle_moves):
+            f_mag = magnitude_xy(f_base)
+            error = ic.f_desired_n - f_mag
+            if abs(error) < ic.settle_tolerance_n or f_mag <= tracer.config.f_contact_min_n:
+                break
+            tracer.event("band_correction")
+            n = _unit(f_base)
+            d = float(np.clip(ic.settle_gain * error * state.c_normal(tracer, f_base), -ic.probe_m, ic.probe_m))
+            f_base = state.normal_move(tracer, tracer.p_xy + d * n, f_base, n)
+        return f_base
+
+
+class AdaptiveBlendedStep:
+    """Adaptive right-angle step with the normal correction blended in (one move per point)."""
+
+    def __init__(self, state: ImprovedState, hold: SettleHold) -> None:
+        self.state, self.settle = state, hold
+
+    def step(self, tracer: Tracer, f_base_n: np.ndarray) -> np.ndarray | Loss:
+        """The step; out of contact already (a settle move lost it), a Loss along the last
+        in-contact normal."""
+        state, ic = self.state, self.state.improved
+        if magnitude_xy(f_base_n) <= tracer.config.f_contact_min_n:
+            n = state.n_good
+            return Loss(tracer.p_xy.copy(), right_angle_step(n, 1.0), n, ic.step_min_m)
+        n, f_mag = _unit(f_base_n), magnitude_xy(f_base_n)
+        state.n_good = n
+        tangent = right_angle_step(f_base_n, 1.0)
+        f_plan = n * max(f_mag, ic.f_desired_n)
+        s = state.stepper.next_m(f_plan, tangent, state.planning_stiffness(tracer))
+        c_n = state.c_normal(tracer, f_base_n)
+        d_in = state.regulator.correction_m(f_mag, c_n, s)
+        origin = tracer.p_xy.copy()
+        tracer.move_xy(origin + s * tangent + d_in * n)
+        f_new = tracer.read()
+        if magnitude_xy(f_new) <= tracer.config.f_contact_min_n:
+            return Loss(origin, tangent, n, s)
+        f_new_mag = magnitude_xy(f_new)
+        state.regulator.observe(f_before_n=f_mag, f_after_n=f_new_mag, c_normal_m_per_n=c_n,
+                                commanded_in_m=d_in, step_m=s)
+        state.stepper.observe(turn_rad(n, _unit(f_new)), s)
+        state.travel_since_probe += s
+        if f_new_mag > ic.f_guard_n:  # a concave corner: back off to the desired force
+            tracer.event("band_correction", "force spike")
+            state.stepper.shrink()
+            f_new = self.settle.settle(tracer, f_new)
+        return f_new
+
+
+class BoundedBisection:
+    """Figure 10's bisection, each step bounded so a concave corner cannot overload the probe."""
+
+    def __init__(self, state: ImprovedState, hold: SettleHold) -> None:
+        self.state, self.settle = state, hold
+
+    def regain(self, tracer: Tracer, loss: Loss) -> np.ndarray:
+        """Bisect between the lost step and the normal; settle once contact returns."""
+        state, ic = self.state, self.state.improved
+        state.regulator.reset()
+        state.stepper.shrink()
+        n, s = loss.toward_xy, loss.step_m
+        direction, f_origin = loss.direction_xy, n * ic.f_desired_n
+        for attempt in range(1, tracer.config.max_halvings + 1):
+            direction = bisect_towards(direction, n)
+            bound = concave_bound_m(f_origin, direction, state.planning_stiffness(tracer), ic.f_bound_n)
+            tracer.move_xy(loss.origin_xy_m + max(min(s, bound), ic.step_min_m) * direction)
+            f_new = tracer.read()
+            if magnitude_xy(f_new) > tracer.config.f_contact_min_n:
+                tracer.event("recovery", f"after {attempt} bisection(s)")
+                state.stepper.observe(turn_rad(n, _unit(f_new)), s)
+                return self.settle.settle(tracer, f_new)
+        return self.settle.settle(tracer, tracer.not_regained(loss.origin_xy_m, n))
+
+
+class CompensationFinisher:
+    """Stiffness probes (first contact, new normals, every probe_every_m) and, at the end, every
+    point compensated for the tip compliance and put in ``result.contour`` (the recorded points
+    stay in ``result.recorded``)."""
+
+    def __init__(self, state: ImprovedState, hold: SettleHold) -> None:
+        self.state, self.settle = state, hold
+
+    def start(self, tracer: Tracer, f_base_n: np.ndarray) -> np.ndarray:
+        """The first stiffness probe (none with a calibrated compliance)."""
+        if self.state.calibrated_compliance is not None:
+            return f_base_n
+        return self.probe(tracer, f_base_n)
+
+    def after_record(self, tracer: Tracer, point: ContourPoint, f_base_n: np.ndarray) -> np.ndarray:
+        """Probe (and settle) again on a new normal direction or after enough travel."""
+        if self.needs_probe(tracer, f_base_n):
+            return self.settle.settle(tracer, self.probe(tracer, f_base_n))
+        return f_base_n
+
+    def probe(self, tracer: Tracer, f_base: np.ndarray) -> np.ndarray:
+        """Four moves along the force measure the stiffness; returns the last F.
+
+        Offsets +d_in, 0, -d_out, 0 along the normal round the current set point (or the other
+        way round, the larger first), each at most probe_m and small enough that the force stays
+        below f_guard and above 1.5 F_contact_min, so the fit straddles the working force.
+        """
+        state, ic = self.state, self.state.improved
+        n, origin, d = _unit(f_base), tracer.p_xy.copy(), ic.probe_m
+        f_mag, k = magnitude_xy(f_base), self._k_guess(tracer)
+        d_in = min(d, max(ic.f_guard_n - f_mag, 0.0) / k)
+        d_out = min(d, max(f_mag - 1.5 * tracer.config.f_contact_min_n, 0.0) / k)
+        offsets = (d_in, 0.0, -d_out, 0.0) if d_in >= d_out else (-d_out, 0.0, d_in, 0.0)
+        for offset in offsets:
+            f_base = state.normal_move(tracer, origin + offset * n, f_base, n)
+        if state.compliance is None:
+            tracer.stop_safely("the stiffness probe lost contact; no stiffness to compensate with")
+        state.probe_angles.append(self._normal_angle(tracer, n))
+        state.travel_since_probe = 0.0
+        k_n = 1e-3 / state.compliance.along(n, waist_angle(tracer.p_xy))
+        tracer.event("probe", f"k along n {k_n:.2f} N/mm")
+        return f_base
+
+    def _k_guess(self, tracer: Tracer) -> float:
+        """Stiffness for planning the first probe [N/m]: the estimate, else one the approach bounds.
+
+        Before any probe the last approach step (approach_step_m) raised the force from below
+        F_contact_min to |F|, so k >= (|F| - F_contact_min) / approach_step_m; twice that is used.
+        """
+        if self.state.compliance is not None:
+            return self.state.compliance.stiffness_max_n_per_m()
+        return 2.0 * self.state.improved.f_desired_n / tracer.config.approach_step_m
+
+    def _normal_angle(self, tracer: Tracer, n: np.ndarray) -> float:
+        """Normal direction in the radial frame, modulo pi [rad]."""
+        return (math.atan2(n[1], n[0]) - waist_angle(tracer.p_xy)) % math.pi
+
+    def needs_probe(self, tracer: Tracer, f_base: np.ndarray) -> bool:
+        """A normal unlike every probed one, or enough travel since the last probe; never with a
+        calibrated compliance."""
+        state = self.state
+        if state.calibrated_compliance is not None:
+            return False
+        a = self._normal_angle(tracer, _unit(f_base))
+        gaps = [min(abs(a - b), math.pi - abs(a - b)) for b in state.probe_angles]
+        return (min(gaps) > math.radians(state.improved.probe_new_direction_deg)
+                or state.travel_since_probe > state.improved.probe_every_m)
+
+    def finish(self, result: TraceResult) -> None:
+        """Compensate every recorded point with the final compliance estimate (the contour's
+        status kept); the estimate goes into ``result.extras["compliance"]``."""
+        recorded, compliance = result.contour, self.state.compliance
+        result.extras["compliance"] = compliance.as_dict() if compliance is not None else None
+        if compliance is None or not len(recorded):
+            return
+        theta1 = np.arctan2(recorded.p_base_m[:, 1], recorded.p_base_m[:, 0])
+        xy = compensate(recorded.p_base_m[:, :2], recorded.f_base_n[:, :2], theta1, compliance)
+        points = [ContourPoint(q_rad=p.q_rad, p_base_m=np.array([*xy[i], p.p_base_m[2]]),
+                               f_base_n=p.f_base_n, t_s=p.t_s) for i, p in enumerate(recorded.points)]
+        result.recorded, result.contour = recorded, Contour(points, status=recorded.status)
+
+
+def improved_algorithm(*, geometry: ArmGeometry = DEFAULT_GEOMETRY,
+                       calibration: ArmGeometry | None = None, compliance: Compliance | None = None,
+                       config: TraceConfig = PAPER_CONFIG,
+                       improved: ImprovedConfig = IMPROVED_CONFIG) -> Algorithm:
+    """The improved algorithm for one trace.
+
+    Args:
+        geometry: The nominal geometry (the controller's angle units).
+        calibration: A calibrated geometry, or None for nominal.
+        compliance: The tip compliance a calibration identified: used for the compensation and
+            the step bounds, and no stiffness probes are made; None probes as usual.
+        config: The loop's parameters (the paper's).
+        improved: The improved algorithm's own parameters.
+    """
+    state = ImprovedState(improved, compliance)
+    hold = SettleHold(state)
+    return Algorithm(name="improved", config=config,
+                     kinematics=CalibratedKinematics(geometry, calibration), hold=hold,
+                     stepper=AdaptiveBlendedStep(state, hold), loss=BoundedBisection(state, hold),
+                     finisher=CompensationFinisher(state, hold))

@@ -1,0 +1,69 @@
+"""`TraceConfig`: every parameter of the paper's tracing algorithm, with the paper's values.
+
+Every algorithm run by the tracing loop (`forcetrace.tracing.loop`) reads its approach, band,
+stopping circle, limits and recovery parameters here; an algorithm's own extras (e.g. the
+improved algorithm's `ImprovedConfig`) live with it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from forcetrace.units import ozf_to_newtons
+
+
+@dataclass(frozen=True)
+class TraceConfig:
+    """Every parameter of the paper's algorithm, with the paper's values where it gives them.
+
+    Attributes:
+        approach_step_m: Approach increment (paper: 0.6 mm) [m].
+        f_contact_min_n: Contact threshold F_contact_min (paper: 5 oz, eq 70) [N].
+        f_jam_n: Upper band limit F_jam (paper: 15 oz, eq 71) [N]; the lower limit is
+            (F_jam + F_contact_min) / 2 = 10 oz, the paper's desired force.
+        step_m: Right-angle step dr (eqs 72-73; the paper gives no number) [m].
+        band_step_m: Size of one band-correction move along the force [m], about one
+            controller unit at the tip.
+        max_band_corrections: Band-correction moves tried before a point is recorded anyway.
+        stop_radius_m: Radius of the stopping circle round the first contact (Figure 9) [m].
+        max_halvings: Bisections tried after a contact loss before giving up (Figure 10).
+        max_approach_m: How far the approach may go before "no object found" [m].
+        max_points: Safety limit on the number of recorded points.
+        z_m: Tracing height of the probe centre above the table top [m].
+        safe_p_base_m: The SAFE position, clear above the force table [m] in the base frame.
+        back_off_m: How far the force watchdog backs the probe off along -F before it
+            re-approaches [m] (parking after a stop backs off `forcetrace.parking.BACK_OFF_M`).
+        reapproach_m: How far a re-approach from the last good point may go towards the
+            object after a contact jump (slip) or a loss the bisection did not regain [m].
+        reapproach_step_m: Step of a re-approach [m]: finer than the first approach's, as the
+            object is known to be within a few mm (keeps the first touch under the watchdog).
+        max_reapproaches: Re-approaches allowed per trace before it stops safely.
+        max_lockup_retries: Times a set point is retried after a controller lock-up that was
+            not a jam (reset, back to the last good point, send again) before a safe stop.
+    """
+
+    approach_step_m: float = 0.0006
+    f_contact_min_n: float = float(ozf_to_newtons(5.0))
+    f_jam_n: float = float(ozf_to_newtons(15.0))
+    step_m: float = 0.0004
+    band_step_m: float = 0.00006
+    max_band_corrections: int = 12
+    stop_radius_m: float = 0.0015
+    max_halvings: int = 6
+    max_approach_m: float = 0.05
+    max_points: int = 4000
+    z_m: float = 0.02
+    safe_p_base_m: tuple[float, float, float] = (0.22, 0.0, 0.09)
+    back_off_m: float = 0.0015
+    reapproach_m: float = 0.004
+    reapproach_step_m: float = 0.0002
+    max_reapproaches: int = 3
+    max_lockup_retries: int = 2
+
+    @property
+    def f_band_low_n(self) -> float:
+        """Lower band limit (F_jam + F_contact_min) / 2 (eq 71) [N]."""
+        return 0.5 * (self.f_jam_n + self.f_contact_min_n)
+
+
+PAPER_CONFIG = TraceConfig()

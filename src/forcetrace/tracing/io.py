@@ -1,0 +1,186 @@
+"""`TraceIO`: the only way a trace touches the workstation.
+
+Moves go through the algorithm's `Kinematics` to the arm (which the run puts behind the safety
+envelope); reads go through the `ForceMonitor` (fault detection) and then the force watchdog;
+every event is counted and passed to the sink; every recorded point is measured by the
+algorithm's kinematics and passed to the point sink (the part library commits it). Lock-ups and
+watchdog trips are handed to the `FaultHandler` (`forcetrace.tracing.recovery.Recovery`).
+
+It implements the `forcetrace.tracing.strategies.Tracer` protocol the strategies see.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NoReturn, Protocol
+
+import numpy as np
+
+from forcetrace.contour import Contour, ContourPoint, TraceStatus
+from forcetrace.errors import ControllerLocked
+from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
+from forcetrace.safety.monitor import ForceMonitor
+from forcetrace.tracing.config import TraceConfig
+from forcetrace.tracing.result import TraceResult, TraceStopped
+from forcetrace.tracing.strategies import Kinematics
+
+EventSink = Callable[[str, float, str], None]
+"""Called with (kind, t_s, detail) for every counted event."""
+
+PointSink = Callable[[ContourPoint], None]
+"""Called with each point as it is recorded."""
+
+
+class FaultHandler(Protocol):
+    """What TraceIO hands over when the hardware misbehaves (see `tracing.recovery`)."""
+
+    def recover_from_lockup(self, error: ControllerLocked) -> None:
+        """The controller locked up on a move (a jam raises TraceStopped)."""
+
+    def watchdog(self, f_base_n: np.ndarray) -> np.ndarray:
+        """|F_xy| over the watchdog limit; returns the force after recovering, (3,) [N]."""
+
+    def not_regained(self, origin_xy: np.ndarray, toward_xy: np.ndarray) -> np.ndarray:
+        """See `Tracer.not_regained`."""
+
+    def vanished(self, origin_xy: np.ndarray) -> np.ndarray:
+        """See `Tracer.vanished`."""
+
+    def stop_safely(self, reason: str) -> NoReturn:
+        """Park and end the trace as aborted."""
+
+
+class TraceIO:
+    """Moves, reads, events and records of one trace (see module doc).
+
+    Args:
+        arm, sensor, clock: The workstation's devices (the arm already guarded).
+        config: The loop's parameters.
+        kinematics: The algorithm's command/measure.
+        monitor: Fault-tolerant reading (default: one for config's F_jam).
+        on_point: Point sink (commits each point), or None.
+        on_event: Event sink, or None.
+        should_abort: Polled before each point; True ends the trace as aborted.
+
+    Attributes:
+        result: The result being built.
+        p_xy: Current set point of the probe centre, (2,) [m] in the base frame.
+        p_last_good: The last set point the arm reached, (3,) [m], or None.
+        f_last: The last accepted reading, (3,) [N] in the base frame, or None.
+        f_contact: The last reading in contact (|F_xy| > F_contact_min), or None.
+        xy_moves: `move_xy` calls so far.
+        handler: Receives lock-ups and watchdog trips (set by `Recovery.attach`).
+    """
+
+    def __init__(self, arm: Arm, sensor: ForceSensor, clock: Clock, *, config: TraceConfig,
+                 kinematics: Kinematics, monitor: ForceMonitor | None = None,
+                 on_point: PointSink | None = None, on_event: EventSink | None = None,
+                 should_abort: Callable[[], bool] | None = None) -> None:
+        self.arm, self.sensor, self.clock = arm, sensor, clock
+        self.config, self.kinematics = config, kinematics
+        self.on_point, self.on_event = on_point, on_event
+        self.should_abort = should_abort or (lambda: False)
+        self.result = TraceResult(Contour())
+        self.p_xy = np.zeros(2)
+        self.p_last_good: np.ndarray | None = None
+        self.f_last: np.ndarray | None = None
+        self.f_contact: np.ndarray | None = None
+        self.xy_moves = 0
+        self.monitor = monitor or ForceMonitor.for_config(config)
+        self.monitor.on_fault = lambda kind, detail: self.event(f"fault:{kind}", detail)
+        self.handler: FaultHandler | None = None
+
+    def _handler(self) -> FaultHandler:
+        if self.handler is None:
+            raise TraceStopped(TraceStatus.FAILED, "no fault handler attached to the trace")
+        return self.handler
+
+    # -- events -----------------------------------------------------------------------------
+
+    def event(self, kind: str, detail: str = "") -> None:
+        """Count an event and pass it to the sink."""
+        self.result.events[kind] += 1
+        if self.on_event is not None:
+            self.on_event(kind, self.clock.now(), detail)
+
+    def check_abort(self) -> None:
+        """Raise TraceStopped (aborted) if the user asked to stop."""
+        if self.should_abort():
+            raise TraceStopped(TraceStatus.ABORTED, "aborted by the user")
+
+    # -- moves ------------------------------------------------------------------------------
+
+    def move_joints(self, q_rad: np.ndarray) -> None:
+        """Send joint set points q (5,) [rad].
+
+        A lock-up is reset and the arm sent back to the last good set point (the handler). If
+        the force rose past contact during the move it was a jam, which ends the trace as
+        failed; otherwise the controller merely stopped answering (fault "lockup") and q is sent
+        again, up to max_lockup_retries times before a safe stop.
+        """
+        self.result.moves += 1
+        for _ in range(self.config.max_lockup_retries + 1):
+            try:
+                self.arm.move(q_rad)
+                return
+            except ControllerLocked as error:
+                self._handler().recover_from_lockup(error)
+        self.stop_safely(f"the controller locked up {self.config.max_lockup_retries + 1} times "
+                         "on one set point")
+
+    def move_to(self, p_base_m: np.ndarray) -> None:
+        """Send the set point for the probe centre p (3,) [m] through the kinematics."""
+        self.move_joints(self.kinematics.command(p_base_m))
+        self.p_last_good = np.asarray(p_base_m, dtype=float)
+
+    def move_xy(self, p_xy: np.ndarray) -> None:
+        """Move the probe centre to p_xy (2,) [m] at the tracing height and remember it."""
+        self.xy_moves += 1
+        self.move_to(np.array([p_xy[0], p_xy[1], self.config.z_m]))
+        self.p_xy = np.asarray(p_xy, dtype=float)
+
+    # -- reads and records ------------------------------------------------------------------
+
+    def read(self) -> np.ndarray:
+        """One reading (through the fault monitor): its force in the base frame, (3,) [N].
+
+        The force watchdog acts on it first: above the limit the probe backs off and
+        re-approaches, or the trace stops safely (the handler).
+        """
+        reading = self.monitor.read(self.sensor, position_m=self.p_xy)
+        f_base = self.sensor.R_base_sensor @ reading.force
+        if self.monitor.over_limit(f_base):
+            return self._handler().watchdog(f_base)
+        self.f_last = f_base
+        magnitude = float(np.hypot(f_base[0], f_base[1]))
+        if magnitude > self.config.f_contact_min_n:
+            self.f_contact = f_base
+        self.result.max_force_n = max(self.result.max_force_n, magnitude)
+        if self.result.events["contact"]:
+            self.result.readings += 1
+            self.result.readings_in_band += self.config.f_band_low_n < magnitude < self.config.f_jam_n
+        return f_base
+
+    def record(self, f_base_n: np.ndarray) -> ContourPoint:
+        """Record the joint sensors, the kinematics' point for them, the force and the time."""
+        q = self.arm.joints()
+        point = ContourPoint(q_rad=q, p_base_m=self.kinematics.measure(q), f_base_n=f_base_n,
+                             t_s=self.clock.now())
+        self.result.contour.append(point)
+        if self.on_point is not None:
+            self.on_point(point)
+        return point
+
+    # -- the shared recoveries (Tracer protocol) --------------------------------------------
+
+    def not_regained(self, origin_xy: np.ndarray, toward_xy: np.ndarray) -> np.ndarray:
+        """See `forcetrace.tracing.recovery.Recovery.not_regained`."""
+        return self._handler().not_regained(origin_xy, toward_xy)
+
+    def vanished(self, origin_xy: np.ndarray) -> np.ndarray:
+        """See `forcetrace.tracing.recovery.Recovery.vanished`."""
+        return self._handler().vanished(origin_xy)
+
+    def stop_safely(self, reason: str) -> NoReturn:
+        """See `forcetrace.tracing.recovery.Recovery.stop_safely`."""
+        self._handler().stop_safely(reason)
