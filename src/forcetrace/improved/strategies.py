@@ -2,10 +2,13 @@
 settling, the adaptive step with the normal correction blended in, a bisection bounded by the
 concave-corner force limit, and the stiffness probes plus compliance compensation (finisher).
 
-Per recorded point: one move (tangential step + normal correction), one force read, one joint
-read. From time to time (first contact, a new normal direction, every probe_every_m of travel)
-four short probe moves along the force measure the tip stiffness (`compensation`). The
-strategies of one trace share an `ImprovedState`; build a fresh algorithm per trace.
+Per recorded point: one move (tangential step + normal correction) and one force read; the joint
+reading is the completed set point's echo, really read at contact events and every
+verify_joints_every points (`echo`). From time to time (first contact, a new normal direction,
+every probe_every_m of travel) four short probe moves along the force measure the tip stiffness
+(`compensation`). The setup moves high above the table are as long as the envelope allows
+(`setup`). The strategies of one trace share an `ImprovedState`; build a fresh algorithm per
+trace.
 """
 
 from __future__ import annotations
@@ -15,11 +18,14 @@ import math
 import numpy as np
 
 from forcetrace.contour import Contour, ContourPoint
+from forcetrace.hardware.interfaces import Arm
 from forcetrace.improved.adaptive import AdaptiveStep, concave_bound_m, turn_rad
 from forcetrace.improved.calibration import command_q, measured_xy
 from forcetrace.improved.compensation import Compliance, ProbeSample, compensate, fit_compliance
 from forcetrace.improved.config import IMPROVED_CONFIG, ImprovedConfig
+from forcetrace.improved.echo import EchoArm
 from forcetrace.improved.regulation import NormalRegulator
+from forcetrace.improved.setup import long_joint_path, long_line_path
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.paper import bisect_towards, magnitude_xy, right_angle_step
@@ -59,6 +65,54 @@ class CalibratedKinematics:
         return np.array([*measured_xy(q_rad, self.nominal, cal), z])
 
 
+class LongSetupMoves:
+    """To SAFE and over to above the start in set points as far apart as the envelope allows
+    (`forcetrace.improved.setup`); the loop's descent keeps the short line steps."""
+
+    def __init__(self, geometry: ArmGeometry) -> None:
+        self.geometry = geometry
+
+    def to_safe(self, q_from_rad: np.ndarray, q_safe_rad: np.ndarray) -> np.ndarray:
+        """`setup.long_joint_path`."""
+        return long_joint_path(q_from_rad, q_safe_rad, self.geometry)
+
+    def over(self, p_from_m: np.ndarray, p_to_m: np.ndarray) -> np.ndarray:
+        """`setup.long_line_path`."""
+        return long_line_path(p_from_m, p_to_m)
+
+
+class EchoSensing:
+    """A record's joint reading is the completed set point's echo (`echo.EchoArm`), really read
+    at the next record after any event but a probe or band correction, and every
+    verify_joints_every points (0: every point, as the baseline)."""
+
+    def __init__(self, geometry: ArmGeometry, verify_every: int) -> None:
+        self.geometry, self.verify_every = geometry, verify_every
+        self.verify_next = verify_every <= 0
+        self.echo: EchoArm | None = None
+
+    def attach(self, arm: Arm) -> Arm:
+        """The echoing arm around the (guarded) arm."""
+        self.echo = EchoArm(arm, self.geometry, verify_every=max(self.verify_every, 1))
+        return self.echo
+
+    def joints(self, tracer: Tracer, arm: Arm) -> np.ndarray:
+        """The echo (or a real read to verify it); a mismatch is a fault:joint_echo event."""
+        echo = self.echo if self.echo is not None else EchoArm(arm, self.geometry)
+        mismatches = echo.mismatches
+        q = echo.reading(verify=self.verify_next)
+        self.verify_next = self.verify_every <= 0
+        if echo.mismatches > mismatches:
+            tracer.event("fault:joint_echo", "the joints were not at the set point the move reply "
+                         "confirmed; reading them at every point from now on")
+        return q
+
+    def noticed(self, kind: str) -> None:
+        """A contact event or fault has the next record verify its joints."""
+        if kind not in ("probe", "band_correction"):
+            self.verify_next = True
+
+
 class ImprovedState:
     """What the improved strategies of one trace share: the compliance (a calibrated one, or
     the estimate from the probe moves), the regulator, the step planner, and the normal-move
@@ -79,7 +133,7 @@ class ImprovedState:
         self.regulator = NormalRegulator(ic.f_desired_n, gain=ic.gain)
         self.stepper = AdaptiveStep(ic.step_min_m, ic.step_max_m, math.radians(ic.turn_per_step_deg),
                                     math.radians(ic.turn_noise_deg), ic.step_growth, ic.turn_decay,
-                                    ic.f_bound_n)
+                                    ic.f_bound_n, f_bound_relaxed_n=ic.f_bound_relaxed_n)
         self.n_good = np.array([1.0, 0.0])
         self.travel_since_probe = 0.0
         self._last_normal: tuple[float, int] | None = None  # (n . dp [m], tracer.xy_moves after it)
@@ -326,4 +380,5 @@ def improved_algorithm(*, geometry: ArmGeometry = DEFAULT_GEOMETRY,
     return Algorithm(name="improved", config=config,
                      kinematics=CalibratedKinematics(geometry, calibration), hold=hold,
                      stepper=AdaptiveBlendedStep(state, hold), loss=BoundedBisection(state, hold),
-                     finisher=CompensationFinisher(state, hold))
+                     finisher=CompensationFinisher(state, hold), setup=LongSetupMoves(geometry),
+                     sensing=EchoSensing(geometry, improved.verify_joints_every))

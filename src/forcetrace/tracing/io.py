@@ -22,7 +22,7 @@ from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.tracing.config import TraceConfig
 from forcetrace.tracing.result import TraceResult, TraceStopped
-from forcetrace.tracing.strategies import Kinematics
+from forcetrace.tracing.strategies import JointSensing, Kinematics, ReadJoints
 
 EventSink = Callable[[str, float, str], None]
 """Called with (kind, t_s, detail) for every counted event."""
@@ -54,9 +54,11 @@ class TraceIO:
     """Moves, reads, events and records of one trace (see module doc).
 
     Args:
-        arm, sensor, clock: The workstation's devices (the arm already guarded).
+        arm, sensor, clock: The workstation's devices (the arm already guarded; the sensing
+            strategy may wrap it).
         config: The loop's parameters.
         kinematics: The algorithm's command/measure.
+        sensing: The algorithm's joint reading for records (default: read the joints).
         monitor: Fault-tolerant reading (default: one for config's F_jam).
         on_point: Point sink (commits each point), or None.
         on_event: Event sink, or None.
@@ -73,10 +75,12 @@ class TraceIO:
     """
 
     def __init__(self, arm: Arm, sensor: ForceSensor, clock: Clock, *, config: TraceConfig,
-                 kinematics: Kinematics, monitor: ForceMonitor | None = None,
+                 kinematics: Kinematics, sensing: JointSensing | None = None,
+                 monitor: ForceMonitor | None = None,
                  on_point: PointSink | None = None, on_event: EventSink | None = None,
                  should_abort: Callable[[], bool] | None = None) -> None:
-        self.arm, self.sensor, self.clock = arm, sensor, clock
+        self.sensing: JointSensing = sensing or ReadJoints()
+        self.arm, self.sensor, self.clock = self.sensing.attach(arm), sensor, clock
         self.config, self.kinematics = config, kinematics
         self.on_point, self.on_event = on_point, on_event
         self.should_abort = should_abort or (lambda: False)
@@ -100,6 +104,7 @@ class TraceIO:
     def event(self, kind: str, detail: str = "") -> None:
         """Count an event and pass it to the sink."""
         self.result.events[kind] += 1
+        self.sensing.noticed(kind)
         if self.on_event is not None:
             self.on_event(kind, self.clock.now(), detail)
 
@@ -162,8 +167,8 @@ class TraceIO:
         return f_base
 
     def record(self, f_base_n: np.ndarray) -> ContourPoint:
-        """Record the joint sensors, the kinematics' point for them, the force and the time."""
-        q = self.arm.joints()
+        """Record the joint reading, the kinematics' point for it, the force and the time."""
+        q = self.sensing.joints(self, self.arm)
         point = ContourPoint(q_rad=q, p_base_m=self.kinematics.measure(q), f_base_n=f_base_n,
                              t_s=self.clock.now())
         self.result.contour.append(point)

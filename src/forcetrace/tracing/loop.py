@@ -20,7 +20,7 @@ import numpy as np
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import SafetyViolation, SensorFault, Unreachable
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.motion import joint_path, line_path
+from forcetrace.motion import line_path
 from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.tracing.io import EventSink, PointSink, TraceIO
 from forcetrace.tracing.recovery import Recovery
@@ -50,13 +50,13 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
         The contour (status complete, aborted or failed), event counts, moves, max force, time.
     """
     io = TraceIO(arm, sensor, clock, config=algorithm.config, kinematics=algorithm.kinematics,
-                 monitor=monitor, on_point=on_point, on_event=on_event, should_abort=should_abort)
+                 sensing=algorithm.sensing, monitor=monitor, on_point=on_point, on_event=on_event, should_abort=should_abort)
     recovery = Recovery.attach(io)
     start = np.asarray(start_xy_m, dtype=float)[:2]
     direction = np.asarray(approach_dir_xy, dtype=float)[:2]
     t0 = clock.now()
     try:
-        initialise(io, start)
+        initialise(io, algorithm, start)
         f_base = approach(io, direction)
         trace_contour(io, algorithm, f_base)
     except TraceStopped as stop:
@@ -77,21 +77,22 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
     return io.result
 
 
-def initialise(io: TraceIO, start_xy: np.ndarray) -> None:
+def initialise(io: TraceIO, algorithm: Algorithm, start_xy: np.ndarray) -> None:
     """SAFE position, sensor initialise + bias, then down to the start point (Figure 7).
 
-    The long moves go as short steps (`forcetrace.motion`): joint space to SAFE, straight
-    lines over to above the start and down to it.
+    The long moves go as the algorithm's setup moves say (the paper's: short joint steps to
+    SAFE, 5 mm line steps over to above the start); the descent beside the part always goes in
+    short straight-line steps (`forcetrace.motion`).
     """
     safe = np.asarray(io.config.safe_p_base_m, dtype=float)
-    for q in joint_path(io.arm.joints(), io.kinematics.command(safe)):
+    for q in algorithm.setup.to_safe(io.arm.joints(), io.kinematics.command(safe)):
         io.move_joints(q)
     io.p_last_good = safe
     io.sensor.initialise()
     io.sensor.bias()
     start = np.array([start_xy[0], start_xy[1], io.config.z_m])
     above = np.array([start_xy[0], start_xy[1], safe[2]])
-    for p in np.vstack([line_path(safe, above), line_path(above, start)]):
+    for p in np.vstack([algorithm.setup.over(safe, above), line_path(above, start)]):
         io.move_to(p)
     io.p_xy = np.asarray(start_xy, dtype=float)
 

@@ -15,6 +15,10 @@ it with five strategies:
     Finisher      per-point extras after first contact and after each record, and the finished
                   contour at the end (the improved algorithm: stiffness probes, compensation).
 
+and two with defaults: SetupMoves (the set points to SAFE and over to above the start; the
+descent beside the part is the loop's short line steps) and JointSensing (how a record reads
+the joints; the improved algorithm echoes the completed set point, `improved.echo`).
+
 Strategies act only through a `Tracer`: moves and reads that pass the force monitor, the force
 watchdog, the safety envelope and the recording, which no strategy can switch off. Forces are
 those of the probe on the object, (3,) [N] in the base frame; positions are probe-centre set
@@ -23,13 +27,17 @@ points, (2,) [m] in the base frame at the tracing height.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import NoReturn, Protocol
+from typing import Any, NoReturn, Protocol, runtime_checkable
 
 import numpy as np
 
 from forcetrace.contour import ContourPoint
-from forcetrace.tracing.config import TraceConfig
+from forcetrace.hardware.interfaces import Arm
+from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.motion import joint_path, line_path
+from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.result import TraceResult
 
 
@@ -87,6 +95,7 @@ class Tracer(Protocol):
         """Park the arm and end the trace as aborted (always raises)."""
 
 
+@runtime_checkable
 class Kinematics(Protocol):
     """How the algorithm turns probe-centre points into joint set points and back."""
 
@@ -101,6 +110,7 @@ class Kinematics(Protocol):
         """The probe centre (3,) [m] in the base frame for joint sensor angles q (5,) [rad]."""
 
 
+@runtime_checkable
 class ForceHold(Protocol):
     """Regulates the contact force between steps."""
 
@@ -111,6 +121,7 @@ class ForceHold(Protocol):
         """Before each point is recorded; returns the force to record (3,) [N]."""
 
 
+@runtime_checkable
 class Stepper(Protocol):
     """Moves to the next contact point."""
 
@@ -118,6 +129,7 @@ class Stepper(Protocol):
         """From the recorded point with force f (3,) [N]: the force after the step, or a Loss."""
 
 
+@runtime_checkable
 class LossRecovery(Protocol):
     """Regains contact lost on a step."""
 
@@ -125,6 +137,7 @@ class LossRecovery(Protocol):
         """Moves until contact returns; the force then (3,) [N] (or `Tracer.not_regained`)."""
 
 
+@runtime_checkable
 class Finisher(Protocol):
     """Per-point extras and the finished contour."""
 
@@ -137,6 +150,60 @@ class Finisher(Protocol):
     def finish(self, result: TraceResult) -> None:
         """At the end, whatever the status: may set ``result.contour`` to the finished points
         (keeping the recorded one as ``result.recorded``) and add ``result.extras``."""
+
+
+@runtime_checkable
+class SetupMoves(Protocol):
+    """The long moves before the approach, high above the table."""
+
+    def to_safe(self, q_from_rad: np.ndarray, q_safe_rad: np.ndarray) -> np.ndarray:
+        """Joint set points (k, 5) [rad] from where the arm is to SAFE, ending at q_safe."""
+
+    def over(self, p_from_m: np.ndarray, p_to_m: np.ndarray) -> np.ndarray:
+        """Probe-centre set points (k, 3) [m] from SAFE to above the start, ending at p_to."""
+
+
+@runtime_checkable
+class JointSensing(Protocol):
+    """How the trace reads the joints for a record."""
+
+    def attach(self, arm: Arm) -> Arm:
+        """The arm the trace drives: `arm` (guarded) itself, or a wrapper passing every move,
+        reset and read on to it."""
+
+    def joints(self, tracer: Tracer, arm: Arm) -> np.ndarray:
+        """The joint reading (5,) [rad] of a point being recorded, from the attached arm."""
+
+    def noticed(self, kind: str) -> None:
+        """Told of every event (e.g. to read the joints for real at the next record)."""
+
+
+class ShortSetupMoves:
+    """The paper's setup: joint steps of at most 5 deg to SAFE, 5 mm line steps over
+    (`forcetrace.motion`)."""
+
+    def to_safe(self, q_from_rad: np.ndarray, q_safe_rad: np.ndarray) -> np.ndarray:
+        """`motion.joint_path`."""
+        return joint_path(q_from_rad, q_safe_rad)
+
+    def over(self, p_from_m: np.ndarray, p_to_m: np.ndarray) -> np.ndarray:
+        """`motion.line_path`."""
+        return line_path(p_from_m, p_to_m)
+
+
+class ReadJoints:
+    """Every record reads the joint sensors."""
+
+    def attach(self, arm: Arm) -> Arm:
+        """The arm itself."""
+        return arm
+
+    def joints(self, tracer: Tracer, arm: Arm) -> np.ndarray:
+        """arm.joints()."""
+        return arm.joints()
+
+    def noticed(self, kind: str) -> None:
+        """Nothing."""
 
 
 class NoFinisher:
@@ -155,11 +222,28 @@ class NoFinisher:
 
 
 @dataclass(frozen=True)
+class AlgorithmSetup:
+    """What an algorithm factory is given to build an algorithm for one trace.
+
+    Attributes:
+        geometry: The nominal geometry (the controller's angle units).
+        config: The loop's parameters (the paper's by default).
+        calibration: The newest stored calibration of this arm (its JSON parameters, see
+            `forcetrace.improved.calibration`), or None if the arm has none.
+    """
+
+    geometry: ArmGeometry = DEFAULT_GEOMETRY
+    config: TraceConfig = PAPER_CONFIG
+    calibration: Mapping[str, Any] | None = None
+
+
+@dataclass(frozen=True)
 class Algorithm:
     """A tracing algorithm: a name, the loop's parameters and its five strategies.
 
     Strategies may keep state for one trace, so build a fresh Algorithm per trace (a factory,
-    see `forcetrace.run.ALGORITHMS`).
+    see `forcetrace.run.ALGORITHMS`). ``uses_calibration`` says whether the algorithm used
+    the setup's calibration (reported as ``calibration_id``).
     """
 
     name: str
@@ -169,3 +253,6 @@ class Algorithm:
     stepper: Stepper
     loss: LossRecovery
     finisher: Finisher = NoFinisher()
+    setup: SetupMoves = ShortSetupMoves()
+    sensing: JointSensing = ReadJoints()
+    uses_calibration: bool = False
