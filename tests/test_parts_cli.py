@@ -56,11 +56,13 @@ def test_show_json_has_metadata_metrics_and_events(db, capsys):
 
 def test_export_csv_and_svg(db, tmp_path, capsys):
     csv_path, svg_path = tmp_path / "t1.csv", tmp_path / "t1.svg"
-    code, out, _ = run(capsys, "parts", "export", "1", "--db", db, "--csv", csv_path, "--svg", svg_path)
-    assert code == 0 and "40 points" in out
+    code, out, err = run(capsys, "parts", "export", "1", "--db", db, "--csv", csv_path, "--svg", svg_path)
+    assert code == 0 and "40 points" in err and out == ""  # "wrote ..." on stderr, like every command
+    assert err.count(f"wrote {csv_path}") == 1 and err.count(f"wrote {svg_path}") == 1
     rows = list(csv.reader(csv_path.open()))
-    assert rows[0] == ["x_m", "y_m", "z_m", "q1", "q2", "q3", "q4", "q5", "fx_n", "fy_n", "t_s"]
-    assert np.array(rows[1:], dtype=float).shape == (40, 11)
+    assert rows[0] == ["x_m", "y_m", "z_m", "q1_rad", "q2_rad", "q3_rad", "q4_rad", "q5_rad",
+                       "fx_n", "fy_n", "fz_n", "t_s"]
+    assert np.array(rows[1:], dtype=float).shape == (40, 12)
     assert ET.parse(svg_path).getroot().get("viewBox")
 
 
@@ -137,8 +139,8 @@ def _lwpolylines(path, layer):
 
 def test_export_dxf_is_mm_with_a_closed_contour_matching_the_csv(db, tmp_path, capsys):
     csv_path, dxf_path = tmp_path / "t1.csv", tmp_path / "t1.dxf"
-    code, out, _ = run(capsys, "parts", "export", "1", "--db", db, "--csv", csv_path, "--dxf", dxf_path)
-    assert code == 0 and "layers CONTOUR and OUTLINE" in out
+    code, _, err = run(capsys, "parts", "export", "1", "--db", db, "--csv", csv_path, "--dxf", dxf_path)
+    assert code == 0 and "layers CONTOUR and OUTLINE" in err  # "wrote ..." on stderr
     doc, contour = _lwpolylines(dxf_path, "CONTOUR")
     assert doc.header["$INSUNITS"] == 4  # millimetres
     assert len(contour) == 1 and contour[0].closed

@@ -69,10 +69,51 @@ def test_force_plot_band_lines_and_magnitudes(figures):
     figures.append(figure)
     (axes,) = figure.axes
     assert horizontal_levels(axes) == {5.0, 10.0, 15.0}
-    (trace,) = [line for line in axes.get_lines() if line.get_label() == "|F_xy|"]
+    (trace,) = [line for line in axes.get_lines() if line.get_label() == "|F_xy| of recorded points"]
     expected_oz = np.hypot(contour.f_base_n[:, 0], contour.f_base_n[:, 1]) / 0.278013851
     assert np.allclose(trace.get_ydata(), expected_oz, rtol=1e-12)
-    assert list(trace.get_xdata()) == list(range(50))
+    assert np.allclose(trace.get_xdata(), contour.t_s)  # against workstation time
+    assert axes.get_xlabel() == "workstation time [s]"
+    labels = {patch.get_label() for patch in axes.patches} | {line.get_label() for line in axes.get_lines()}
+    assert "paper's force band 10-15 oz (eq 71)" in labels and "band top F_jam 15 oz (paper)" in labels
+
+
+def test_force_plot_shows_every_peak_and_the_lockup_force_named_apart(figures):
+    """Peaks between points are drawn at their time and height; the title's max is the largest
+    of everything drawn; the simulator's 40 oz lock-up force is its own line, not F_jam."""
+    contour = circle_contour(20)
+    peaks_n = [(0.5 * contour.t_s[3] + 0.5 * contour.t_s[4], 27.3 * 0.278013851), (contour.t_s[10], 5.0)]
+    figure = plot_force(ForceData.from_contour(contour, peaks_n=peaks_n, lockup_oz=40.0))
+    figures.append(figure)
+    (axes,) = figure.axes
+    (peaks,) = [line for line in axes.get_lines() if line.get_label().startswith("peaks between")]
+    assert np.allclose(peaks.get_xdata(), [p[0] for p in peaks_n])
+    assert np.allclose(peaks.get_ydata(), [27.3, 5.0 / 0.278013851])
+    assert "max 27.3 oz" in axes.get_title()
+    assert horizontal_levels(axes) == {5.0, 10.0, 15.0, 40.0}
+    assert any(line.get_label() == "jam (lock-up) force 40 oz (simulator)" for line in axes.get_lines())
+    assert axes.get_ylim()[1] > 40.0
+
+
+def test_true_path_is_drawn_above_the_points(figures):
+    contour = circle_contour(30)
+    figure = plot_outline(OutlineData.from_contour(contour, OUTLINE_BASE, PROBE_M))
+    figures.append(figure)
+    axes = figure.axes[0]
+    (path,) = [line for line in axes.get_lines() if line.get_label() == "true probe-centre path"]
+    assert path.get_zorder() > scatter_of(axes).get_zorder()
+
+
+@pytest.mark.parametrize("kind", ["outline", "force", "all"])
+def test_a_contour_without_truth_is_drawn_without_a_true_outline(kind, figures, tmp_path):
+    figures.append(figure := trace_figure(kind, circle_contour(12), None, PROBE_M))
+    labels = {line.get_label() for axes in figure.axes for line in axes.get_lines()}
+    labels |= {patch.get_label() for axes in figure.axes for patch in axes.patches}
+    assert "true probe-centre path" not in labels and "object outline" not in labels
+    assert kind == "force" or "recorded points" in labels
+    figure.savefig(tmp_path / f"{kind}.png", dpi=30)
+    with pytest.raises(UsageError, match="no true outline"):
+        trace_figure("error", circle_contour(12), None, PROBE_M)
 
 
 def test_force_band_follows_arguments(figures):

@@ -153,7 +153,7 @@ def test_overview_picture_is_not_blank(ws):
 @needs_gl
 def test_contour_is_drawn_round_the_object_seen_from_above(ws):
     """The contour's pixels ring the object's pixels, within probe radius + capsule + 1 px."""
-    with WorkstationCamera(ws, camera="top", size=SIZE) as view:
+    with WorkstationCamera(ws, camera="top", size=SIZE, legend=False) as view:
         bare = view.picture()
         ids = view.geom_ids()
         drawn = view.picture(Overlay(contour_base_m=probe_path_m(ws)))
@@ -161,7 +161,7 @@ def test_contour_is_drawn_round_the_object_seen_from_above(ws):
     changed = np.any(bare != drawn, axis=-1)
     assert obj.sum() > 200 and changed.sum() > 100
     ys, xs = np.nonzero(obj)
-    px_per_m = (xs.max() - xs.min() + 1) / ws.shape.extent_m[1]  # +y is image left-right
+    px_per_m = (xs.max() - xs.min() + 1) / ws.shape.extent_m[0]  # +x is image left-right
     reach_px = int(np.ceil((ws.probe_radius_m + 0.0012) * px_per_m)) + 2
     assert np.mean(dilate(obj, reach_px)[changed]) > 0.98  # all near the object
     assert np.mean(obj[changed]) < 0.2  # ... and outside it (the probe centre path)
@@ -173,7 +173,7 @@ def test_contour_is_drawn_round_the_object_seen_from_above(ws):
 @needs_gl
 def test_force_arrow_is_green_and_points_along_the_force(ws):
     tip = probe_path_m(ws)[0]
-    with WorkstationCamera(ws, camera="top", size=SIZE) as view:
+    with WorkstationCamera(ws, camera="top", size=SIZE, legend=False) as view:
         bare = view.picture()
         push_x = view.picture(Overlay(force_at_m=tip, force_base_n=np.array([2.5, 0.0, 0.0])))
         push_y = view.picture(Overlay(force_at_m=tip, force_base_n=np.array([0.0, 2.5, 0.0])))
@@ -183,8 +183,26 @@ def test_force_arrow_is_green_and_points_along_the_force(ws):
         green = changed & (g > r + 40) & (g > b + 40)
         assert green.sum() > 20
         ys, xs = np.nonzero(green)
-        extent = (ys.max() - ys.min(), xs.max() - xs.min())  # top view: +x up, +y left
+        extent = (xs.max() - xs.min(), ys.max() - ys.min())  # top view: +x right, +y up
         assert extent[along] > 2 * extent[1 - along]
+
+
+
+@needs_gl
+def test_top_view_has_x_to_the_right_and_y_up_as_the_plots(ws):
+    """A dot 40 mm along +x of the table origin shows right of a dot at the origin, one 40 mm
+    along +y above it (image rows grow downwards), each by more than 20 px at 240x180."""
+    origin = np.array([*ws.table_origin_m[:2], 0.06])
+    centres = {}
+    with WorkstationCamera(ws, camera="top", size=SIZE, legend=False) as view:
+        bare = view.picture()
+        for name, offset in (("o", (0, 0)), ("x", (0.04, 0)), ("y", (0, 0.04))):
+            dot = origin + np.array([*offset, 0.0])
+            rgb = view.picture(Overlay(contour_base_m=dot[None, :]))
+            ys, xs = np.nonzero(np.any(rgb != bare, axis=-1))
+            centres[name] = (xs.mean(), ys.mean())
+    assert centres["x"][0] > centres["o"][0] + 20 and abs(centres["x"][1] - centres["o"][1]) < 3
+    assert centres["y"][1] < centres["o"][1] - 20 and abs(centres["y"][0] - centres["o"][0]) < 3
 
 
 @needs_gl
@@ -332,3 +350,22 @@ def test_shell_view_runs_under_xvfb(xvfb_env, tmp_path):
                          capture_output=True, text=True, timeout=90)
     assert run.returncode == 0, run.stderr[-2000:]
     assert "hand" in run.stdout and "Traceback" not in run.stdout + run.stderr
+
+
+@needs_gl
+def test_pictures_with_a_contour_carry_its_legend(ws):
+    """The top-left corner gets the legend's light box only when a contour is drawn."""
+    overlay = Overlay(contour_base_m=probe_path_m(ws, 10), force_at_m=probe_path_m(ws, 10)[-1],
+                      force_base_n=np.array([2.78, 0.0, 0.0]))
+    with WorkstationCamera(ws, camera="closeup", size=SIZE) as view:
+        bare, drawn = view.picture(), view.picture(overlay)
+    corner = (slice(8, 30), slice(8, 60))
+    assert drawn[corner].mean() > bare[corner].mean() + 40  # white box over the dark floor
+
+
+def test_legend_names_the_contour_and_the_force_with_its_scale():
+    from forcetrace.render.caption import legend_lines
+
+    rows = [text for text, _ in legend_lines(points=12, force_oz=10.04)]
+    assert rows == ["recorded contour (12 points)", "force on the part 10.0 oz (arrow 5.6 mm/oz)"]
+    assert len(legend_lines(points=3, force_oz=None)) == 1

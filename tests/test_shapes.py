@@ -434,3 +434,33 @@ def well_formed_paths(draw):
 @given(well_formed_paths())
 def test_well_formed_svg_path_gives_a_shape_or_shape_error(d):
     assert_shape_or_shape_error(d)
+
+
+def test_circle_and_ellipse_centre_and_angle_are_honoured():
+    """"centre" (or "center") moves the outline; "angle_deg" turns an ellipse about its centre:
+    the bounds of a 30x20 mm ellipse turned 90 degrees are 20x30 mm, within 0.1 mm."""
+    from forcetrace.shapes.jsonfile import shape_from_json_dict
+
+    for key in ("centre", "center"):
+        shape = shape_from_json_dict({"circle": {"radius": 0.02, key: [0.01, -0.005]}}, default_name="c")
+        low_x, low_y, high_x, high_y = shape.outline.bounds
+        assert np.allclose([(low_x + high_x) / 2, (low_y + high_y) / 2], [0.01, -0.005], atol=1e-6)
+    turned = shape_from_json_dict({"ellipse": {"a": 0.03, "b": 0.02, "centre": [0.005, 0.0],
+                                               "angle_deg": 90}}, default_name="e")
+    low_x, low_y, high_x, high_y = turned.outline.bounds
+    assert np.allclose([high_x - low_x, high_y - low_y], [0.04, 0.06], atol=1e-4)
+    assert np.isclose((low_x + high_x) / 2, 0.005, atol=1e-6)
+
+
+@pytest.mark.parametrize("document, word", [
+    ({"circle": {"radius": 0.02, "centr": [0, 0]}}, "centr"),
+    ({"ellipse": {"a": 0.03, "b": 0.02, "angle": 30}}, "angle"),
+    ({"circle": {"radius": 0.02}, "heigth_m": 0.03}, "heigth_m"),
+    ({"circle": {"radius": 0.02, "centre": [0, 0], "center": [0, 0]}}, "both"),
+])
+def test_unknown_or_doubled_keys_are_refused_naming_the_valid_ones(document, word):
+    from forcetrace.shapes.jsonfile import shape_from_json_dict
+
+    with pytest.raises(ShapeError, match=word) as caught:
+        shape_from_json_dict(document, default_name="x")
+    assert "\n" not in str(caught.value)

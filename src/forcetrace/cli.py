@@ -1,7 +1,8 @@
 """The `forcetrace` command line: one subcommand per module in `forcetrace.commands`.
 
 Every error forcetrace raises on purpose is printed as one line on stderr with exit code 2;
-argparse's own usage errors also exit 2.
+argparse's own usage errors also exit 2. A closed stdout (``forcetrace ... | head -1``) ends the
+command quietly with exit code 1.
 """
 
 from __future__ import annotations
@@ -60,6 +61,11 @@ def main(argv: list[str] | None = None) -> int:
     except ForcetraceError as error:
         print(f"forcetrace: error: {error}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # stdout's reader went (`forcetrace ... | head -1`): end quietly
+        from forcetrace.commands.common import silence_stdout
+
+        silence_stdout()
+        return 1
     except OSError as error:  # a file that could not be written or read after all
         print(f"forcetrace: error: {error.strerror or error}: {error.filename or ''}".rstrip(": "),
               file=sys.stderr)

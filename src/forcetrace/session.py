@@ -14,6 +14,7 @@ from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.kinematics import ArmGeometry, forward, inverse
 from forcetrace.motion import joint_path, line_path
 from forcetrace.parking import BACK_OFF_M, backed_off, park_path
+from forcetrace.peaks import PEAK_EVENT, PeakLog, peak_detail
 from forcetrace.runner import TraceOutcome, prepare_approach, run_trace
 from forcetrace.trace import TraceConfig
 
@@ -25,7 +26,8 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
                     runner: Callable[..., TraceOutcome] = run_trace,
                     faults_injected: Mapping[str, int] | None = None,
                     calibration_id: int | None = None) -> TraceOutcome:
-    """Run a trace with every point and event committed to the library as it happens.
+    """Run a trace with every point and event committed to the library as it happens, and
+    every force peak above F_jam between points as a ``force_peak`` event (`forcetrace.peaks`).
 
     Args:
         ws: An open workstation (``arm``, ``sensor``, ``clock``, ``table_origin_m``,
@@ -57,9 +59,11 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
         faults_injected=None if faults_injected is None else dict(faults_injected),
         calibration_id=calibration_id)
     injected = (lambda: None if faults_injected is None else dict(sorted(faults_injected.items())))
+    peaks = PeakLog(ws.sensor, threshold_n=config.f_jam_n, on_peak=lambda t_s, f_n: library.add_event(
+        trace_id, PEAK_EVENT, t_s=t_s, detail=peak_detail(f_n)))
     try:
         outcome = runner(
-            ws.arm, ws.sensor, ws.clock, outline_base=outline_base, probe_radius_m=ws.probe_radius_m,
+            ws.arm, peaks, ws.clock, outline_base=outline_base, probe_radius_m=ws.probe_radius_m,
             approach=approach, config=config, geometry=ws.nominal_geometry,
             on_point=_committing(library, trace_id, on_point),
             on_event=lambda kind, t_s, detail: library.add_event(trace_id, kind, t_s=t_s, detail=detail),
@@ -68,6 +72,7 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
         library.finish_trace(trace_id, TraceStatus.ABORTED, {"message": "interrupted"},
                              faults_injected=injected())
         raise
+    peaks.flush()
     library.finish_trace(trace_id, outcome.result.contour.status, outcome.metrics,
                          faults_injected=injected())
     outcome.trace_id = trace_id

@@ -21,6 +21,7 @@ from forcetrace.strictjson import dumps
 from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
                                         add_workstation_options, load_placed_shape, open_workstation,
                                         print_summary)
+from forcetrace.progress import TraceProgress, add_quiet_option
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -28,10 +29,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("calibrate", help="calibrate the arm on a known reference shape")
     parser.add_argument("--shape", required=True, help="the reference: a named shape or a .json/.svg file")
     add_place_option(parser)
-    add_profile_options(parser, default="paper")
+    add_profile_options(parser)
     add_db_option(parser)
     add_workstation_options(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    add_quiet_option(parser)
     parser.set_defaults(run=run)
 
 
@@ -43,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
     shape = load_placed_shape(args.shape, args.place, profile=args.profile)
     with Library.open(args.db) as library:
         with open_workstation(args, shape, profile=args.profile, seed=args.seed) as ws:
-            fit, outcome = calibrate_on(ws, shape)
+            with TraceProgress(f"calibrate on {shape.name}", quiet=args.quiet) as progress:
+                fit, outcome = calibrate_on(ws, shape, on_point=progress.on_point)
         key = arm_key_for(args.robot, args.profile, args.seed)
         calibration_id = library.save_calibration(arm_key=key, parameters=fit.parameters(),
                                                   residual_mm=fit.residual_mm)

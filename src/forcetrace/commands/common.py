@@ -211,3 +211,49 @@ def _same_file(a: Path, b: Path) -> bool:
     except OSError:
         pass
     return a.resolve() == b.resolve()
+
+
+def wrote(path, what: str = "") -> None:
+    """Say on stderr, once, that a file was written: ``wrote PATH (WHAT)``."""
+    import sys
+
+    print(f"wrote {path}" + (f" ({what})" if what else ""), file=sys.stderr)
+
+
+class StdoutWatch:
+    """Writes to stdout that notice a closed pipe (``forcetrace ... | head -1``).
+
+    On the first BrokenPipeError stdout is pointed at the null device (so nothing later, not even
+    the interpreter's last flush, complains) and `is_closed` turns True: a trace polls it as its
+    abort flag and ends backed off and lifted.
+    """
+
+    def __init__(self) -> None:
+        self.closed = False
+
+    def is_closed(self) -> bool:
+        """True once stdout's reader has gone."""
+        return self.closed
+
+    def write(self, text: str) -> None:
+        """Write and flush `text`, unless stdout is closed."""
+        import sys
+
+        if self.closed:
+            return
+        try:
+            sys.stdout.write(text)
+            sys.stdout.flush()
+        except BrokenPipeError:
+            self.closed = True
+            silence_stdout()
+
+
+def silence_stdout() -> None:
+    """Point stdout (file descriptor 1 and sys.stdout) at the null device, after its reader went."""
+    import sys
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.close(devnull)
+    sys.stdout = open(1, "w", closefd=False)

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import argparse
 
-from forcetrace.commands.common import add_place_option, add_profile_options, load_placed_shape, output_file
+from forcetrace.commands.common import (add_place_option, add_profile_options, load_placed_shape,
+                                        output_file, wrote)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -39,5 +40,5 @@ def run(args: argparse.Namespace) -> int:
     mujoco.MjModel.from_xml_string(xml)
     with open(args.mjcf, "w", encoding="utf-8") as handle:
         handle.write(xml)
-    print(f"wrote {args.mjcf} (view: python -m mujoco.viewer --mjcf {args.mjcf})")
+    wrote(args.mjcf, f"view: python -m mujoco.viewer --mjcf {args.mjcf}")
     return 0

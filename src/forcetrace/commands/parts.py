@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from forcetrace.commands.common import MAX_INT, add_db_option, printable, refuse_overwrites
+from forcetrace.commands.common import MAX_INT, add_db_option, printable, refuse_overwrites, wrote
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import StoreError, UsageError
 from forcetrace.store import Library, TraceRecord, export_csv, export_svg
@@ -50,13 +50,14 @@ def open_existing(path: str | Path, *, readonly: bool = True) -> Library:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `parts` subcommand and its actions."""
-    parser = subparsers.add_parser("parts", help="list, show, export, compare or delete stored traces")
+    parser = subparsers.add_parser(
+        "parts", help="list, show, export, compare, assign (group under a part) or delete stored traces")
     actions = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     listing = actions.add_parser("list", help="table of the stored traces")
     listing.add_argument("--part", help="only the traces of this part")
     show = actions.add_parser("show", help="one trace's metadata, metrics and events")
     export = actions.add_parser("export", help="write a trace's points as CSV and/or SVG")
-    export.add_argument("--csv", metavar="OUT", help="CSV file (x_m,y_m,z_m,q1..q5,fx_n,fy_n,t_s)")
+    export.add_argument("--csv", metavar="OUT", help="CSV file (x_m,y_m,z_m,q1_rad..q5_rad,fx_n,fy_n,fz_n,t_s)")
     export.add_argument("--svg", metavar="OUT", help="SVG file (top view in mm, with the true outline)")
     add_dxf_export_options(export)
     compare = add_compare_action(actions)
@@ -126,11 +127,11 @@ def run_export(args: argparse.Namespace) -> int:
         contour = library.contour(trace_id)
     if args.csv:
         export_csv(contour, args.csv)
-        print(f"wrote {len(contour)} points of trace {trace_id} to {args.csv}")
+        wrote(args.csv, f"{len(contour)} points of trace {trace_id}")
     estimated = estimated_outline_base(contour, record.probe_radius_m)
     if args.svg:
         export_svg(contour, args.svg, outline_base=_truth_base(record), estimated_base=estimated)
-        print(f"wrote the top view of trace {trace_id} to {args.svg}")
+        wrote(args.svg, f"top view of trace {trace_id}")
     if args.dxf:
         _export_dxf(args, trace_id, contour, estimated)
     return 0
@@ -189,7 +190,7 @@ def _export_dxf(args: argparse.Namespace, trace_id: int, contour, estimated) -> 
         segments = fit_lines_arcs(outline_mm, args.fit_lines_arcs)
     export_dxf(contour, args.dxf, estimated_base=estimated, outline_segments=segments)
     layers = "CONTOUR" + (" and OUTLINE" if estimated is not None else " (no OUTLINE: the trace did not close)")
-    print(f"wrote {len(contour)} points of trace {trace_id} to {args.dxf} (mm, layers {layers})")
+    wrote(args.dxf, f"{len(contour)} points of trace {trace_id}, mm, layers {layers}")
     if segments is not None:
         arcs = sum(segment.is_arc for segment in segments)
         print(f"OUTLINE as {len(segments) - arcs} lines and {arcs} arcs within {args.fit_lines_arcs:g} mm")

@@ -1,10 +1,17 @@
-"""`forcetrace plot TRACE_ID -o FILE.png [--kind outline|force|error|all]`: plot a stored trace."""
+"""`forcetrace plot TRACE_ID -o FILE.png [--kind outline|force|error|all]`: plot a stored trace.
+
+The force plot shows |F_xy| of every recorded point and of every peak between points (stored as
+``force_peak`` events, `forcetrace.peaks`) against workstation time; the paper's force band
+shaded from (F_contact_min + F_jam) / 2 to F_jam (10-15 oz with the paper's 5 and 15 oz), the
+contact threshold F_contact_min, and the simulator's jam (lock-up) force of the trace's profile
+(40 oz in the shipped profiles), which is not the paper's F_jam.
+"""
 
 from __future__ import annotations
 
 import argparse
 
-from forcetrace.commands.common import add_db_option
+from forcetrace.commands.common import add_db_option, wrote
 from forcetrace.commands.parts import open_existing, parse_trace_id, trace_id_argument
 from forcetrace.errors import UsageError
 from forcetrace.plot.kinds import KINDS
@@ -17,9 +24,12 @@ PAPER_BAND_OZ = {"f_contact_min": 5.0, "f_jam": 15.0}
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `plot` subcommand."""
     parser = subparsers.add_parser(
-        "plot", help="plot a stored trace: outline vs truth, force band, x/y error",
-        description="Plot a stored trace. The force band comes from the trace's parameters "
-        "f_contact_min_n and f_jam_n if it stored them, else the paper's 5 oz and 15 oz.")
+        "plot", help="plot a stored trace: outline vs truth, forces and the paper's band, x/y error",
+        description="Plot a stored trace. The force plot shows every recorded force and every "
+        "peak between points (approach, corners) against workstation time, the paper's force "
+        "band shaded from (F_contact_min + F_jam)/2 to F_jam (10 to 15 oz with the paper's "
+        "F_contact_min = 5 oz and F_jam = 15 oz, or the trace's stored f_contact_min_n and "
+        "f_jam_n), and the simulator's jam (lock-up) force, where its controller locks up.")
     trace_id_argument(parser)
     add_db_option(parser)
     parser.add_argument("-o", "--output", required=True, help="image file to write (.png, .svg, .pdf)")
@@ -39,22 +49,42 @@ def band_oz(parameters: dict) -> dict[str, float]:
 
 def run(args: argparse.Namespace) -> int:
     """Read the trace, build the figure, write it."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from forcetrace.plot.combined import trace_figure
-
     trace_id = parse_trace_id(args.trace_id)
     with open_existing(args.db) as library:
-        record, contour = library.trace(trace_id), library.contour(trace_id)
-    band = band_oz(record.parameters)
-    title = f"trace {trace_id}: {record.shape}, {record.profile} profile, {record.status}"
-    figure = trace_figure(args.kind, contour, record.outline_base(), record.probe_radius_m,
-                          f_contact_min_oz=band["f_contact_min"], f_jam_oz=band["f_jam"],
-                          title=title if args.kind == "all" else None)
+        figure = stored_figure(library, trace_id, args.kind)
     try:
         figure.savefig(args.output, dpi=args.dpi)
     except (OSError, ValueError) as error:
         raise UsageError(f"cannot write {args.output}: {error}") from error
-    print(f"wrote {args.output}")
+    wrote(args.output, f"{args.kind} plot of trace {trace_id}")
     return 0
+
+
+def stored_figure(library, trace_id: int, kind: str):
+    """The figure of one kind of a trace as the library holds it (points, peaks, parameters)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from forcetrace.peaks import PEAK_EVENT, parse_peak_detail
+    from forcetrace.plot.combined import trace_figure
+
+    record, contour = library.trace(trace_id), library.contour(trace_id)
+    peaks = [(event.t_s, f_n) for event in library.events(trace_id)
+             if event.kind == PEAK_EVENT and (f_n := parse_peak_detail(event.detail)) is not None]
+    band = band_oz(record.parameters)
+    title = f"trace {trace_id}: {record.shape}, {record.profile} profile, {record.status}"
+    return trace_figure(kind, contour, record.outline_base(), record.probe_radius_m,
+                        f_contact_min_oz=band["f_contact_min"], f_jam_oz=band["f_jam"],
+                        peaks_n=peaks, lockup_oz=lockup_oz(record.profile),
+                        title=title if kind == "all" else None)
+
+
+def lockup_oz(profile: str) -> float | None:
+    """The simulator's jam (lock-up) force F_jam_max of a named profile [oz], None if unknown."""
+    from forcetrace.errors import ForcetraceError
+    from forcetrace.sim.profile import Profile
+
+    try:
+        return float(newtons_to_ozf(Profile.named(profile).jam_force_n))
+    except (ForcetraceError, KeyError, ValueError):
+        return None

@@ -12,10 +12,9 @@ table and the last contact force as an arrow.
 from __future__ import annotations
 
 import argparse
-import sys
 
 from forcetrace.commands.common import (add_db_option, add_place_option, load_placed_shape,
-                                        non_negative_int, output_file)
+                                        non_negative_int, output_file, wrote)
 
 DEFAULT_SHAPE = "square"
 
@@ -28,16 +27,47 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="draw this stored trace (its workstation, contour and last force)")
     add_place_option(parser)
     add_db_option(parser)
-    parser.add_argument("--profile", choices=("ideal", "paper"), default=None,
+    from forcetrace.sim.profile import PROFILE_NAMES
+
+    parser.add_argument("--profile", choices=PROFILE_NAMES, default=None,
                         help="workstation profile (default: the trace's, else ideal)")
     parser.add_argument("--seed", type=non_negative_int, default=None,
                         help="seed of the parametric errors (default: the trace's, else 0)")
     parser.add_argument("-o", "--output", required=True, metavar="FILE.png", type=output_file(".png"),
                         help="picture to write")
-    parser.add_argument("--camera", default="overview",
-                        help="overview (default), top, side, or a camera named in the model")
-    parser.add_argument("--size", default="640x480", metavar="WxH", help="picture size in pixels")
+    add_camera_options(parser, camera="overview", size="640x480")
     parser.set_defaults(run=run)
+
+
+def add_camera_options(parser: argparse.ArgumentParser, *, camera: str | None = None,
+                       size: str | None = None) -> None:
+    """Add --camera NAME and --size WxH (pixels, checked when the command line is read).
+
+    Args:
+        parser: The subcommand's parser.
+        camera: Default camera name, or None when the command picks one per use (shown as such).
+        size: Default size "WxH", or None likewise.
+    """
+    from forcetrace.render.cameras import PRESETS
+
+    names = "|".join(PRESETS)
+    parser.add_argument("--camera", default=camera, metavar=names,
+                        help=f"view: {', '.join(PRESETS)} or a camera named in the model "
+                        f"(default {camera or 'closeup for --video, following the probe; overview for --view'})")
+    parser.add_argument("--size", default=size, type=_size, metavar="WxH",
+                        help=f"picture size in pixels (default {size or '480x360'})")
+
+
+def _size(text: str) -> str:
+    """argparse type: WxH in pixels (kept as text; `parse_size` reads it)."""
+    from forcetrace.errors import RenderError
+    from forcetrace.render.offscreen import parse_size
+
+    try:
+        parse_size(text)
+    except RenderError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
 
 
 def run(args: argparse.Namespace) -> int:
@@ -51,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         rgb = _render_shape(args, size)
     from forcetrace.render import save_picture
 
-    print(f"wrote {save_picture(rgb, args.output)}", file=sys.stderr)
+    wrote(save_picture(rgb, args.output), f"{args.camera} view, {size[0]}x{size[1]} px")
     return 0
 
 

@@ -13,6 +13,7 @@ from forcetrace.strictjson import dumps
 from forcetrace.commands.common import (add_db_option, add_workstation_options, non_negative_int,
                                         open_workstation, print_summary)
 from forcetrace.errors import ForcetraceError
+from forcetrace.progress import CountProgress, add_quiet_option
 from forcetrace.retrace import retrace
 from forcetrace.session import retrace_waypoints
 from forcetrace.trace import PAPER_CONFIG
@@ -25,6 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_workstation_options(parser)
     add_db_option(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    add_quiet_option(parser)
     parser.set_defaults(run=run)
 
 
@@ -44,7 +46,11 @@ def run(args: argparse.Namespace) -> int:
                           table_origin_m=record.table_origin_m) as ws:
         safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
         paths = retrace_waypoints(contour, safe, ws.nominal_geometry, ws.arm.joints())
-        result = retrace(GuardedWorkstation(ws).arm, ws.clock, contour, **paths)
+        moves = len(paths["approach_q_rad"]) + len(contour) + len(paths["lift_q_rad"])
+        with CountProgress(f"retrace {args.trace_id}", total=moves, unit="moves",
+                           quiet=args.quiet) as progress:
+            arm = _Counted(GuardedWorkstation(ws).arm, lambda: progress.step(t_s=ws.clock.now()))
+            result = retrace(arm, ws.clock, contour, **paths)
     summary = {"trace_id": args.trace_id, "moves": result.moves, "sim_time_s": result.sim_time_s,
                "completed": result.completed, "trace_sim_time_s": record.metrics.get("sim_time_s")}
     if args.json:
@@ -52,3 +58,19 @@ def run(args: argparse.Namespace) -> int:
     else:
         print_summary(f"retrace of trace {args.trace_id}", summary)
     return 0
+
+
+class _Counted:
+    """An arm whose every move (after it is done) calls `then`, e.g. a progress step; the rest
+    of the arm is passed through."""
+
+    def __init__(self, arm, then):
+        self._arm, self._then = arm, then
+
+    def move(self, q) -> None:
+        """Move, then report."""
+        self._arm.move(q)
+        self._then()
+
+    def __getattr__(self, name: str):
+        return getattr(self._arm, name)

@@ -4,11 +4,16 @@
                      [--probe compliant|stiff] [--robot sim|serial:PORT --sensor serial:PORT]
                      [--db FILE] [--plot FILE.png] [--video FILE.gif|mp4] [--view] [--json]
                      [--faults dropout,spike,stuck,lockup,slip,serial-noise] [--progress]
+                     [--camera overview|top|side|closeup] [--size WxH] [--quiet]
 
 Stores the contour in the part library (every point committed as it is recorded) and prints a
 summary; with --json one JSON object on the last stdout line. --faults injects faults into the
 simulated workstation (`forcetrace.sim.faults`, seeded by --seed); --progress prints one JSON
-line {"progress": {...}} on stdout, flushed, after each point is committed to the library.
+line {"progress": {...}} on stdout, flushed, after each point is committed to the library; if
+stdout is closed (``trace --progress | head -1``) the trace is aborted, the arm backed off and
+lifted, and the command ends quietly. On a terminal a live progress line is drawn on stderr
+(`forcetrace.progress`; --quiet leaves it out). --camera and --size set the view of --video
+(default: the close-up, following the probe) and of --view (default: the overview).
 """
 
 from __future__ import annotations
@@ -19,10 +24,13 @@ import sys
 from collections.abc import Callable
 from contextlib import ExitStack
 
-from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
-                                        add_workstation_options, load_placed_shape, open_workstation,
-                                        output_file, positive_int, print_summary, refuse_overwrites)
+from forcetrace.commands.common import (StdoutWatch, add_db_option, add_place_option,
+                                        add_profile_options, add_workstation_options,
+                                        load_placed_shape, open_workstation, output_file,
+                                        positive_int, print_summary, refuse_overwrites, wrote)
+from forcetrace.commands.render import add_camera_options
 from forcetrace.errors import UsageError
+from forcetrace.progress import TraceProgress, add_quiet_option
 from forcetrace.runner import TraceOutcome
 from forcetrace.session import trace_and_store
 from forcetrace.strictjson import dumps
@@ -52,12 +60,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="one video frame every N recorded points (default 5)")
     parser.add_argument("--view", action="store_true",
                         help="show the trace live in MuJoCo's viewer (needs a display)")
+    add_camera_options(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     parser.add_argument("--faults", type=_fault_list, default=(), metavar="LIST",
                         help="inject faults, comma-separated: dropout,spike,stuck,lockup,slip,"
                         "serial-noise (simulated workstation only)")
     parser.add_argument("--progress", action="store_true",
                         help="print one JSON line per point on stdout after it is committed")
+    add_quiet_option(parser)
     parser.set_defaults(run=run)
 
 
@@ -80,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
     shape = load_placed_shape(args.shape, args.place, profile=args.profile, probe=args.probe,
                               layer=args.layer)
     config = PAPER_CONFIG
+    stdout = StdoutWatch()
     with ExitStack() as stack:
         library = stack.enter_context(Library.open(args.db))
         ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed,
@@ -87,18 +98,23 @@ def run(args: argparse.Namespace) -> int:
         ws, injected = _with_faults(stack, ws, args)
         outline_base = shape.placed(ws.table_origin_m)
         runner, used = _runner(args, library, ws)
+        watchers, video = _watchers(stack, ws, args)
+        progress = stack.enter_context(TraceProgress(f"trace {shape.name}", quiet=args.quiet))
         outcome = trace_and_store(ws, library, shape=shape, outline_base=outline_base,
                                   config=config, profile=args.profile, algorithm=args.algorithm,
                                   probe=args.probe, seed=args.seed,
-                                  on_point=_sinks(_watchers(stack, ws, args), _progress(args)),
-                                  runner=runner, faults_injected=injected if args.faults else None,
+                                  on_point=_sinks(watchers, _progress(args, stdout), progress.on_point),
+                                  should_abort=stdout.is_closed, runner=runner,
+                                  faults_injected=injected if args.faults else None,
                                   calibration_id=used.get("calibration_id"))
+    if video is not None and video.written is not None:
+        wrote(video.written, f"video of trace {outcome.trace_id}, {video.frames} frames")
     outcome.metrics.update(used)
     if args.faults:
         outcome.metrics["faults_injected"] = dict(sorted(injected.items()))
     _report(args, outcome, ws)
     if args.plot:
-        _plot(args.plot, outcome, outline_base, ws.probe_radius_m)
+        _plot(args.plot, args.db, outcome.trace_id)
     return 0
 
 
@@ -123,8 +139,9 @@ def _with_faults(stack: ExitStack, ws, args):
     return stack.enter_context(with_faults(ws, args.faults, seed=args.seed))
 
 
-def _progress(args) -> Callable | None:
-    """With --progress, a point sink printing {"progress": {...}} per committed point, flushed."""
+def _progress(args, stdout: StdoutWatch) -> Callable | None:
+    """With --progress, a point sink printing {"progress": {...}} per committed point, flushed
+    (through `stdout`, which notes a closed pipe instead of raising)."""
     if not args.progress:
         return None
     count = iter(range(1, 1 << 62))
@@ -132,8 +149,7 @@ def _progress(args) -> Callable | None:
     def report(point) -> None:
         line = {"point": next(count), "t_s": float(point.t_s),
                 "p_base_m": [float(v) for v in point.p_base_m]}
-        sys.stdout.write(dumps({"progress": line}) + "\n")
-        sys.stdout.flush()
+        stdout.write(dumps({"progress": line}) + "\n")
     return report
 
 
@@ -145,20 +161,27 @@ def _sinks(*sinks: Callable | None) -> Callable | None:
     return lambda point: [sink(point) for sink in chosen]
 
 
-def _watchers(stack: ExitStack, ws, args) -> Callable | None:
-    """Point sinks for --video and --view (simulated workstation only), or None."""
+def _watchers(stack: ExitStack, ws, args):
+    """Point sinks for --video and --view (simulated workstation only), or None; and the
+    VideoRecorder (None without --video)."""
     if not (args.video or args.view):
-        return None
+        return None, None
     if ws.scene is None:
         raise UsageError("--video and --view need the simulated workstation (--robot sim)")
     from forcetrace.render import LiveViewer, VideoRecorder
+    from forcetrace.render.offscreen import parse_size
+    from forcetrace.render.video import DEFAULT_VIDEO_CAMERA, DEFAULT_VIDEO_SIZE
 
-    sinks = []
+    size = parse_size(args.size) if args.size else None
+    sinks, video = [], None
     if args.video:
-        sinks.append(stack.enter_context(VideoRecorder(ws.scene, args.video, every=args.video_every)).on_point)
+        video = stack.enter_context(VideoRecorder(
+            ws.scene, args.video, every=args.video_every, camera=args.camera or DEFAULT_VIDEO_CAMERA,
+            size=size or DEFAULT_VIDEO_SIZE, quiet=args.quiet))
+        sinks.append(video.on_point)
     if args.view:
-        sinks.append(stack.enter_context(LiveViewer(ws.scene)).on_point)
-    return lambda point: [sink(point) for sink in sinks]
+        sinks.append(stack.enter_context(LiveViewer(ws.scene, camera=args.camera)).on_point)
+    return (lambda point: [sink(point) for sink in sinks]), video
 
 
 def _report(args, outcome: TraceOutcome, ws) -> None:
@@ -175,12 +198,11 @@ def _report(args, outcome: TraceOutcome, ws) -> None:
         print_summary(f"trace {outcome.trace_id} of {args.shape} ({args.profile})", summary)
 
 
-def _plot(path: str, outcome: TraceOutcome, outline_base, probe_radius_m: float) -> None:
-    import matplotlib
+def _plot(path: str, db: str, trace_id: int) -> None:
+    """Write the stored trace's plots (all kinds in one figure)."""
+    from forcetrace.commands.plot import stored_figure
+    from forcetrace.store import Library
 
-    matplotlib.use("Agg")
-    from forcetrace.plot.combined import trace_figure
-
-    figure = trace_figure("all", outcome.result.contour, outline_base, probe_radius_m)
-    figure.savefig(path, dpi=110)
-    print(f"wrote {path}", file=sys.stderr)
+    with Library.open(db, readonly=True) as library:
+        stored_figure(library, trace_id, "all").savefig(path, dpi=110)
+    wrote(path, f"plot of trace {trace_id}")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from forcetrace.commands.common import output_file
+from forcetrace.commands.common import output_file, wrote
 
 from forcetrace.kinematics import DEFAULT_GEOMETRY
 
@@ -28,5 +28,5 @@ def run(args: argparse.Namespace) -> int:
     grid = reachable_grid(DEFAULT_GEOMETRY, z_m=args.z)
     figure = plot_workspace(grid)
     figure.savefig(args.output, dpi=120)
-    print(f"wrote {args.output}")
+    wrote(args.output, f"workspace at z = {args.z} m")
     return 0

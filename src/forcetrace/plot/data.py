@@ -8,7 +8,7 @@ error: |e|, negative when p lies inside the path (the recorded outline has shrun
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -67,25 +67,45 @@ class OutlineData:
 
 @dataclass(frozen=True)
 class ForceData:
-    """Contact force magnitude per point and the force band (eqs 70-71).
+    """Contact force magnitude per point, the peaks between points and the force levels.
 
     Attributes:
         f_xy_oz: |F_xy| per recorded point, shape (n,), in [oz].
-        f_contact_min_oz: Contact threshold F_contact_min [oz] (paper: 5).
-        f_jam_oz: Upper band limit F_jam [oz] (paper: 15).
+        f_contact_min_oz: Contact threshold F_contact_min [oz] (paper: 5, eq 70).
+        f_jam_oz: Top of the paper's force band F_jam [oz] (paper: 15, eq 71).
+        t_s: Workstation time of each recorded point, shape (n,), in [s].
+        peak_t_s: Workstation time of each force peak above F_jam between points (approach,
+            corners), shape (m,), in [s] (`forcetrace.peaks`).
+        peak_oz: |F_xy| of each peak, shape (m,), in [oz].
+        lockup_oz: The simulator's jam (lock-up) force F_jam_max [oz], where the actuators
+            saturate and the controller locks up; None when unknown (not the paper's F_jam).
     """
 
     f_xy_oz: np.ndarray
     f_contact_min_oz: float = 5.0
     f_jam_oz: float = 15.0
+    t_s: np.ndarray | None = None
+    peak_t_s: np.ndarray = field(default_factory=lambda: np.empty(0))
+    peak_oz: np.ndarray = field(default_factory=lambda: np.empty(0))
+    lockup_oz: float | None = None
 
     @classmethod
     def from_contour(cls, contour: Contour, *, f_contact_min_oz: float = 5.0,
-                     f_jam_oz: float = 15.0) -> ForceData:
-        """|F_xy| in [oz] of every point of a contour, with the band limits in [oz]."""
+                     f_jam_oz: float = 15.0, peaks_n: list[tuple[float, float]] | None = None,
+                     lockup_oz: float | None = None) -> ForceData:
+        """|F_xy| in [oz] of every point of a contour, with the band limits in [oz].
+
+        Args:
+            contour: The recorded contour.
+            f_contact_min_oz, f_jam_oz: The paper's contact threshold and band top [oz].
+            peaks_n: (t_s [s], |F_xy| [N]) of each peak between points, or None.
+            lockup_oz: The simulator's jam (lock-up) force [oz], or None.
+        """
         f = contour.f_base_n
+        peaks = np.asarray(peaks_n or [], dtype=float).reshape(-1, 2)
         return cls(np.asarray(newtons_to_ozf(np.hypot(f[:, 0], f[:, 1])), dtype=float),
-                   f_contact_min_oz, f_jam_oz)
+                   f_contact_min_oz, f_jam_oz, t_s=contour.t_s, peak_t_s=peaks[:, 0],
+                   peak_oz=np.asarray(newtons_to_ozf(peaks[:, 1]), dtype=float), lockup_oz=lockup_oz)
 
     @property
     def band_low_oz(self) -> float:
@@ -97,3 +117,9 @@ class ForceData:
         """Fraction of points strictly inside the band (NaN without points)."""
         inside = (self.f_xy_oz > self.band_low_oz) & (self.f_xy_oz < self.f_jam_oz)
         return float(np.mean(inside)) if len(inside) else float("nan")
+
+    @property
+    def max_oz(self) -> float:
+        """Largest force shown: of the recorded points and of the peaks [oz] (NaN if none)."""
+        every = np.concatenate([self.f_xy_oz, self.peak_oz])
+        return float(np.max(every)) if len(every) else float("nan")

@@ -15,15 +15,32 @@ import mujoco
 import numpy as np
 
 from forcetrace.errors import RenderError
-from forcetrace.render.cameras import DEFAULT_CAMERA, arm_transparent, make_camera
+from forcetrace.render.caption import draw_legend
+from forcetrace.render.cameras import DEFAULT_CAMERA, arm_transparent, follow_lookat, make_camera
 from forcetrace.render.offscreen import Offscreen
 from forcetrace.render.scene import Overlay, add_overlay
+from forcetrace.units import newtons_to_ozf
 
 DEFAULT_SIZE = (640, 480)
 """Default picture size (width, height) [pixels]."""
 
 PICTURE_SUFFIXES = (".png", ".jpg", ".jpeg")
 """File types `save_picture` writes."""
+
+ARM_GEOMS = ("turret", "upper_arm", "forearm", "wrist", "tool", "probe_stem")
+"""The arm's geoms above the probe ball, drawn as a ghost in views from above."""
+
+GHOST_ALPHA = 0.12
+"""Opacity of the ghosted arm (0 invisible, 1 solid)."""
+
+HEADLIGHT = {"ambient": (0.35, 0.35, 0.35), "diffuse": (0.55, 0.55, 0.55), "specular": (0.15, 0.15, 0.15)}
+"""The camera's headlight (MuJoCo's default is 0.1 ambient, 0.4 diffuse: a dark scene)."""
+
+
+def light_scene(model: mujoco.MjModel) -> None:
+    """Brighten the headlight of a model's visualisation (visual only; physics unchanged)."""
+    for name, value in HEADLIGHT.items():
+        getattr(model.vis.headlight, name)[:] = value
 
 
 class WorkstationCamera:
@@ -34,15 +51,19 @@ class WorkstationCamera:
         camera: A camera name (see `forcetrace.render.cameras.camera_names`).
         size: (width, height) [pixels].
         backend: OpenGL backend; default `forcetrace.render.gl.choose_backend()`.
+        follow: Aim the camera at the newest contour point of each overlay (the probe).
+        legend: Draw the legend of the contour and the force arrow into pictures with an overlay.
     """
 
     def __init__(self, ws, *, camera: str = DEFAULT_CAMERA, size: tuple[int, int] = DEFAULT_SIZE,
-                 backend: str | None = None):
+                 backend: str | None = None, follow: bool = False, legend: bool = True):
         self.ws = ws
         self.camera_name = camera
+        self.follow, self.legend = follow, legend
         self._camera = make_camera(ws.model, camera, table_origin_m=ws.table_origin_m)
         self._surface = Offscreen(ws.model, width=size[0], height=size[1], backend=backend)
-        self._surface.option.flags[mujoco.mjtVisFlag.mjVIS_TRANSPARENT] = arm_transparent(camera)
+        self._ghost = _geom_ids(ws.model, ARM_GEOMS) if arm_transparent(camera) else set()
+        light_scene(ws.model)
 
     def __enter__(self) -> WorkstationCamera:
         self._surface.__enter__()
@@ -52,9 +73,15 @@ class WorkstationCamera:
         self._surface.close()
 
     def picture(self, overlay: Overlay | None = None) -> np.ndarray:
-        """The workstation as it is now, shape (height, width, 3), uint8, row 0 at the top."""
+        """The workstation as it is now, shape (height, width, 3), uint8, row 0 at the top;
+        with the overlay's legend when it draws a contour (and `legend` is on)."""
         self._fill(overlay)
-        return self._surface.read_rgb()
+        rgb = self._surface.read_rgb()
+        if not self.legend or overlay is None or len(overlay.contour_base_m) == 0:
+            return rgb
+        force = overlay.force_base_n
+        force_oz = None if force is None else float(newtons_to_ozf(np.hypot(*np.asarray(force)[:2])))
+        return draw_legend(rgb, points=len(overlay.contour_base_m), force_oz=force_oz)
 
     def geom_ids(self, overlay: Overlay | None = None) -> np.ndarray:
         """Which model geom each pixel shows, shape (height, width), int; -1 for none/overlay."""
@@ -62,9 +89,24 @@ class WorkstationCamera:
         return self._surface.read_geom_ids()
 
     def _fill(self, overlay: Overlay | None) -> None:
+        if self.follow and overlay is not None and len(overlay.contour_base_m):
+            follow_lookat(self._camera, overlay.contour_base_m[-1],
+                          centre_xy_m=np.asarray(self.ws.table_origin_m, dtype=float)[:2])
         scene = self._surface.update(self.ws.data, self._camera)
+        if self._ghost:  # from above, the arm's shadow would cover the part as the arm did
+            scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        for index in range(scene.ngeom):
+            geom = scene.geoms[index]
+            if geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and geom.objid in self._ghost:
+                geom.rgba[3] = GHOST_ALPHA
         if overlay is not None:
             add_overlay(scene, overlay)
+
+
+def _geom_ids(model: mujoco.MjModel, names: tuple[str, ...]) -> set[int]:
+    """Ids of the named geoms that the model has."""
+    ids = (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name) for name in names)
+    return {i for i in ids if i >= 0}
 
 
 def render_workstation(ws, *, camera: str = DEFAULT_CAMERA, size: tuple[int, int] = DEFAULT_SIZE,

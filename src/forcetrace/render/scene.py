@@ -97,6 +97,9 @@ def add_arrow(scene: mujoco.MjvScene, start_m, vector_m, *, width_m: float = ARR
     vector = np.asarray(vector_m, dtype=float)
     if np.linalg.norm(vector) > 1e-4 and scene.ngeom < scene.maxgeom:
         _connector(scene, mujoco.mjtGeom.mjGEOM_ARROW, width_m, start, start + vector, rgba)
+        # mjv_connector sets size[2] to the full length, but MuJoCo draws an arrow
+        # size[2] / 2 long (measured: a 60 mm arrow covered 30 mm of the top view): double it
+        scene.geoms[scene.ngeom - 1].size[2] = 2.0 * float(np.linalg.norm(vector))
 
 
 def _fit(points: np.ndarray, free_slots: int) -> np.ndarray:

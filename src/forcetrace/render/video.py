@@ -1,7 +1,12 @@
 """A video of a trace as it runs: one frame per recorded point (or per k-th point).
 
-GIF is written with Pillow; MP4 with imageio and its ffmpeg plugin (the ``imageio-ffmpeg``
-package, which ships the ffmpeg program), streamed frame by frame.
+GIF is written with Pillow, every frame in one palette made from the first frame plus the exact
+colours of the overlay and the part (so the yellow part, the blue contour and the green force
+arrow keep their colours from frame to frame); MP4 with imageio and its ffmpeg plugin (the
+``imageio-ffmpeg`` package, which ships the ffmpeg program), streamed frame by frame, full colour.
+
+The default view is the close-up following the probe (`forcetrace.render.cameras`), with the
+legend of the contour and the force arrow in each frame (`forcetrace.render.caption`).
 
 Frames: with ``every = k`` a frame is taken at points 0, k, 2k, ... and, on `close`, at the
 last point if it was not one of those; so n points give ceil(n / k) frames, plus one when
@@ -22,14 +27,25 @@ import numpy as np
 
 from forcetrace.contour import ContourPoint
 from forcetrace.errors import RenderError
-from forcetrace.render.cameras import DEFAULT_CAMERA
 from forcetrace.render.picture import WorkstationCamera, contour_overlay
+from forcetrace.render.scene import CONTOUR_RGBA, FORCE_RGBA
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 """File types VideoRecorder writes."""
 
-DEFAULT_VIDEO_SIZE = (480, 360)
-"""Default frame size (width, height) [pixels]."""
+DEFAULT_VIDEO_SIZE = (480, 352)
+"""Default frame size (width, height) [pixels]; multiples of 16, as MP4 wants."""
+
+DEFAULT_VIDEO_CAMERA = "closeup"
+"""Default view of a video: the close-up, following the probe."""
+
+FIXED_COLOURS = (CONTOUR_RGBA, FORCE_RGBA, (0.85, 0.75, 0.4), (0.9, 0.3, 0.2), (0.0, 0.0, 0.0),
+                 (1.0, 1.0, 1.0))
+"""Colours every GIF palette holds exactly, with darker shades: contour, force arrow, the part,
+the probe ball, the legend's text and box."""
+
+SHADES = (0.35, 0.55, 0.75, 1.0)
+"""Brightness factors of each fixed colour in the palette."""
 
 
 class VideoRecorder:
@@ -40,23 +56,32 @@ class VideoRecorder:
         path: Output file, ending in .gif or .mp4.
         fps: Frames per second of the video [1/s].
         size: Frame (width, height) [pixels]; MP4 wants both multiples of 16.
-        camera: A camera name ("overview", "top", ...).
+        camera: A camera name ("closeup", "overview", "top", "side", ...).
         every: Take a frame at every `every`-th recorded point (>= 1).
         backend: OpenGL backend; default chosen from the environment.
+        follow: Aim the camera at the probe in every frame (default: for the close-up).
+        quiet: No progress line while the file is written (see `forcetrace.progress`).
+
+    Attributes:
+        written: The file written, once `close` has written it (None before, or with no frame).
 
     Raises:
         RenderError: Unknown file type, MP4 without imageio-ffmpeg, or every < 1.
     """
 
     def __init__(self, ws, path: str | Path, *, fps: float = 15.0,
-                 size: tuple[int, int] = DEFAULT_VIDEO_SIZE, camera: str = DEFAULT_CAMERA,
-                 every: int = 1, backend: str | None = None):
+                 size: tuple[int, int] = DEFAULT_VIDEO_SIZE, camera: str = DEFAULT_VIDEO_CAMERA,
+                 every: int = 1, backend: str | None = None, follow: bool | None = None,
+                 quiet: bool = False):
         self.path = Path(path)
         check_video_path(self.path)
         if int(every) < 1 or fps <= 0:
             raise RenderError(f"every={every} and fps={fps}: give every >= 1 and fps > 0")
         self.ws, self.fps, self.every, self.size = ws, float(fps), int(every), size
-        self._camera = WorkstationCamera(ws, camera=camera, size=size, backend=backend)
+        self.quiet = quiet
+        self.written: Path | None = None
+        follow = camera == DEFAULT_VIDEO_CAMERA if follow is None else follow
+        self._camera = WorkstationCamera(ws, camera=camera, size=size, backend=backend, follow=follow)
         self._p: list[np.ndarray] = []
         self._f: list[np.ndarray] = []
         self._last_framed = -1
@@ -90,7 +115,15 @@ class VideoRecorder:
             self._grab()
         sink, self._sink = self._sink, None
         self._camera.__exit__(None, None, None)
-        return sink.finish(self.path) if self.frames else sink.discard()
+        if not self.frames:
+            return sink.discard()
+        from forcetrace.progress import Progress
+
+        with Progress(f"video {self.path.name}", quiet=self.quiet) as progress:
+            progress.show(f"writing {self.frames} frames", now=True)
+            self.written = sink.finish(self.path)
+            progress.show(f"{self.frames} frames written", now=True)
+        return self.written
 
     def _grab(self) -> None:
         self._sink.add(self._camera.picture(contour_overlay(np.array(self._p), np.array(self._f))))
@@ -113,25 +146,48 @@ def check_video_path(path: Path) -> None:
 
 
 class _GifSink:
-    """Palette frames kept in memory (one byte per pixel), written by Pillow at the end."""
+    """Palette frames kept in memory (one byte per pixel), written by Pillow at the end; every
+    frame in the one palette `gif_palette` makes from the first."""
 
     def __init__(self, fps: float):
         self.duration_ms = max(20, round(1000.0 / fps))
         self.images = []
+        self.palette = None
 
     def add(self, rgb: np.ndarray) -> None:
         from PIL import Image
 
-        self.images.append(Image.fromarray(rgb).quantize(colors=128, dither=Image.Dither.NONE))
+        image = Image.fromarray(np.ascontiguousarray(rgb))
+        if self.palette is None:
+            self.palette = gif_palette(image)
+        self.images.append(image.quantize(palette=self.palette, dither=Image.Dither.NONE))
 
     def finish(self, path: Path) -> Path:
         first, *rest = self.images
-        first.save(path, save_all=True, append_images=rest, duration=self.duration_ms, loop=0,
-                   optimize=True)
+        first.save(path, save_all=True, append_images=rest, duration=self.duration_ms, loop=0)
         return path
 
     def discard(self) -> None:
         self.images.clear()
+
+
+def gif_palette(first):
+    """A 256-colour palette image: the first frame's colours (median cut) and FIXED_COLOURS in
+    SHADES, so nothing that moves or appears later (contour, arrow, legend) is turned grey.
+
+    Args:
+        first: The first frame, a PIL RGB image.
+    """
+    from PIL import Image
+
+    fixed = [tuple(int(round(255 * s * c)) for c in colour[:3]) for colour in FIXED_COLOURS
+             for s in SHADES]
+    from_frame = first.quantize(colors=256 - len(fixed), method=Image.Quantize.MEDIANCUT)
+    colours = from_frame.getpalette()[: 3 * (256 - len(fixed))]
+    colours += [0] * (3 * (256 - len(fixed)) - len(colours))
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(colours + [v for rgb in fixed for v in rgb])
+    return palette
 
 
 class _Mp4Sink:

@@ -21,7 +21,7 @@ import numpy as np
 from forcetrace.contour import ContourPoint
 from forcetrace.errors import RenderError
 from forcetrace.render.cameras import DEFAULT_CAMERA, PRESETS
-from forcetrace.render.picture import contour_overlay
+from forcetrace.render.picture import contour_overlay, light_scene
 from forcetrace.render.scene import add_overlay
 
 CLOSE_TIMEOUT_S = 5.0
@@ -39,12 +39,17 @@ class LiveViewer:
         every: Sync the window at every `every`-th recorded point (>= 1); the last point is
             always shown on close.
         keep_open: On close, wait until the user closes the window.
+        camera: Where the window looks from first: a preset name (`forcetrace.render.cameras`;
+            default overview); the user can turn the view with the mouse.
     """
 
-    def __init__(self, ws, *, every: int = 1, keep_open: bool = False):
+    def __init__(self, ws, *, every: int = 1, keep_open: bool = False, camera: str | None = None):
         if int(every) < 1:
             raise RenderError(f"every={every}: give every >= 1")
-        self.ws, self.every, self.keep_open = ws, int(every), keep_open
+        camera = camera or DEFAULT_CAMERA
+        if camera not in PRESETS:
+            raise RenderError(f"the live viewer has no camera {camera!r}; use one of {', '.join(PRESETS)}")
+        self.ws, self.every, self.keep_open, self.camera = ws, int(every), keep_open, camera
         self._p: list[np.ndarray] = []
         self._f: list[np.ndarray] = []
         self._handle = None
@@ -55,11 +60,12 @@ class LiveViewer:
         require_display()
         import mujoco.viewer
 
+        light_scene(self.ws.model)
         before = set(threading.enumerate())
         self._handle = mujoco.viewer.launch_passive(self.ws.model, self.ws.data,
                                                     show_left_ui=False, show_right_ui=False)
         self._threads = set(threading.enumerate()) - before
-        self._aim(PRESETS[DEFAULT_CAMERA])
+        self._aim(PRESETS[self.camera])
         self._show()
         return self
 

@@ -5,8 +5,12 @@ exactly one of:
 - "outline": [[x, y], ...] vertices in [m] in the force-table frame (closed implicitly; a
   repeated closing point is dropped; clockwise is reoriented counter-clockwise);
 - "circle": {"radius": r, "centre": [x, y] (optional)} in [m];
-- "ellipse": {"a": a, "b": b, "centre": [x, y] (optional)}, semi-axes along x and y in [m];
+- "ellipse": {"a": a, "b": b, "centre": [x, y] (optional), "angle_deg": t (optional)}: semi-axes
+  a along x and b along y in [m], then turned t degrees counter-clockwise about its centre;
 - "rounded_rectangle": {"width": w, "height": h, "radius": r} in [m], centred on the origin.
+
+"center" is read as "centre". Any other key, at the top or inside a primitive, is refused with
+the list of valid keys, so that a misspelt key is never silently ignored.
 """
 
 from __future__ import annotations
@@ -23,6 +27,16 @@ from forcetrace.shapes.shape import DEFAULT_HEIGHT_M, Shape, shape_from_outline
 
 GEOMETRY_KEYS = ("outline", "circle", "ellipse", "rounded_rectangle")
 """The keys of which a shape JSON object has exactly one."""
+
+TOP_KEYS = ("name", "height_m", *GEOMETRY_KEYS)
+"""Every key a shape JSON object may have."""
+
+PRIMITIVE_KEYS = {
+    "circle": ("radius", "centre"),
+    "ellipse": ("a", "b", "centre", "angle_deg"),
+    "rounded_rectangle": ("width", "height", "radius"),
+}
+"""Every key each primitive may have ("center" is taken as "centre")."""
 
 _VALID = 'valid: {"name": ..., "outline": [[x, y], ...]} in m, or "circle"/"ellipse"'
 
@@ -53,6 +67,7 @@ def shape_from_json_dict(document: Any, *, default_name: str) -> Shape:
         raise ShapeError(f"shape JSON must be an object, got {type(document).__name__}; {_VALID}")
     if not document:
         raise ShapeError(f"shape JSON is empty; {_VALID}")
+    _known_keys(document, TOP_KEYS, "shape JSON")
     name = document.get("name", default_name)
     if not isinstance(name, str) or not name.strip():
         raise ShapeError(f"shape JSON 'name' must be a non-empty string, got {name!r}")
@@ -87,14 +102,20 @@ def _outline(value: Any) -> np.ndarray:
 def _circle(value: Any) -> np.ndarray:
     fields = _fields(value, "circle", ("radius",))
     radius = _positive(fields["radius"], "circle radius")
-    return primitives.circle_outline(radius, centre_m=_centre(value))
+    return primitives.circle_outline(radius, centre_m=_centre(fields))
 
 
 def _ellipse(value: Any) -> np.ndarray:
     fields = _fields(value, "ellipse", ("a", "b"))
     a_m = _positive(fields["a"], "ellipse a")
     b_m = _positive(fields["b"], "ellipse b")
-    return primitives.ellipse_outline(a_m, b_m, centre_m=_centre(value))
+    centre = _centre(fields)
+    outline = primitives.ellipse_outline(a_m, b_m, centre_m=centre)
+    angle = math.radians(_number(fields.get("angle_deg", 0.0), "ellipse angle_deg"))
+    if angle == 0.0:
+        return outline
+    c, s = math.cos(angle), math.sin(angle)
+    return (outline - centre) @ np.array([[c, s], [-s, c]]) + centre
 
 
 def _rounded_rectangle(value: Any) -> np.ndarray:
@@ -113,13 +134,25 @@ def _rounded_rectangle(value: Any) -> np.ndarray:
 
 
 def _fields(value: Any, what: str, required: tuple[str, ...]) -> dict:
+    """The primitive's keys ("center" as "centre"), checked: the required ones present, no
+    unknown or doubled one."""
     if not isinstance(value, dict) or any(key not in value for key in required):
         raise ShapeError(f'shape JSON "{what}" must be an object with {", ".join(required)} in m')
-    return value
+    if "center" in value and "centre" in value:
+        raise ShapeError(f'shape JSON "{what}" has both "centre" and "center"; give one')
+    fields = {("centre" if key == "center" else key): item for key, item in value.items()}
+    _known_keys(fields, PRIMITIVE_KEYS[what], f'shape JSON "{what}"')
+    return fields
 
 
-def _centre(value: dict) -> tuple[float, float]:
-    return _pair(value.get("centre", [0.0, 0.0]), "centre")
+def _known_keys(document: dict, valid: tuple[str, ...], what: str) -> None:
+    unknown = [key for key in document if key not in valid]
+    if unknown:
+        raise ShapeError(f"{what} has unknown key {_short(unknown[0])}; valid keys: {', '.join(valid)}")
+
+
+def _centre(fields: dict) -> tuple[float, float]:
+    return _pair(fields.get("centre", [0.0, 0.0]), "centre")
 
 
 def _pair(value: Any, what: str) -> tuple[float, float]:

@@ -15,8 +15,14 @@ from shapely.geometry import Polygon
 from forcetrace.contour import Contour
 from forcetrace.errors import StoreError
 
-CSV_HEADER = ("x_m", "y_m", "z_m", "q1", "q2", "q3", "q4", "q5", "fx_n", "fy_n", "t_s")
-"""Columns of the CSV export (issue 4): base-frame tip [m], joint angles [rad], force [N], time [s]."""
+CSV_HEADER = ("x_m", "y_m", "z_m", "q1_rad", "q2_rad", "q3_rad", "q4_rad", "q5_rad",
+              "fx_n", "fy_n", "fz_n", "t_s")
+"""Columns of the CSV export: base-frame tip [m], joint angles [rad], force on the part in the
+base frame [N] (fz_n added and the joint columns given their unit in issue 18), time [s]."""
+
+LEGACY_CSV_HEADER = ("x_m", "y_m", "z_m", "q1", "q2", "q3", "q4", "q5", "fx_n", "fy_n", "t_s")
+"""Columns of CSV files exported before issue 18 (no units on the joints, no fz): importers
+read both."""
 
 SVG_MARGIN_MM = 5.0
 
@@ -24,12 +30,12 @@ SVG_MARGIN_MM = 5.0
 def csv_rows(contour: Contour) -> list[list[str]]:
     """The CSV rows of a contour (without header), each float in full round-trip precision."""
     p, q, f, t = contour.p_base_m, contour.q_rad, contour.f_base_n, contour.t_s
-    table = np.column_stack([p, q, f[:, :2], t]) if len(contour) else np.empty((0, 11))
+    table = np.column_stack([p, q, f, t]) if len(contour) else np.empty((0, len(CSV_HEADER)))
     return [[repr(float(value)) for value in row] for row in table]
 
 
 def export_csv(contour: Contour, path_or_file: str | Path | TextIO) -> None:
-    """Write a contour as CSV with header ``x_m,y_m,z_m,q1,...,q5,fx_n,fy_n,t_s``.
+    """Write a contour as CSV with header ``x_m,y_m,z_m,q1_rad,...,q5_rad,fx_n,fy_n,fz_n,t_s``.
 
     Args:
         contour: The recorded contour (base frame).

@@ -1,0 +1,142 @@
+"""Live progress of long work, on a terminal only: one line on stderr, redrawn in place.
+
+Every long command (trace, retrace, calibrate, video writing, the benchmark scripts) feeds one
+of these from the hooks it already has (``on_point`` of the tracer, a move counter of a replay,
+a frame counter of a video) and shows, for a trace: points recorded, perimeter so far [mm], the
+newest contact force [oz] and the elapsed workstation time [s]. Nothing at all is written when
+stderr is not a terminal (a pipe, a file, a test), or with ``quiet=True`` (``--quiet``), so the
+scripted outputs stay exactly what they were.
+
+Example::
+
+    with TraceProgress("trace star", quiet=args.quiet) as progress:
+        run_trace(..., on_point=progress.on_point)
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from types import TracebackType
+
+import numpy as np
+
+from forcetrace.contour import ContourPoint
+from forcetrace.units import newtons_to_ozf
+
+MIN_REDRAW_S = 0.1
+"""Shortest wall time between two redraws of the line [s] (the last state is always drawn)."""
+
+
+def add_quiet_option(parser: argparse.ArgumentParser) -> None:
+    """Add --quiet: no progress line on the terminal."""
+    parser.add_argument("--quiet", action="store_true",
+                        help="no live progress on the terminal (stderr); it is never shown when "
+                        "stderr is not a terminal")
+
+
+class Progress:
+    """One line of progress on stderr (a context manager; shows nothing unless stderr is a tty).
+
+    Args:
+        label: What is running, e.g. "trace star"; the line starts with it.
+        quiet: Show nothing even on a terminal.
+        console: The rich Console to draw on (default: stderr); for tests.
+        min_redraw_s: Shortest wall time between redraws [s].
+    """
+
+    def __init__(self, label: str, *, quiet: bool = False, console=None,
+                 min_redraw_s: float = MIN_REDRAW_S):
+        from rich.console import Console
+
+        self.label = label
+        self.console = console if console is not None else Console(stderr=True)
+        self.enabled = not quiet and self.console.is_terminal
+        self.min_redraw_s = float(min_redraw_s)
+        self.redraws = 0
+        self._live = None
+        self._last_draw = -np.inf
+        self._text = ""
+
+    def __enter__(self) -> Progress:
+        if self.enabled:
+            from rich.live import Live
+
+            self._live = Live(console=self.console, auto_refresh=False, transient=False,
+                              redirect_stdout=False, redirect_stderr=False)
+            self._live.__enter__()
+            self.show("starting", now=True)
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    def show(self, text: str, *, now: bool = False) -> None:
+        """Set the line to ``label: text``; redrawn if MIN_REDRAW_S has passed (or `now`)."""
+        self._text = text
+        if self._live is None:
+            return
+        wall = time.monotonic()
+        if now or wall - self._last_draw >= self.min_redraw_s:
+            self._draw()
+            self._last_draw = wall
+
+    def close(self) -> None:
+        """Draw the last state and leave the line on the terminal (safe to call twice)."""
+        if self._live is not None:
+            live, self._live = self._live, None
+            self._draw(live)
+            live.__exit__(None, None, None)
+
+    def _draw(self, live=None) -> None:
+        from rich.text import Text
+
+        (live or self._live).update(Text(f"{self.label}: {self._text}", overflow="ellipsis",
+                                         no_wrap=True), refresh=True)
+        self.redraws += 1
+
+
+class TraceProgress(Progress):
+    """Progress of a trace, fed with each recorded point (`on_point`, the tracer's hook).
+
+    Shows ``N points  P mm  F oz  t s``: points so far, the recorded polyline's length [mm], the
+    newest point's |F_xy| [oz] and its workstation time [s].
+    """
+
+    def __init__(self, label: str, **options):
+        super().__init__(label, **options)
+        self.points = 0
+        self.perimeter_m = 0.0
+        self._last_xy: np.ndarray | None = None
+
+    def on_point(self, point: ContourPoint) -> None:
+        """Count a recorded point and show the new state."""
+        xy = np.asarray(point.p_base_m, dtype=float)[:2]
+        if self._last_xy is not None:
+            self.perimeter_m += float(np.linalg.norm(xy - self._last_xy))
+        self._last_xy = xy
+        self.points += 1
+        f_oz = float(newtons_to_ozf(float(np.hypot(*np.asarray(point.f_base_n, dtype=float)[:2]))))
+        self.show(f"{self.points} points  {self.perimeter_m * 1e3:.1f} mm  {f_oz:.1f} oz  "
+                  f"workstation {float(point.t_s):.1f} s")
+
+
+class CountProgress(Progress):
+    """Progress of work with a known count (moves of a replay, frames of a video).
+
+    Args:
+        label: What is running.
+        total: How many steps there are.
+        unit: What a step is called ("moves", "frames").
+    """
+
+    def __init__(self, label: str, *, total: int, unit: str, **options):
+        super().__init__(label, **options)
+        self.total, self.unit, self.done = int(total), unit, 0
+
+    def step(self, *, t_s: float | None = None) -> None:
+        """One more step done; `t_s` is the workstation time [s] if there is one."""
+        self.done += 1
+        clock = "" if t_s is None else f"  workstation {t_s:.1f} s"
+        self.show(f"{self.done}/{self.total} {self.unit}{clock}", now=self.done == self.total)
