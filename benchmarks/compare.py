@@ -124,6 +124,7 @@ def markdown_table(rows: list[dict], time_floor_s=None, accuracy_floor_mm: float
 
 
 def main(argv: list[str] | None = None) -> int:
+    from forcetrace.progress import mapped
     from forcetrace.shapes import named_shapes
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -135,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--hidden", type=int, default=4, help="random unseen shapes")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", default="out/compare.json")
+    parser.add_argument("--quiet", action="store_true", help="no progress line on the terminal")
     args = parser.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",") if s] if args.seeds else [args.seed]
     specs = [s for s in args.shapes.split(",") if s]
@@ -145,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
                                         [args.reference] * len(seeds))))
         jobs = [(s, a, args.profile, seed, fits[seed][0].geometry, fits[seed][0].compliance)
                 for seed in seeds for s in specs for a in ALGORITHMS]
-        rows = list(pool.map(run_one, jobs))
+        rows = mapped(pool, run_one, jobs, label="compare", quiet=args.quiet)
     for seed in seeds:
         fit, reference_metrics = fits[seed]
         c = fit.compliance.as_dict() if fit.compliance else {}

@@ -92,6 +92,7 @@ def markdown(table: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from forcetrace.progress import mapped
     from forcetrace.shapes.library import named_shapes
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -101,11 +102,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", type=Path, help="also write every run's row here")
+    parser.add_argument("--quiet", action="store_true", help="no progress line on the terminal")
     args = parser.parse_args(argv)
     jobs = [(shape, kind, args.profile, args.seed) for kind in args.faults.split(",")
             for shape in args.shapes.split(",")]
     with ProcessPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(run_one, jobs))
+        rows = mapped(pool, run_one, jobs, label="fault suite", quiet=args.quiet)
     for r in rows:
         if not r["closed"]:
             print(f"{r['fault']:>12} {r['shape']:<18} {r['message']}", file=sys.stderr)

@@ -77,6 +77,7 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from forcetrace.progress import mapped
     from forcetrace.shapes import named_shapes
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -86,11 +87,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", default="out/trace_suite.json")
+    parser.add_argument("--quiet", action="store_true", help="no progress line on the terminal")
     args = parser.parse_args(argv)
     jobs = [(s, p, args.seed, None) for p in args.profiles.split(",") for s in args.shapes.split(",")]
     jobs += [(None, p, args.seed, 1000 + k) for p in args.profiles.split(",") for k in range(args.hidden)]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        rows = list(pool.map(run_one, jobs))
+        rows = mapped(pool, run_one, jobs, label="trace suite", quiet=args.quiet)
     print(markdown_table(rows))
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(rows, indent=1))

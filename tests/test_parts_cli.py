@@ -11,7 +11,9 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from test_store import SRC, stored_circle
+from test_store import SRC, begin, stored_circle
+
+from forcetrace.store import Library
 
 from forcetrace.cli import main
 
@@ -221,3 +223,26 @@ def test_compare_two_traces_of_one_part_after_a_best_fit(tmp_path, capsys):
     assert json.loads(out)["max_distance_mm"] < 1e-6  # a trace against itself
     code, _, err = run(capsys, "parts", "compare", "1", "9", "--db", db)
     assert code == 2 and len(err.splitlines()) == 1
+
+
+def test_exported_csv_imports_back_with_the_same_points(tmp_path, capsys):
+    """The unit-suffixed export (q1_rad..q5_rad, fz_n) is read by `parts import`: the
+    imported trace's points export to the same file, to the last bit."""
+    from forcetrace.contour import ContourPoint, TraceStatus
+    from forcetrace.kinematics import inverse
+
+    db, csv_path, again = tmp_path / "lib.db", tmp_path / "t1.csv", tmp_path / "again.csv"
+    with Library.open(db) as library:
+        trace_id = begin(library)
+        for i, angle in enumerate(np.linspace(0, 2 * np.pi, 12, endpoint=False)):
+            p = np.array([0.3 + 0.028 * np.cos(angle), 0.028 * np.sin(angle), 0.02])
+            library.add_point(trace_id, ContourPoint(inverse(p), p, np.array([-2.5, 0.1, 0.3]), 0.25 * i))
+        library.finish_trace(trace_id, TraceStatus.COMPLETE, {})
+    assert run(capsys, "parts", "export", str(trace_id), "--db", db, "--csv", csv_path)[0] == 0
+    code, out, err = run(capsys, "parts", "import", str(csv_path), "--db", db)
+    assert code == 0, err
+    with Library.open(db, readonly=True) as library:
+        newest = max(record.trace_id for record in library.traces())
+    assert newest != trace_id
+    assert run(capsys, "parts", "export", str(newest), "--db", db, "--csv", again)[0] == 0
+    assert again.read_text() == csv_path.read_text()

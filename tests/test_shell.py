@@ -306,3 +306,16 @@ def test_nested_watches_restore_the_terminal_once_the_outermost_ends(terminal):
             pass
         assert not termios.tcgetattr(tty_file)[3] & termios.ICANON  # still watching
     assert termios.tcgetattr(tty_file) == before
+
+
+def test_here_fits_80_columns_and_prints_no_negative_zero(tmp_path):
+    """At the start pose (theta1 = theta5 = 0 read through noise-free sensors), HERE printed
+    "-0.00" and an 88-column joints line before."""
+    child = spawn_shell("--db", str(tmp_path / "lib.db"))
+    child.sendline("HERE")
+    child.expect_exact(PROMPT)
+    text = child.before
+    lines = [line for line in text.replace("\r", "").splitlines() if line.strip()]
+    assert all(len(line) <= 80 for line in lines), lines
+    assert "-0.00" not in text and "theta5" in text
+    assert quit_shell(child) == 0

@@ -175,10 +175,11 @@ def test_csv_header_and_exact_values():
     buffer = io.StringIO()
     export_csv(contour, buffer)
     rows = list(csv.reader(io.StringIO(buffer.getvalue())))
-    assert ",".join(rows[0]) == "x_m,y_m,z_m,q1,q2,q3,q4,q5,fx_n,fy_n,t_s" == ",".join(CSV_HEADER)
+    header = "x_m,y_m,z_m,q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,fx_n,fy_n,fz_n,t_s"
+    assert ",".join(rows[0]) == header == ",".join(CSV_HEADER)
     values = np.array(rows[1:], dtype=float)
-    assert values.shape == (10, 11)
-    expected = np.column_stack([contour.p_base_m, contour.q_rad, contour.f_base_n[:, :2], contour.t_s])
+    assert values.shape == (10, 12)
+    expected = np.column_stack([contour.p_base_m, contour.q_rad, contour.f_base_n, contour.t_s])
     assert np.array_equal(values, expected)  # full precision: parses back bit-exact
 
 

@@ -140,3 +140,21 @@ class CountProgress(Progress):
         self.done += 1
         clock = "" if t_s is None else f"  workstation {t_s:.1f} s"
         self.show(f"{self.done}/{self.total} {self.unit}{clock}", now=self.done == self.total)
+
+
+def mapped(pool, function, jobs: list, *, label: str, quiet: bool = False) -> list:
+    """``list(pool.map(function, jobs))`` with a CountProgress of the runs finished (in order).
+
+    Args:
+        pool: An executor (e.g. `concurrent.futures.ProcessPoolExecutor`).
+        function: Run on each job (in the pool's workers).
+        jobs: The jobs.
+        label: What the progress line calls the work, e.g. "trace suite".
+        quiet: No progress line.
+    """
+    rows = []
+    with CountProgress(label, total=len(jobs), unit="runs", quiet=quiet) as progress:
+        for row in pool.map(function, jobs):
+            rows.append(row)
+            progress.step()
+    return rows

@@ -54,8 +54,9 @@ def _travel(ctx: ShellContext, q: np.ndarray, command: str) -> bool:
 def here(ctx: ShellContext, rest: str) -> None:
     """HERE: joint angles [deg] and the hand's Cartesian position [m]."""
     q = ctx.ws.arm.joints()
-    print("joints " + "  ".join(f"theta{i + 1} {np.degrees(a):8.2f}" for i, a in enumerate(q))
-          + "  deg")
+    angles = [f"theta{i + 1} {round(float(np.degrees(a)), 2) + 0.0:7.2f}" for i, a in enumerate(q)]
+    print("joints " + "  ".join(angles[:3]))  # two lines: each under 80 columns; no "-0.00"
+    print("       " + "  ".join(angles[3:]) + "  deg")
     print(f"hand   {fmt_point(motion.tip_position(ctx))} m")
     error = float(wrist_error_rad(q))
     if error > WRIST_TOLERANCE_RAD:
