@@ -14,7 +14,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from forcetrace.plot.data import ForceData
-from forcetrace.plot.figures import finish_axes, single_axes_figure
+from forcetrace.plot.figures import single_axes_figure
 
 
 def draw_force(axes: Axes, data: ForceData, *, title: str | None = None) -> None:
@@ -40,7 +40,9 @@ def draw_force(axes: Axes, data: ForceData, *, title: str | None = None) -> None
                   ls="none", zorder=4, label="peaks between points (approach, corners)")
     axes.set(xlabel="workstation time [s]" if timed else "point index", ylabel="|F_xy| [oz]",
              ylim=(0, None), title=title or _default_title(data))
-    finish_axes(axes, legend_loc="upper right")
+    axes.grid(True, alpha=0.3)
+    axes.legend(loc="upper center", bbox_to_anchor=(0.5, 0.93), ncols=2, fontsize="small",
+                framealpha=0.9)  # under the lock-up line, above the band
 
 
 def plot_force(data: ForceData, *, title: str | None = None) -> Figure:
@@ -52,7 +54,5 @@ def _default_title(data: ForceData) -> str:
     if not len(data.f_xy_oz):
         return "no recorded points"
     recorded = float(np.max(data.f_xy_oz))
-    text = f"contact force: {100 * data.band_fraction:.0f} % of points in the band, "
-    if data.max_oz > recorded:
-        return text + f"max {data.max_oz:.1f} oz (recorded points {recorded:.1f} oz)"
-    return text + f"max {recorded:.1f} oz"
+    text = f"contact force: {100 * data.band_fraction:.0f} % of points in the band, max {data.max_oz:.1f} oz"
+    return text + (f" (points {recorded:.1f})" if data.max_oz > recorded else "")

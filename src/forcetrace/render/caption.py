@@ -23,7 +23,7 @@ def _rgb(rgba: tuple[float, ...]) -> tuple[int, int, int]:
 def legend_lines(*, points: int, force_oz: float | None) -> list[tuple[str, tuple[int, int, int]]]:
     """The legend's rows: text and swatch colour (RGB 0..255)."""
     mm_per_oz = ARROW_M_PER_N * NEWTONS_PER_OZF * 1e3
-    rows = [(f"recorded contour ({points} points)", _rgb(CONTOUR_RGBA))]
+    rows = [(f"recorded contour ({points} point{'' if points == 1 else 's'})", _rgb(CONTOUR_RGBA))]
     if force_oz is not None:
         rows.append((f"force on the part {force_oz:.1f} oz (arrow {mm_per_oz:.1f} mm/oz)",
                      _rgb(FORCE_RGBA)))
