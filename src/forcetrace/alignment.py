@@ -20,6 +20,7 @@ numpy and shapely only (a 3-parameter fit needs no scipy).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -333,7 +334,8 @@ def _refine_lsq(points: np.ndarray, target: RingDistance, start: RigidTransform,
 
 
 def _descend(points: np.ndarray, target: RingDistance, transform: RigidTransform, step: np.ndarray,
-             cost_of, cost: float):
+             cost_of: Callable[[np.ndarray], float], cost: float
+             ) -> tuple[RigidTransform, tuple[np.ndarray, np.ndarray], float] | None:
     """Halve `step` until cost_of(distances) drops below `cost`: (transform, (d, normals), cost),
     or None when the step has become too small to matter."""
     for _halving in range(20):

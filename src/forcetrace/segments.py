@@ -11,6 +11,7 @@ Lengths in the caller's unit (the export uses [mm]).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,7 +125,8 @@ def _sharpest_corner(xy: np.ndarray) -> int:
     return int(np.argmax(turn))
 
 
-def _reach(chain: np.ndarray, i: int, tolerance: float, fits) -> int:
+def _reach(chain: np.ndarray, i: int, tolerance: float,
+           fits: Callable[[np.ndarray, float], bool]) -> int:
     """The farthest vertex index j > i (at most len(chain) - 1) with fits(chain[i:j+1])."""
     last = len(chain) - 1
     j = i + 1

@@ -23,6 +23,7 @@ from forcetrace.commands.common import add_db_option, output_file, print_summary
 from forcetrace.commands.parts import open_existing, parse_trace_id, trace_id_argument
 from forcetrace.errors import UsageError
 from forcetrace.inspection import DEFAULT_TOLERANCE_M, Inspection
+from forcetrace.store.records import TraceRecord
 from forcetrace.strictjson import dumps
 
 
@@ -126,7 +127,7 @@ def _print(args: argparse.Namespace, figures: dict) -> None:
                   {key: value for key, value in figures.items() if value is not None})
 
 
-def _picture(path: str, result: Inspection, *, trace_id: int, record, nominal: str) -> None:
+def _picture(path: str, result: Inspection, *, trace_id: int, record: TraceRecord, nominal: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")

@@ -15,9 +15,10 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+from shapely.geometry import Polygon
 
 from forcetrace.commands.common import MAX_INT, add_db_option, printable, refuse_overwrites, wrote
-from forcetrace.contour import TraceStatus
+from forcetrace.contour import Contour, TraceStatus
 from forcetrace.errors import StoreError, UsageError
 from forcetrace.store import Library, TraceRecord, export_csv, export_svg
 from forcetrace.store.records import require_sound
@@ -155,7 +156,7 @@ def _tolerance_mm(text: str) -> float:
     return value
 
 
-def estimated_outline_base(contour, probe_radius_m: float):
+def estimated_outline_base(contour: Contour, probe_radius_m: float) -> Polygon | None:
     """The estimated object outline of a closed trace: its probe-centre polygon offset inwards
     by the probe radius ([m], base frame), or None (trace not closed, too few points)."""
     from forcetrace.errors import ForcetraceError
@@ -169,14 +170,15 @@ def estimated_outline_base(contour, probe_radius_m: float):
         return None
 
 
-def _truth_base(record: TraceRecord):
+def _truth_base(record: TraceRecord) -> Polygon | None:
     """The stored true outline in the base frame, or None when the trace stored none."""
     if not record.outline_table_m or len(record.outline_table_m) < 3:
         return None
     return record.outline_base()
 
 
-def _export_dxf(args: argparse.Namespace, trace_id: int, contour, estimated) -> None:
+def _export_dxf(args: argparse.Namespace, trace_id: int, contour: Contour,
+                estimated: Polygon | None) -> None:
     from forcetrace.store import export_dxf
 
     segments = None

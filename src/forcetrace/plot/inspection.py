@@ -70,7 +70,7 @@ def _whiskers(axes: Axes, inspection: Inspection, path_mm: np.ndarray) -> None:
     from matplotlib.collections import LineCollection
 
     colours = np.array([UNDER, WITHIN, OVER])[inspection.classes() + 1]
-    axes.add_collection(LineCollection(segments, colors=colours, linewidths=0.6, alpha=0.6,
+    axes.add_collection(LineCollection(list(segments), colors=colours, linewidths=0.6, alpha=0.6,
                                        label=f"deviation x {gain:.0f}", zorder=2))
 
 

@@ -14,6 +14,7 @@ from shapely.geometry import Polygon
 
 from forcetrace.contour import Contour
 from forcetrace.errors import StoreError
+from forcetrace.segments import Segment
 
 CSV_HEADER = ("x_m", "y_m", "z_m", "q1_rad", "q2_rad", "q3_rad", "q4_rad", "q5_rad",
               "fx_n", "fy_n", "fz_n", "t_s")
@@ -142,7 +143,7 @@ DXF_LAYERS = {"CONTOUR": 1, "OUTLINE": 5}
 
 
 def export_dxf(contour: Contour, path: str | Path, *, estimated_base: Polygon | None = None,
-               outline_segments: list | None = None) -> None:
+               outline_segments: list[Segment] | None = None) -> None:
     """Write a contour as a DXF drawing in millimetres, readable by ezdxf and CAD programs.
 
     ``$INSUNITS`` = 4 (mm). Layer CONTOUR: the recorded probe-centre points as one closed
