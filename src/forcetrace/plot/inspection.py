@@ -75,14 +75,17 @@ def _whiskers(axes: Axes, inspection: Inspection, path_mm: np.ndarray) -> None:
 
 
 def _label_largest(axes: Axes, inspection: Inspection, points_mm: np.ndarray) -> None:
+    """Label the three largest deviations, each pushed out from the part's centre (the axes get
+    a margin so that the labels stay inside them)."""
     centre = points_mm.mean(axis=0)
+    axes.margins(0.18)
     for index in inspection.largest(3):
         point = points_mm[index]
         outward = point - centre
         outward = outward / max(float(np.linalg.norm(outward)), 1e-9)
         axes.annotate(f"{inspection.deviations_m[index] * 1e3:+.3f} mm", xy=point,
-                      xytext=point + 9.0 * outward, fontsize="small", ha="center",
-                      arrowprops={"arrowstyle": "->", "lw": 0.7},
+                      xytext=tuple(32.0 * outward), textcoords="offset points", fontsize="small",
+                      ha="center", va="center", arrowprops={"arrowstyle": "->", "lw": 0.7},
                       bbox={"boxstyle": "round", "fc": "white", "ec": "0.5", "lw": 0.5})
 
 
