@@ -122,10 +122,17 @@ class ImprovedState:
         improved: The improved algorithm's parameters.
         compliance: The tip compliance a calibration identified (no stiffness probes are then
             made), or None to probe.
+        kinematics: How set points are commanded and readings measured (the probe moves'
+            displacements are measured with it from the sent set points).
+        sensing: The echoing joint sensing, whose completed set points give those displacements
+            in whole counts; None uses the commanded Cartesian moves.
     """
 
-    def __init__(self, improved: ImprovedConfig, compliance: Compliance | None = None) -> None:
+    def __init__(self, improved: ImprovedConfig, compliance: Compliance | None = None, *,
+                 kinematics: CalibratedKinematics | None = None,
+                 sensing: EchoSensing | None = None) -> None:
         ic = self.improved = improved
+        self.kinematics, self.sensing = kinematics, sensing
         self.calibrated_compliance = compliance
         self.compliance: Compliance | None = compliance
         self.probe_samples: list[ProbeSample] = []
@@ -161,13 +168,22 @@ class ImprovedState:
         """Move the set point to target_xy along the normal n; returns the new F.
 
         The move is kept as a stiffness sample (and the compliance refitted) if the probe was
-        in contact before and after; it counts as a reversal (see ProbeSample) only if the
+        in contact before and after. Its displacement is the one sent: the set points rounded
+        to controller counts as the controller does (a 0.15 mm probe is 3-4 counts, so rounding
+        each end changes it by up to 20 %; on seed 4 the fit's force residual fell from 0.15 to
+        0.10 N). The stiffness still comes out about 10 % softer than the secant compliance the
+        compensation needs (0.157 against 0.146 mm/N along the normal), which only a
+        calibration on a known artefact removes. It counts as a reversal (see ProbeSample) only if the
         previous move was a normal move the other way, with no other move in between.
         """
         dp = target_xy - tracer.p_xy
         last = self._last_normal
         previous = last[0] if last is not None and last[1] == tracer.xy_moves else None
+        q_before = self._sent_set_point()
         tracer.move_xy(target_xy)
+        q_after = self._sent_set_point()
+        if q_before is not None and q_after is not None and self.kinematics is not None:
+            dp = self.kinematics.measure(q_after)[:2] - self.kinematics.measure(q_before)[:2]
         f_new = tracer.read()
         dn = float(n @ dp)
         self._last_normal = (dn, tracer.xy_moves)
@@ -179,6 +195,12 @@ class ImprovedState:
             if self.calibrated_compliance is None:
                 self.compliance = fit_compliance(self.probe_samples)
         return f_new
+
+
+    def _sent_set_point(self) -> np.ndarray | None:
+        """The last completed set point in whole counts (5,) [rad], or None (not echoing)."""
+        echo = self.sensing.echo if self.sensing is not None else None
+        return echo.set_point() if echo is not None else None
 
 
 class SettleHold:
@@ -375,10 +397,11 @@ def improved_algorithm(*, geometry: ArmGeometry = DEFAULT_GEOMETRY,
         config: The loop's parameters (the paper's).
         improved: The improved algorithm's own parameters.
     """
-    state = ImprovedState(improved, compliance)
+    kinematics = CalibratedKinematics(geometry, calibration)
+    sensing = EchoSensing(geometry, improved.verify_joints_every)
+    state = ImprovedState(improved, compliance, kinematics=kinematics, sensing=sensing)
     hold = SettleHold(state)
-    return Algorithm(name="improved", config=config,
-                     kinematics=CalibratedKinematics(geometry, calibration), hold=hold,
+    return Algorithm(name="improved", config=config, kinematics=kinematics, hold=hold,
                      stepper=AdaptiveBlendedStep(state, hold), loss=BoundedBisection(state, hold),
                      finisher=CompensationFinisher(state, hold), setup=LongSetupMoves(geometry),
-                     sensing=EchoSensing(geometry, improved.verify_joints_every))
+                     sensing=sensing)
