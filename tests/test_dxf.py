@@ -67,6 +67,18 @@ def test_circle_ellipse_spline_flattened_within_the_chord_tolerance(tmp_path):
     assert spline.entity == "SPLINE" and len(spline.vertices_m) > 20
 
 
+def test_periodic_closed_spline_is_read_over_its_valid_domain(tmp_path):
+    def periodic(msp):
+        msp.add_spline().set_closed([(0, 0, 0), (30, 0, 0), (30, 30, 0), (0, 30, 0)])
+
+    outline = read_dxf_outline(drawing(tmp_path / "p.dxf", periodic))
+    xy_mm = outline.vertices_m * 1e3
+    # a uniform cubic B-spline on the square (0,0)-(30,30): symmetric about (15, 15), inside it
+    assert np.allclose(xy_mm.mean(axis=0), [15.0, 15.0], atol=0.5)
+    assert xy_mm.min() > 0.0 and xy_mm.max() < 30.0
+    assert 25.0 < xy_mm[:, 0].max() - xy_mm[:, 0].min() < 30.0
+
+
 def test_polyline_2d_and_units_from_insunits(tmp_path):
     square = [(0, 0), (2, 0), (2, 2), (0, 2)]
     in_cm = load_shape(drawing(tmp_path / "cm.dxf", lambda m: m.add_polyline2d(square, close=True), units=5))

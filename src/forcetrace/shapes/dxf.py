@@ -256,7 +256,38 @@ def _piece_points(piece: Any, sagitta: float) -> np.ndarray:
     """WCS points (k, 3) along one LINE, ARC, CIRCLE, ELLIPSE or SPLINE, in drawing units."""
     if piece.dxftype() == "LINE":
         return np.array([tuple(piece.dxf.start), tuple(piece.dxf.end)], dtype=float)
+    if piece.dxftype() == "SPLINE" and _is_periodic(piece):
+        return _periodic_points(piece, sagitta)
     return np.array([tuple(v) for v in piece.flattening(sagitta)], dtype=float)
+
+
+def _is_periodic(spline: Any) -> bool:
+    """An unclamped (periodic, "closed") spline: its first degree + 1 knots are not all equal."""
+    knots, degree = np.asarray(spline.knots, dtype=float), int(spline.dxf.degree)
+    count = len(spline.control_points)
+    return count > degree and len(knots) == count + degree + 1 and np.ptp(knots[:degree + 1]) > 0.0
+
+
+def _periodic_points(spline: Any, sagitta: float) -> np.ndarray:
+    """Points of a periodic spline over its valid domain [t_p, t_n] (ezdxf's own flattening
+    evaluates unclamped splines over the whole knot vector), refined until chords are within
+    `sagitta` of the curve at their middles."""
+    from ezdxf.math import BSpline
+
+    control = np.asarray(spline.control_points, dtype=float)
+    knots, degree = np.asarray(spline.knots, dtype=float), int(spline.dxf.degree)
+    weights = list(spline.weights) or None
+    curve = BSpline(control, order=degree + 1, knots=knots, weights=weights)
+    low, high = knots[degree], knots[len(control)]
+    count = 16 * len(control)
+    while True:
+        t = np.linspace(low, high, count + 1)
+        points = np.array([tuple(v) for v in curve.points(t)], dtype=float)
+        middles = np.array([tuple(v) for v in curve.points((t[:-1] + t[1:]) / 2)], dtype=float)
+        chords = (points[:-1] + points[1:]) / 2
+        if np.max(np.linalg.norm(middles - chords, axis=1)) <= sagitta or 2 * count > MAX_VERTICES:
+            return points
+        count *= 2
 
 
 def _chain(parts: list[np.ndarray]) -> np.ndarray:
