@@ -36,3 +36,26 @@ def test_each_excursion_above_the_threshold_gives_its_largest_reading_once():
 def test_peak_detail_round_trips_and_rejects_other_text():
     assert parse_peak_detail(peak_detail(7.589)) == 7.589
     assert parse_peak_detail("contact vanished") is None and parse_peak_detail("nan N") is None
+
+
+def test_the_log_is_a_force_sensor_delegating_every_member():
+    from forcetrace.hardware.interfaces import ForceSensor
+
+    calls = []
+
+    class _Full(_Sensor):
+        missing_frames = 3
+
+        def initialise(self):
+            calls.append("initialise")
+
+        def bias(self):
+            calls.append("bias")
+
+        def clear_bias(self):
+            calls.append("clear_bias")
+
+    log = PeakLog(_Full([1.0]), threshold_n=5.0, on_peak=lambda t, f: None)
+    log.initialise(), log.bias(), log.clear_bias()
+    assert isinstance(log, ForceSensor) and calls == ["initialise", "bias", "clear_bias"]
+    assert (log.resyncs, log.missing_frames) == (7, 3) and log.R_base_sensor[0, 1] == 1.0

@@ -161,3 +161,22 @@ def test_unknown_kind_and_no_pyplot_state():
         trace_figure("pie", circle_contour(3), OUTLINE_BASE, PROBE_M)
     trace_figure("all", circle_contour(3), OUTLINE_BASE, PROBE_M).clear()
     assert plt.get_fignums() == []  # figures are plain Figure objects: nothing leaks into pyplot
+
+
+def test_plot_of_a_trace_without_outline_draws_the_contour_alone(tmp_path, capsys):
+    """An imported trace has no true outline: `plot` draws the points, no 'true' anything."""
+    from forcetrace.cli import main
+    from forcetrace.contour import TraceStatus
+    from forcetrace.store import Library
+
+    db = tmp_path / "lib.db"
+    with Library.open(db) as library:
+        trace_id = library.begin_trace(shape="imported", outline_table_m=[], table_origin_m=ORIGIN_M,
+                                       probe_radius_m=PROBE_M, profile="ideal", algorithm="paper",
+                                       parameters={}, seed=0)
+        for point in circle_contour(20).points:
+            library.add_point(trace_id, point)
+        library.finish_trace(trace_id, TraceStatus.COMPLETE, {})
+    out = tmp_path / "p.png"
+    assert main(["plot", str(trace_id), "--db", str(db), "-o", str(out)]) == 0
+    assert out.read_bytes()[:4] == b"\x89PNG" and f"wrote {out}" in capsys.readouterr().err

@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from forcetrace.hardware.interfaces import ForceReading
+from forcetrace.hardware.interfaces import ForceReading, ForceSensor
 
 PEAK_EVENT = "force_peak"
 """Event kind of a stored peak; its detail is ``"<|F_xy|> N"``."""
@@ -36,8 +36,9 @@ def parse_peak_detail(detail: str) -> float | None:
     return value if np.isfinite(value) else None
 
 
-class PeakLog:
-    """A force sensor that notes force peaks and otherwise is the sensor it wraps.
+class PeakLog(ForceSensor):
+    """A force sensor that notes force peaks and otherwise is the sensor it wraps (every
+    `ForceSensor` member delegated explicitly).
 
     Args:
         sensor: The force sensor (a `forcetrace.hardware.interfaces.ForceSensor`).
@@ -73,5 +74,29 @@ class PeakLog:
             self.peaks += 1
             self.on_peak(t_s, magnitude)
 
-    def __getattr__(self, name: str):
-        return getattr(self._sensor, name)
+    @property
+    def R_base_sensor(self) -> np.ndarray:
+        """The wrapped sensor's rotation from sensor to base frame, (3, 3)."""
+        return self._sensor.R_base_sensor
+
+    @property
+    def resyncs(self) -> int:
+        """The wrapped sensor's link resynchronisations."""
+        return self._sensor.resyncs
+
+    @property
+    def missing_frames(self) -> int:
+        """The wrapped sensor's frames asked for again."""
+        return self._sensor.missing_frames
+
+    def initialise(self) -> None:
+        """Initialise the wrapped sensor."""
+        self._sensor.initialise()
+
+    def bias(self) -> None:
+        """Bias the wrapped sensor."""
+        self._sensor.bias()
+
+    def clear_bias(self) -> None:
+        """Clear the wrapped sensor's bias (if it can)."""
+        self._sensor.clear_bias()

@@ -73,7 +73,9 @@ def stored_figure(library, trace_id: int, kind: str):
              if event.kind == PEAK_EVENT and (f_n := parse_peak_detail(event.detail)) is not None]
     band = band_oz(record.parameters)
     title = f"trace {trace_id}: {record.shape}, {record.profile} profile, {record.status}"
-    return trace_figure(kind, contour, record.outline_base(), record.probe_radius_m,
+    outline = record.outline_base()
+    truth = None if outline.is_empty else outline  # imported or unknown parts have no outline
+    return trace_figure(kind, contour, truth, record.probe_radius_m,
                         f_contact_min_oz=band["f_contact_min"], f_jam_oz=band["f_jam"],
                         peaks_n=peaks, lockup_oz=lockup_oz(record.profile),
                         title=title if kind == "all" else None)

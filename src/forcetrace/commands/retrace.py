@@ -61,8 +61,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 class _Counted:
-    """An arm whose every move (after it is done) calls `then`, e.g. a progress step; the rest
-    of the arm is passed through."""
+    """An arm whose every move (after it is done) calls `then`, e.g. a progress step; joints and
+    reset are the wrapped arm's."""
 
     def __init__(self, arm, then):
         self._arm, self._then = arm, then
@@ -72,5 +72,10 @@ class _Counted:
         self._arm.move(q)
         self._then()
 
-    def __getattr__(self, name: str):
-        return getattr(self._arm, name)
+    def joints(self):
+        """The wrapped arm's joint reading [rad]."""
+        return self._arm.joints()
+
+    def reset(self) -> None:
+        """Reset the wrapped arm."""
+        self._arm.reset()
