@@ -76,9 +76,13 @@ def test_fake_workstation_stiffness_and_compensated_contour():
     outline = Point(0.30, 0.0).buffer(0.02, quad_segs=64)
     ws = FakeWorkstation(outline, k_n_per_m=5000.0)
     approach = prepare_approach(outline, 0.003)
+    reads, read = [], ws.arm.joints
+    ws.arm.joints = lambda: reads.append(1) or read()
     result = trace_improved(ws.arm, ws.sensor, ws.clock, start_xy_m=approach.start_xy_m,
                             approach_dir_xy=approach.direction_xy)
     assert result.contour.status == "complete"
+    # the joint reading is the completed set point's echo: verified at contact and every 25th point
+    assert len(reads) <= len(result.contour) / 10 and not result.events["fault:joint_echo"]
     # set points are quantised to controller units (~0.02-0.05 mm at the tip, on 0.15 mm probes)
     k_rr, k_tt = 1.0 / result.compliance.c_rr, 1.0 / result.compliance.c_tt
     assert (k_rr + k_tt) / 2 == pytest.approx(5000.0, rel=0.05)
