@@ -86,10 +86,10 @@ def test_progress_into_head_ends_quietly_and_leaves_the_trace_aborted(tmp_path):
     """`trace --progress | head -1`: one progress line, nothing on stderr; the trace is kept as
     aborted (with the points it has) and the arm was lifted off the part."""
     db = tmp_path / "lib.db"
-    command = " ".join(_cli("trace", "--shape", "circle", "--progress", "--db", str(db))) + " | head -1"
-    done = subprocess.run(["sh", "-c", command], env=_env(), capture_output=True, text=True,
+    command = " ".join(_cli("trace", "--shape", "circle", "--progress", "--db", str(db))) + " | head -1; exit ${PIPESTATUS[0]}"
+    done = subprocess.run(["bash", "-c", command], env=_env(), capture_output=True, text=True,
                           timeout=600)
-    assert done.stderr == ""
+    assert done.stderr == "" and done.returncode == 1  # ran, did not finish
     assert list(json.loads(done.stdout)) == ["progress"]
     with sqlite3.connect(db) as connection:
         (status,) = connection.execute("SELECT status FROM traces").fetchone()

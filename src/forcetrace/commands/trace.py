@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     _report(args, outcome, ws)
     if args.plot:
         _plot(args.plot, args.db, outcome.trace_id)
-    return 0
+    return 1 if stdout.is_closed() else 0  # aborted because stdout's reader went: did not finish
 
 
 def _runner(args, library, ws):
