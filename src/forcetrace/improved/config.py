@@ -40,6 +40,10 @@ class ImprovedConfig:
         verify_joints_every: A recorded point's joint reading is the echo of its completed set
             point (`echo.EchoArm`); every this many points, and at contact events, the joints
             are really read to verify it (0: read every point, as the baseline does).
+        approach_step_m: Approach increment [m] (the paper's 0.6 mm): the force before the
+            contact step can be just under F_contact_min (5 oz), so one step adds up to
+            k x step: 0.6 mm x 6.5-7.6 N/mm took the first contact to 19-20 oz; 0.45 mm keeps
+            it under 17 oz for about 1 s more per trace.
     """
 
     f_desired_n: float = float(ozf_to_newtons(10.0))
@@ -62,6 +66,7 @@ class ImprovedConfig:
     settle_moves: int = 6
     settle_gain: float = 0.7
     verify_joints_every: int = 25
+    approach_step_m: float = 0.00045
 
 
 IMPROVED_CONFIG = ImprovedConfig()

@@ -14,6 +14,7 @@ trace.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -394,9 +395,10 @@ def improved_algorithm(*, geometry: ArmGeometry = DEFAULT_GEOMETRY,
         calibration: A calibrated geometry, or None for nominal.
         compliance: The tip compliance a calibration identified: used for the compensation and
             the step bounds, and no stiffness probes are made; None probes as usual.
-        config: The loop's parameters (the paper's).
+        config: The loop's parameters (the paper's, with the approach step of ``improved``).
         improved: The improved algorithm's own parameters.
     """
+    config = replace(config, approach_step_m=improved.approach_step_m)
     kinematics = CalibratedKinematics(geometry, calibration)
     sensing = EchoSensing(geometry, improved.verify_joints_every)
     state = ImprovedState(improved, compliance, kinematics=kinematics, sensing=sensing)
