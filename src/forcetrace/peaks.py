@@ -79,15 +79,27 @@ class PeakLog(ForceSensor):
         """The wrapped sensor's rotation from sensor to base frame, (3, 3)."""
         return self._sensor.R_base_sensor
 
+    @R_base_sensor.setter
+    def R_base_sensor(self, value: np.ndarray) -> None:
+        self._sensor.R_base_sensor = value
+
     @property
     def resyncs(self) -> int:
         """The wrapped sensor's link resynchronisations."""
         return self._sensor.resyncs
 
+    @resyncs.setter
+    def resyncs(self, value: int) -> None:
+        self._sensor.resyncs = value
+
     @property
     def missing_frames(self) -> int:
         """The wrapped sensor's frames asked for again."""
         return self._sensor.missing_frames
+
+    @missing_frames.setter
+    def missing_frames(self, value: int) -> None:
+        self._sensor.missing_frames = value
 
     def initialise(self) -> None:
         """Initialise the wrapped sensor."""

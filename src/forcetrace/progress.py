@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import time
 from types import TracebackType
+from typing import Any, Self
 
 import numpy as np
 
@@ -54,11 +55,11 @@ class Progress:
         self.enabled = not quiet and self.console.is_terminal
         self.min_redraw_s = float(min_redraw_s)
         self.redraws = 0
-        self._live = None
+        self._live: Any = None
         self._last_draw = -np.inf
         self._text = ""
 
-    def __enter__(self) -> Progress:
+    def __enter__(self) -> Self:
         if self.enabled:
             from rich.live import Live
 
@@ -89,7 +90,7 @@ class Progress:
             self._draw(live)
             live.__exit__(None, None, None)
 
-    def _draw(self, live=None) -> None:
+    def _draw(self, live: Any = None) -> None:
         from rich.text import Text
 
         (live or self._live).update(Text(f"{self.label}: {self._text}", overflow="ellipsis",

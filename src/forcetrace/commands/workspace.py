@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.sim.profile import Profile
 
     check_height(args.z, DEFAULT_GEOMETRY)
-    table = TableView(origin_xy_m=tuple(DEFAULT_TABLE_ORIGIN_M),
+    table = TableView(origin_xy_m=(float(DEFAULT_TABLE_ORIGIN_M[0]), float(DEFAULT_TABLE_ORIGIN_M[1])),
                       half_size_m=Profile.named("ideal").plate_half_size_m)
     if args.shape:
         from forcetrace.commands.common import load_placed_shape

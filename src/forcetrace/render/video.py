@@ -22,6 +22,7 @@ Example (the wiring into the tracer)::
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -85,7 +86,7 @@ class VideoRecorder:
         self._p: list[np.ndarray] = []
         self._f: list[np.ndarray] = []
         self._last_framed = -1
-        self._sink = None
+        self._sink: _GifSink | _Mp4Sink | None = None
         self.frames = 0
 
     def __enter__(self) -> VideoRecorder:
@@ -126,6 +127,8 @@ class VideoRecorder:
         return self.written
 
     def _grab(self) -> None:
+        if self._sink is None:
+            raise RenderError("the video recorder is not open; use it as `with VideoRecorder(...) as video:`")
         self._sink.add(self._camera.picture(contour_overlay(np.array(self._p), np.array(self._f))))
         self._last_framed = len(self._p) - 1
         self.frames += 1
@@ -151,8 +154,8 @@ class _GifSink:
 
     def __init__(self, fps: float):
         self.duration_ms = max(20, round(1000.0 / fps))
-        self.images = []
-        self.palette = None
+        self.images: list[Any] = []
+        self.palette: Any = None
 
     def add(self, rgb: np.ndarray) -> None:
         from PIL import Image
