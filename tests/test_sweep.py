@@ -98,6 +98,9 @@ def test_a_sweep_row_is_the_trace_commands_result_with_the_same_arguments(disc, 
                                                    contour.f_base_n, contour.t_s)
     code = main(["sweep", "--shape", disc, "--seeds", "1", "--out", str(out)])
     assert code == 2  # never overwrites a table it was not asked to resume
+    picture = tmp_path / "r.png"
+    assert main(["sweep-plot", str(out), "-o", str(picture)]) == 0
+    assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_without_the_sweep_extra_the_sweep_is_one_line_and_exit_2(disc, capsys, monkeypatch):

@@ -8,8 +8,11 @@ from typing import Any
 import numpy as np
 
 PANELS = (("rms_error_mm", "rms error [mm]"), ("max_error_mm", "max error [mm]"),
-          ("wall_time_s", "wall time per run [s]"))
-"""(column, axis label) of each panel, top to bottom."""
+          ("sim_time_s", "workstation time [s]"), ("wall_time_s", "wall time per run [s]"))
+"""(column, axis label) of each panel, top to bottom. Error panels turn logarithmic when the
+values span more than LOG_SPAN (the improved algorithm is some 50x more accurate)."""
+
+LOG_SPAN = 20.0
 
 ALGORITHM_ORDER = ("paper", "improved")
 """Left to right within a part: the baseline first."""
@@ -31,7 +34,7 @@ def sweep_figure(rows: Sequence[dict[str, Any]], *, title: str):
     shapes = list(dict.fromkeys(r["shape"] for r in rows))
     algorithms = [a for a in ALGORITHM_ORDER if any(r["algorithm"] == a for r in rows)]
     algorithms += sorted({r["algorithm"] for r in rows} - set(algorithms))
-    figure = Figure(figsize=(max(6.0, 1.6 * len(shapes) * max(1, len(algorithms)) + 2), 9))
+    figure = Figure(figsize=(max(6.0, 1.6 * len(shapes) * max(1, len(algorithms)) + 2), 11))
     axes = figure.subplots(len(PANELS), 1, sharex=True)
     width = 0.8 / max(1, len(algorithms))
     rng = np.random.default_rng(0)  # jitter of the dots only
@@ -44,7 +47,7 @@ def sweep_figure(rows: Sequence[dict[str, Any]], *, title: str):
                     continue
                 x = i + (j - (len(algorithms) - 1) / 2) * width
                 box = ax.boxplot(values, positions=[x], widths=width * 0.8, patch_artist=True,
-                                 showfliers=False)
+                                 showfliers=False, medianprops={"color": "black"})
                 colour = COLOURS.get(algorithm, f"C{j + 2}")
                 for patch in box["boxes"]:
                     patch.set(facecolor=colour, alpha=0.45, edgecolor=colour)
@@ -52,7 +55,11 @@ def sweep_figure(rows: Sequence[dict[str, Any]], *, title: str):
                            color=colour, zorder=3)
         ax.set_ylabel(label)
         ax.grid(axis="y", alpha=0.3)
-        ax.set_ylim(bottom=0)
+        shown = [v for r in rows if (v := r[column]) is not None and v > 0]
+        if column.endswith("_mm") and shown and max(shown) > LOG_SPAN * min(shown):
+            ax.set_yscale("log")
+        else:
+            ax.set_ylim(bottom=0)
     axes[-1].set_xticks(range(len(shapes)), [_shape_label(s, rows) for s in shapes])
     axes[0].legend(handles=[Patch(facecolor=COLOURS.get(a, f"C{j + 2}"), alpha=0.6, label=a)
                             for j, a in enumerate(algorithms)], loc="upper right")

@@ -1,0 +1,173 @@
+"""Benchmark trace wall time and sweep throughput, in one run (figures, never assertions).
+
+Run: PYTHONPATH=src python benchmarks/sweep.py [--baseline DIR] [--pairs N] [--runs N]
+
+1. Single trace: `forcetrace trace --shape square --profile paper --seed 0 --json` as a user
+   runs it (its own process, the part library committing every point), timed as wall time per
+   mm of the true perimeter: the whole process, and the trace loop alone (the JSON's
+   ``wall_time_s``). With ``--baseline DIR`` (a checkout of an older commit, for example
+   ``git worktree add /tmp/base main``) the same command from DIR/src runs in turn with this
+   tree's, pair by pair (A B A B ...), and the ratio this/baseline is the median of the pairs'
+   ratios: pairing keeps it meaningful on a machine whose load drifts.
+2. Sweep throughput: the same small sweep (square and circle, paper profile and algorithm,
+   ``--runs`` arms) on an embedded Dask LocalCluster with 1 and then 2 worker processes, in
+   turn ``--pairs`` times: runs per second, runs per second per worker, and the 2-worker /
+   1-worker ratio (ideal scaling is 2.0 on an otherwise idle machine with 2 cores).
+
+The load average at the start and end is printed: the machine's other work shares the cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE_SRC = Path(__file__).resolve().parent.parent / "src"
+TRACE_ARGS = ("trace", "--shape", "square", "--profile", "paper", "--seed", "0", "--json")
+
+
+LOOP_DRIVER = """
+import json, sys, time
+from forcetrace.shapes import load_shape
+from forcetrace.sim import Workstation
+from forcetrace.runner import prepare_approach, run_trace
+shape = load_shape("square")
+with Workstation.from_profile("paper", shape=shape, seed=0) as ws:
+    outline = shape.placed(ws.table_origin_m)
+    approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
+    wall, cpu = time.perf_counter(), time.process_time()
+    outcome = run_trace(ws.arm, ws.sensor, ws.clock, outline_base=outline,
+                        probe_radius_m=ws.probe_radius_m, approach=approach,
+                        geometry=ws.nominal_geometry)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+print(json.dumps({"loop_s": wall, "loop_cpu_s": cpu, "perimeter_mm": outcome.metrics["true_perimeter_mm"],
+                  "rms_error_mm": outcome.metrics["rms_error_mm"], "points": len(outcome.result.contour)}))
+"""
+"""The trace loop alone, in process, without the part library (what a sweep run does)."""
+
+
+def _child(src: Path, argv: list[str]) -> tuple[dict, float, float]:
+    """Run `python argv` with PYTHONPATH=src: (last stdout line as JSON, wall [s], CPU [s])."""
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, *argv], env=env, capture_output=True, text=True, check=False)
+    wall_s = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if done.returncode != 0:
+        raise SystemExit(f"{argv[:3]} from {src} exited {done.returncode}: {done.stderr.strip()[-300:]}")
+    cpu_s = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return json.loads(done.stdout.strip().splitlines()[-1]), wall_s, cpu_s
+
+
+def trace_once(src: Path, db: Path) -> dict:
+    """One `forcetrace trace` process and one library-free trace loop from `src`, per mm [ms/mm]."""
+    summary, process_s, process_cpu_s = _child(src, ["-m", "forcetrace.cli", *TRACE_ARGS, "--db", str(db)])
+    loop, _, _ = _child(src, ["-c", LOOP_DRIVER])
+    per_mm = 1e3 / summary["true_perimeter_mm"]
+    return {"process": process_s * per_mm, "process cpu": process_cpu_s * per_mm,
+            "trace loop": summary["wall_time_s"] * per_mm,
+            "loop, no library": loop["loop_s"] * per_mm,
+            "loop cpu, no library": loop["loop_cpu_s"] * per_mm,
+            "rms_error_mm": summary["rms_error_mm"], "points": summary["points"],
+            "same": loop["rms_error_mm"] == summary["rms_error_mm"] and loop["points"] == summary["points"]}
+
+
+FIGURES = ("process", "process cpu", "trace loop", "loop, no library", "loop cpu, no library")
+"""Per-mm figures of `trace_once` [ms/mm]: wall of the whole `forcetrace trace` process, its
+CPU (user + system: what wall would be on an idle core), its trace loop (JSON wall_time_s,
+the library committing every point), and the trace loop without the library, wall and CPU."""
+
+
+def single_trace(baseline: Path | None, pairs: int) -> None:
+    """Print wall time per mm of a single trace (and this/baseline ratios with a baseline)."""
+    trees = [("this", HERE_SRC)] + ([("baseline", baseline / "src")] if baseline else [])
+    runs: dict[str, list[dict]] = {name: [] for name, _ in trees}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(pairs):
+            for name, src in trees:
+                runs[name].append(trace_once(src, Path(tmp) / f"{name}-{i}.db"))
+                print(f"  ({name} {i + 1}: " + ", ".join(f"{k} {runs[name][-1][k]:.2f}" for k in FIGURES)
+                      + f" ms/mm; load {os.getloadavg()[0]:.1f})", flush=True)
+    print("single trace: forcetrace trace --shape square --profile paper --seed 0 "
+          f"({pairs} run(s) per tree; medians, ms per mm of true perimeter)")
+    print(f"  {'':9s}" + "".join(f"{k:>22s}" for k in FIGURES))
+    for name, rows in runs.items():
+        print(f"  {name:9s}" + "".join(f"{statistics.median(r[k] for r in rows):22.2f}" for k in FIGURES)
+              + f"   ({rows[0]['points']} points, rms {rows[0]['rms_error_mm']!r} mm)")
+    if baseline:
+        ratios = {k: [a[k] / b[k] for a, b in zip(runs["this"], runs["baseline"])] for k in FIGURES}
+        print(f"  {'ratio':9s}" + "".join(f"{statistics.median(ratios[k]):22.3f}" for k in FIGURES)
+              + "   (this / baseline, median of the pairs)")
+        print(f"  {'min-max':9s}" + "".join(f"{min(ratios[k]):10.3f}-{max(ratios[k]):<11.3f}" for k in FIGURES))
+        sweep_run = [a["loop, no library"] / b["process"] for a, b in zip(runs["this"], runs["baseline"])]
+        print(f"  a sweep's run (trace loop, no library, no start-up) / a baseline `forcetrace trace` "
+              f"process: median of pairs {statistics.median(sweep_run):.3f} "
+              f"(min {min(sweep_run):.3f}, max {max(sweep_run):.3f})")
+        same = all(a["rms_error_mm"] == b["rms_error_mm"] and a["points"] == b["points"] and a["same"]
+                   for a, b in zip(runs["this"], runs["baseline"]))
+        print(f"  same contour figures (points, rms to the last bit) in every run of both trees: {same}")
+
+
+def sweep_throughput(runs: int, pairs: int) -> None:
+    """Print runs per second of one small sweep on 1 and 2 LocalCluster workers, in turn."""
+    from forcetrace.sweep.engine import embedded_cluster, sweep
+    from forcetrace.sweep.plan import SweepPlan
+
+    plan = SweepPlan.build(shapes=("square", "circle"), seeds=range(runs), profile="paper",
+                           algorithms=("paper",))
+    rates: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(pairs):
+        for workers in (1, 2):
+            with embedded_cluster(workers=workers) as client:
+                client.run(_warm_up)
+                t0 = time.perf_counter()
+                rows = list(sweep(client, plan.runs))
+                rate = len(rows) / (time.perf_counter() - t0)
+            rates[workers].append(rate)
+            print(f"  ({workers} worker(s): {len(rows)} runs at {rate:.3f} runs/s, load "
+                  f"{os.getloadavg()[0]:.1f})", flush=True)
+    print(f"sweep throughput: {len(plan.runs)} runs (square, circle x seeds 0-{runs - 1}, paper), "
+          f"{pairs} pair(s) of 1 then 2 workers")
+    for workers, values in rates.items():
+        median = statistics.median(values)
+        print(f"  {workers} worker(s): {median:.3f} runs/s, {median / workers:.3f} runs/s per worker "
+              f"(each: {', '.join(f'{v:.3f}' for v in values)})")
+    ratios = [b / a for a, b in zip(rates[1], rates[2])]
+    print(f"  2 workers / 1 worker: median of pairs {statistics.median(ratios):.2f}x")
+
+
+def _warm_up() -> None:
+    """Import the heavy modules (MuJoCo, the tracer) on a worker before the clock starts."""
+    import forcetrace.runner  # noqa: F401
+    import forcetrace.sim  # noqa: F401
+    import forcetrace.sweep.runone  # noqa: F401
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", type=Path, help="checkout of an older commit to compare with")
+    parser.add_argument("--pairs", type=int, default=3, help="alternations of each measurement")
+    parser.add_argument("--runs", type=int, default=4, help="arms (seeds) per shape in the sweep")
+    parser.add_argument("--skip-sweep", action="store_true", help="only the single trace")
+    parser.add_argument("--skip-single", action="store_true", help="only the sweep throughput")
+    args = parser.parse_args()
+    print(f"load average at start: {' '.join(f'{v:.2f}' for v in os.getloadavg())} "
+          f"({os.cpu_count()} cores)")
+    if not args.skip_single:
+        single_trace(args.baseline, args.pairs)
+    if not args.skip_sweep:
+        sweep_throughput(args.runs, args.pairs)
+    print(f"load average at end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+
+
+if __name__ == "__main__":
+    main()
