@@ -125,24 +125,36 @@ def sweep_throughput(runs: int, pairs: int) -> None:
     plan = SweepPlan.build(shapes=("square", "circle"), seeds=range(runs), profile="paper",
                            algorithms=("paper",))
     rates: dict[int, list[float]] = {1: [], 2: []}
+    cores: dict[int, list[float]] = {1: [], 2: []}
+    cpu_per_run: dict[int, list[float]] = {1: [], 2: []}
     for _ in range(pairs):
         for workers in (1, 2):
             with embedded_cluster(workers=workers) as client:
                 client.run(_warm_up)
                 t0 = time.perf_counter()
                 rows = list(sweep(client, plan.runs))
-                rate = len(rows) / (time.perf_counter() - t0)
-            rates[workers].append(rate)
-            print(f"  ({workers} worker(s): {len(rows)} runs at {rate:.3f} runs/s, load "
-                  f"{os.getloadavg()[0]:.1f})", flush=True)
+                wall_s = time.perf_counter() - t0
+            cpu_s = sum(r["cpu_time_s"] for r in rows)
+            rates[workers].append(len(rows) / wall_s)
+            cores[workers].append(cpu_s / wall_s)
+            cpu_per_run[workers].append(cpu_s / len(rows))
+            print(f"  ({workers} worker(s): {len(rows)} runs at {rates[workers][-1]:.3f} runs/s, "
+                  f"{cores[workers][-1]:.2f} cores busy with runs, load {os.getloadavg()[0]:.1f})",
+                  flush=True)
     print(f"sweep throughput: {len(plan.runs)} runs (square, circle x seeds 0-{runs - 1}, paper), "
           f"{pairs} pair(s) of 1 then 2 workers")
     for workers, values in rates.items():
         median = statistics.median(values)
-        print(f"  {workers} worker(s): {median:.3f} runs/s, {median / workers:.3f} runs/s per worker "
-              f"(each: {', '.join(f'{v:.3f}' for v in values)})")
+        print(f"  {workers} worker(s): {median:.3f} runs/s, {median / workers:.3f} runs/s per worker, "
+              f"{statistics.median(cpu_per_run[workers]):.1f} CPU s per run, "
+              f"{statistics.median(cores[workers]):.2f} cores busy "
+              f"(runs/s each time: {', '.join(f'{v:.3f}' for v in values)})")
     ratios = [b / a for a, b in zip(rates[1], rates[2])]
-    print(f"  2 workers / 1 worker: median of pairs {statistics.median(ratios):.2f}x")
+    print(f"  2 workers / 1 worker: median of pairs {statistics.median(ratios):.2f}x throughput "
+          f"(each pair: {', '.join(f'{r:.2f}' for r in ratios)}); CPU per run 2/1: "
+          f"{statistics.median(cpu_per_run[2]) / statistics.median(cpu_per_run[1]):.2f} "
+          "(1.0: no per-run cost of running two at once; throughput then scales with the cores "
+          "the machine's other work leaves free)")
 
 
 def _warm_up() -> None:

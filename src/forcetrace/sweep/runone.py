@@ -34,7 +34,7 @@ RESULT_COLUMNS = (
     "unrecovered_losses", "recoveries", "band_corrections", "jams", "stopped_safely",
     "faults_detected", "faults_injected", "compensated", "raw_rms_error_mm", "raw_max_error_mm",
     "probes", "outline_rms_error_mm", "outline_max_error_mm", "compliance", "probe_radius_m",
-    "table_origin_m", "other", "sim_time_s", "wall_time_s", "worker",
+    "table_origin_m", "other", "sim_time_s", "wall_time_s", "cpu_time_s", "worker",
 )
 """Columns of the result. Lists and dicts are JSON text; NaN is None (null); figures that
 `forcetrace trace --json` prints and this list does not name go, as JSON, into ``other``."""
@@ -42,7 +42,7 @@ RESULT_COLUMNS = (
 COLUMNS = SPEC_COLUMNS + RESULT_COLUMNS
 """Every column of a sweep table, in order."""
 
-VARIABLE_COLUMNS = ("wall_time_s", "worker")
+VARIABLE_COLUMNS = ("wall_time_s", "cpu_time_s", "worker")
 """Columns that depend on where and when a run ran (everything else is a function of the spec)."""
 
 NOT_IN_ROW = ("trace_id", "calibration_id", "compensated_trace_id", "wall_time_s")
@@ -82,7 +82,7 @@ def run_one(spec: RunSpec, calibration: dict | None = None) -> dict[str, Any]:
     row.update(run=spec.key, shape=spec.shape, place=spec.place, seed=spec.seed,
                profile=spec.profile, algorithm=spec.algorithm, reference=spec.reference,
                faults=spec.faults, worker=_worker_name())
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.thread_time()
     try:
         if calibration is not None and "error" in calibration:
             raise _RunFailed(calibration["error"])
@@ -93,6 +93,7 @@ def run_one(spec: RunSpec, calibration: dict | None = None) -> dict[str, Any]:
         row.update(status="error", closed=False, error=_one_line(error),
                    exit=2 if isinstance(error, (ForcetraceError, OSError)) else 1)
     row["wall_time_s"] = time.perf_counter() - t0
+    row["cpu_time_s"] = time.thread_time() - cpu0  # this thread's CPU: wall on an idle core
     return row
 
 
