@@ -2,8 +2,8 @@
 
 Fault tolerance comes from Dask, not from code here: a worker that dies mid-run (killed, out of
 memory, a crash in MuJoCo) loses its running and queued tasks, and the scheduler runs them again
-on another worker; only a run that takes down ``distributed.scheduler.allowed-failures`` (3 by
-default) workers in turn comes back as ``KilledWorker``, which becomes a row with that error.
+on another worker; only a run whose worker still dies after ``distributed.scheduler.allowed-failures``
+(3 by default) retries comes back as ``KilledWorker``, which becomes a row with that error.
 `run_one` itself never raises (a run's exception is a row with its error), and every run has a
 unique key, so each yields exactly one row. Calibrations are tasks of their own, one per arm,
 that the arm's improved runs depend on.
