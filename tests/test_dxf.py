@@ -108,6 +108,17 @@ def test_layer_picks_the_first_closed_entity_on_it(tmp_path):
         load_shape(path, layer="DIMENSIONS")
 
 
+def test_block_reference_is_read_where_it_is_inserted(tmp_path):
+    doc = ezdxf.new("R2010", units=4)
+    block = doc.blocks.new("SLOT")
+    slot_with_arc(block)
+    doc.modelspace().add_blockref("SLOT", (5, 3), dxfattribs={"layer": "PART", "rotation": 90})
+    doc.saveas(tmp_path / "block.dxf")
+    shape = load_shape(str(tmp_path / "block.dxf"), layer="PART")
+    # the slot (0..44 x 0..20) turned 90 degrees about its origin, then moved to (5, 3)
+    assert shape.bounds_m == pytest.approx((-0.015, 0.003, 0.005, 0.047), abs=CHORD)
+
+
 def test_binary_dxf_is_read(tmp_path):
     doc = ezdxf.new("R2010", units=4)
     slot_with_arc(doc.modelspace())

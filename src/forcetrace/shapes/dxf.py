@@ -3,6 +3,9 @@
 Entities read: a closed LWPOLYLINE or 2-D POLYLINE (bulges are arcs), a CIRCLE, a full ELLIPSE
 or a closed SPLINE, flattened with a chord error below `FLATTEN_M` (0.005 mm).
 
+Block references (INSERT) count as the entities they draw, placed as the reference places them
+(what a block draws on layer 0 is on the reference's layer, as in CAD).
+
 Which entity: with ``layer`` the first closed one on that layer (modelspace order, layer names
 compared case-insensitively as CAD does); without, the only closed one in the modelspace (two
 or more: name one with ``--layer``). Open outlines, 3-D entities (3-D polylines, meshes, faces,
@@ -44,6 +47,9 @@ CURVES = ("LWPOLYLINE", "POLYLINE", "CIRCLE", "ELLIPSE", "SPLINE")
 SOLIDS_3D = ("3DFACE", "3DSOLID", "MESH", "BODY", "REGION", "SURFACE", "EXTRUDEDSURFACE",
              "LOFTEDSURFACE", "REVOLVEDSURFACE", "SWEPTSURFACE", "PLANESURFACE", "POLYFACE")
 """Entity types that are 3-D by nature."""
+
+MAX_BLOCK_DEPTH = 4
+"""Block references (INSERT) are followed this many levels deep."""
 
 _CLOSE_FRACTION = 1e-6
 """A curve is closed when its ends meet within this fraction of its size."""
@@ -98,7 +104,7 @@ def read_dxf_outline(path: str | Path, *, layer: str | None = None) -> DxfOutlin
     where = str(path)
     doc = _read(where)
     scale_m = _unit_m(doc, where)
-    entity = _choose(list(doc.modelspace()), layer=layer, where=where)
+    entity = _choose(_exploded(list(doc.modelspace()), where), layer=layer, where=where)
     xyz = _flattened(entity, scale_m, where)
     return DxfOutline(vertices_m=xyz[:, :2] * scale_m, entity=entity.dxftype(),
                       layer=str(entity.dxf.layer), units=UNIT_NAMES[_units_code(doc)])
@@ -132,6 +138,28 @@ def _unit_m(doc: Any, where: str) -> float:
         raise ShapeError(f"DXF file {where!r} has $INSUNITS {raw!r}, not a unit a part is drawn in; "
                          f"valid: absent (mm) or one of {known}")
     return UNIT_M[code]
+
+
+def _exploded(entities: list[Any], where: str, depth: int = 0) -> list[Any]:
+    """Modelspace entities with block references (INSERT) replaced by what they draw, in WCS
+    (nested up to MAX_BLOCK_DEPTH levels)."""
+    out: list[Any] = []
+    for entity in entities:
+        if entity.dxftype() != "INSERT":
+            out.append(entity)
+            continue
+        if depth >= MAX_BLOCK_DEPTH:
+            raise ShapeError(f"DXF file {where!r} nests blocks deeper than {MAX_BLOCK_DEPTH} levels")
+        try:
+            parts = list(entity.virtual_entities())
+        except Exception as error:  # ezdxf raises many kinds for a bad block reference
+            raise ShapeError(f"DXF file {where!r}: block {entity.dxf.get('name', '?')!r} cannot be "
+                             f"read ({_one_line(error)})") from None
+        for part in parts:  # as in CAD: what a block draws on layer 0 takes the reference's layer
+            if str(part.dxf.get("layer", "0")) == "0":
+                part.dxf.layer = entity.dxf.layer
+        out.extend(_exploded(parts, where, depth + 1))
+    return out
 
 
 def _choose(entities: list[Any], *, layer: str | None, where: str) -> Any:
