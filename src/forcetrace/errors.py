@@ -73,3 +73,17 @@ class SafetyViolation(ForcetraceError):
 class SensorFault(ForcetraceError):
     """The force sensor keeps failing (frames missing, readings implausible or frozen) after the
     retries and re-initialisation `forcetrace.safety.ForceMonitor` tries."""
+
+
+class ForceLimit(SafetyViolation):
+    """A motion stopped because the probe met more force than the watch allows (it pressed on
+    something: the object, its top, the table).
+
+    Attributes:
+        f_base_n: The force of the probe on the object that stopped it, (3,) [N], base frame.
+    """
+
+    def __init__(self, message: str, *, f_base_n: object, limit: str = ""):
+        super().__init__("force watch", message, limit=limit)
+        self.f_base_n = f_base_n
+        self.limit = limit

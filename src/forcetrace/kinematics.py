@@ -115,6 +115,70 @@ def forward(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarra
     return np.stack([radius * np.cos(t1), radius * np.sin(t1), height], axis=-1)  # eqs 13-14
 
 
+@dataclass(frozen=True)
+class ToolPose:
+    """Where the whole probe is, from all five joint angles (no tracing-pose assumption).
+
+    Attributes:
+        tip_m: Probe-ball centre, shape (..., 3), in [m] in the base frame.
+        wrist_m: Wrist pitch axis point, shape (..., 3), in [m] in the base frame.
+        flange_m: Tool origin (wrist + l4 along the tool), shape (..., 3), in [m].
+        rotation: Tool frame in the base frame, shape (..., 3, 3): columns x (along the hand),
+            y, z (up the tool axis: the probe points along -z); the roll theta5 turns x and y.
+    """
+
+    tip_m: np.ndarray
+    wrist_m: np.ndarray
+    flange_m: np.ndarray
+    rotation: np.ndarray
+
+    def probe_points_m(self, count: int = 5) -> np.ndarray:
+        """Points along the probe from the wrist through the flange to the ball centre,
+        shape (..., count, 3), in [m] (what the envelope keeps off the table and turret)."""
+        wrist, flange, tip = (a[..., None, :] for a in (self.wrist_m, self.flange_m, self.tip_m))
+        half = (count + 1) // 2
+        first = wrist + (flange - wrist) * np.linspace(0.0, 1.0, half)[:, None]
+        second = flange + (tip - flange) * np.linspace(0.0, 1.0, count - half + 1)[1:, None]
+        return np.concatenate([first, second], axis=-2)
+
+
+def tool_pose(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> ToolPose:
+    """The probe's pose from theta1..theta5, whatever the wrist does (eqs 1-10 unconstrained).
+
+    The wrist pitch turns the tool in the arm's vertical plane by theta234 = theta2 + theta3 +
+    theta4 (0: pointing straight down); the roll theta5 turns it about its own axis (the ball
+    is on that axis, so the roll moves the tool frame, not the ball). With theta234 = 0 the
+    tip equals `forward`.
+
+    Args:
+        q: Joint angles, shape (..., 5), in [rad].
+        geometry: Link lengths.
+
+    Returns:
+        The tool pose (arrays with the leading shape of q).
+    """
+    q = _joint_array(q)
+    g = geometry
+    t1, t2, t23 = q[..., 0], q[..., 1], q[..., 1] + q[..., 2]
+    t234, t5 = t23 + q[..., 3], q[..., 4]
+    c1, s1 = np.cos(t1), np.sin(t1)
+    radial = np.stack([c1, s1, np.zeros_like(c1)], axis=-1)
+    up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), radial.shape)
+    normal = np.stack([-s1, c1, np.zeros_like(c1)], axis=-1)
+    r_wrist = g.l2 * np.cos(t2) + g.l3 * np.cos(t23)
+    z_wrist = g.l1 + g.l2 * np.sin(t2) + g.l3 * np.sin(t23)
+    wrist = r_wrist[..., None] * radial + z_wrist[..., None] * up
+    along = np.cos(t234)[..., None] * radial + np.sin(t234)[..., None] * up  # tool x before roll
+    axis = -np.sin(t234)[..., None] * radial + np.cos(t234)[..., None] * up  # tool z (up the tool)
+    flange = wrist + g.l4 * along
+    tip = flange - g.l5 * axis
+    c5, s5 = np.cos(t5)[..., None], np.sin(t5)[..., None]
+    x = c5 * along + s5 * normal
+    y = -s5 * along + c5 * normal
+    return ToolPose(tip_m=tip, wrist_m=wrist, flange_m=flange,
+                    rotation=np.stack([x, y, axis], axis=-1))
+
+
 _CHUNK = 16384
 """Poses per pass of `inverse`: the temporaries stay in cache and malloc reuses them."""
 _FEW = 64

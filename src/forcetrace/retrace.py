@@ -2,6 +2,11 @@
 
 The stored joint sensor angles "truly represent the position of the contact with the object,
 at that specified force", so replaying them retraces the outline whatever the parametric errors.
+
+Without force control, but not without a force watch: after every set point (on the way down,
+along the contour, on the way up) an optional watch reads the sensor, and a force over its
+limit (a contour recorded on another part, or 4 mm inside this one) ends the replay at once,
+as does a jam; the caller then backs off and lifts (`forcetrace.safety.stop.stop_safely`).
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forcetrace.contour import Contour
-from forcetrace.errors import ForcetraceError
+from forcetrace.errors import ControllerLocked, ForceLimit, ForcetraceError
 from forcetrace.hardware.interfaces import Arm, Clock
 
 
@@ -24,16 +29,21 @@ class RetraceResult:
         moves: Set points sent along the contour (one per stored point; approach and lift-off
             moves are not counted).
         sim_time_s: Workstation time from the first to the last move [s].
-        completed: False when it was aborted before the last point.
+        completed: False when it was stopped before the end (abort, force watch, jam).
+        message: Why it stopped ("" if it completed).
+        f_stop_n: The force that stopped it, (3,) [N] in the base frame, or None.
     """
 
     moves: int
     sim_time_s: float
     completed: bool
+    message: str = ""
+    f_stop_n: np.ndarray | None = None
 
 
 def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndarray | None = None,
-            lift_q_rad: np.ndarray | None = None, should_abort: Callable[[], bool] | None = None) -> RetraceResult:
+            lift_q_rad: np.ndarray | None = None, should_abort: Callable[[], bool] | None = None,
+            watch: Callable[[], None] | None = None) -> RetraceResult:
     """Move the arm through the stored joint angles, in order, then optionally lift off.
 
     Args:
@@ -46,21 +56,45 @@ def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndar
         lift_q_rad: Set points to go through afterwards (e.g. up and to SAFE), shape (5,) or
             (m, 5), in [rad].
         should_abort: Polled before each move; True stops the replay.
+        watch: Called after each move (e.g. a `forcetrace.safety.stop.ForceWatch`); raising
+            ForceLimit stops the replay.
+
+    Returns:
+        The result; a stopped replay leaves the arm where it stopped (unlocked if it jammed is
+        NOT guaranteed: the caller stops safely).
     """
     if len(contour) == 0:
         raise ForcetraceError("the trace has no recorded points to retrace")
     abort = should_abort or (lambda: False)
-    for q in _path(approach_q_rad):
-        arm.move(q)
-    t0, moves = clock.now(), 0
-    for q in contour.q_rad:
-        if abort():
-            return RetraceResult(moves, clock.now() - t0, completed=False)
-        arm.move(q)
-        moves += 1
-    t_end = clock.now()
-    for q in _path(lift_q_rad):
-        arm.move(q)
+    check = watch or (lambda: None)
+    t0, moves, where = clock.now(), 0, "on the way down beside the first point"
+    try:
+        for q in _path(approach_q_rad):
+            if abort():
+                return RetraceResult(0, 0.0, completed=False, message="aborted on the way down")
+            arm.move(q)
+            check()
+        t0 = clock.now()
+        for q in contour.q_rad:
+            where = f"at point {moves + 1} of {len(contour)}"
+            if abort():
+                return RetraceResult(moves, clock.now() - t0, completed=False,
+                                     message=f"aborted after {moves} of {len(contour)} points")
+            arm.move(q)
+            moves += 1
+            check()
+        t_end, where = clock.now(), "on the way up after the last point"
+        for q in _path(lift_q_rad):
+            arm.move(q)
+            check()
+    except ForceLimit as error:
+        return RetraceResult(moves, clock.now() - t0, completed=False,
+                             message=f"stopped {where}: {error}",
+                             f_stop_n=np.asarray(error.f_base_n, dtype=float))
+    except ControllerLocked as error:
+        return RetraceResult(moves, clock.now() - t0, completed=False,
+                             message=f"the arm jammed {where}: its drives saturated against "
+                             "something (the stored contour does not fit the part on the table?)")
     return RetraceResult(moves, t_end - t0, completed=True)
 
 

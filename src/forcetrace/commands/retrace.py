@@ -1,7 +1,15 @@
 """`forcetrace retrace TRACE_ID [--robot sim|serial:PORT --sensor serial:PORT] [--db FILE] [--json]`: replay a stored contour (RETRACE).
 
 The workstation is rebuilt as the trace had it (shape, profile, seed, probe), so the simulated
-arm is the same arm; the stored joint angles are replayed without force control.
+arm is the same arm; the stored joint angles are replayed without force control. An imported
+trace (no outline) is replayed over an empty simulated table.
+
+Before the arm moves, the whole path (down beside the first point, every stored point, up and
+back to SAFE) is checked against the safety envelope with the full tool pose: a contour that
+would put the probe into the table or the turret is refused (exit 2). The force sensor is
+biased at the safe height, and every set point is watched for force: a replay that presses on
+something, jams or is interrupted (Ctrl-C, SIGTERM, SIGHUP) stops, backs off and lifts, prints
+its JSON line and exits 1.
 """
 
 from __future__ import annotations
@@ -9,14 +17,23 @@ from __future__ import annotations
 import argparse
 import sys
 
-from forcetrace.strictjson import dumps
+import numpy as np
+
 from forcetrace.commands.common import (add_db_option, add_workstation_options, non_negative_int,
                                         open_workstation, print_summary)
+from forcetrace.contour import Contour
 from forcetrace.errors import ForcetraceError
+from forcetrace.interrupts import Interrupts
+from forcetrace.kinematics import inverse, tool_pose
+from forcetrace.parking import park_path
 from forcetrace.progress import CountProgress, add_quiet_option
-from forcetrace.retrace import retrace
+from forcetrace.retrace import RetraceResult, retrace
+from forcetrace.safety import GuardedWorkstation, find_guard
+from forcetrace.safety.stop import ForceWatch, stop_safely
 from forcetrace.session import retrace_waypoints
+from forcetrace.strictjson import dumps
 from forcetrace.trace import PAPER_CONFIG
+from forcetrace.units import newtons_to_ozf
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -32,32 +49,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the trace, rebuild its workstation, replay, report time and moves."""
-    from forcetrace.safety import GuardedWorkstation
     from forcetrace.shapes import shape_from_outline
     from forcetrace.store import Library
+    from forcetrace.store.records import require_sound
 
     with Library.open(args.db, readonly=True) as library:
-        record, contour = library.trace(args.trace_id), library.contour(args.trace_id)
+        record = require_sound(library.trace(args.trace_id))
+        contour = library.contour(args.trace_id)
     if len(contour) == 0:
         raise ForcetraceError(f"trace {args.trace_id} has no recorded points to retrace")
-    shape = shape_from_outline(record.shape, record.outline_table_m)
-    with open_workstation(args, shape, profile=record.profile, seed=record.seed or 0,
-                          probe=record.parameters.get("probe"),
-                          table_origin_m=record.table_origin_m) as ws:
-        safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
-        paths = retrace_waypoints(contour, safe, ws.nominal_geometry, ws.arm.joints())
-        moves = len(paths["approach_q_rad"]) + len(contour) + len(paths["lift_q_rad"])
-        with CountProgress(f"retrace {args.trace_id}", total=moves, unit="moves",
-                           quiet=args.quiet) as progress:
-            arm = _Counted(GuardedWorkstation(ws).arm, lambda: progress.step(t_s=ws.clock.now()))
-            result = retrace(arm, ws.clock, contour, **paths)
-    summary = {"trace_id": args.trace_id, "moves": result.moves, "sim_time_s": result.sim_time_s,
-               "completed": result.completed, "trace_sim_time_s": record.metrics.get("sim_time_s")}
+    shape = shape_from_outline(record.shape, record.outline_table_m) if record.outline_table_m else None
+    safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
+    with Interrupts() as interrupts, open_workstation(
+            args, shape, profile=record.profile, seed=record.seed or 0,
+            probe=record.parameters.get("probe"), table_origin_m=record.table_origin_m) as ws, \
+            CountProgress(f"retrace {args.trace_id}", total=len(contour), unit="moves",
+                          quiet=args.quiet) as progress:
+        summary = replay_stored(GuardedWorkstation(ws), contour, safe_p_base_m=safe,
+                                should_abort=interrupts.should_abort, progress=progress)
+    summary = {"trace_id": args.trace_id, **summary,
+               "trace_sim_time_s": record.metrics.get("sim_time_s")}
+    if interrupts.received is not None:
+        summary["interrupted_by"] = interrupts.name
     if args.json:
         sys.stdout.write(dumps(summary) + "\n")
     else:
         print_summary(f"retrace of trace {args.trace_id}", summary)
-    return 0
+    return 0 if summary["completed"] else 1
 
 
 class _Counted:
@@ -79,3 +97,72 @@ class _Counted:
     def reset(self) -> None:
         """Reset the wrapped arm."""
         self._arm.reset()
+
+
+def replay_stored(ws, contour: Contour, *, safe_p_base_m, should_abort=None,
+                  progress: CountProgress | None = None) -> dict:
+    """Check the whole path, bias the sensor at the safe height, replay watched, stop safely.
+
+    Args:
+        ws: An open workstation whose arm is guarded (`forcetrace.safety.GuardedWorkstation`).
+        contour: The stored contour (at least one point).
+        safe_p_base_m: The SAFE position, (3,) [m] in the base frame.
+        should_abort: Polled before each set point.
+        progress: Told of each move of the replay (its total set to the path's length).
+
+    Returns:
+        The JSON-ready summary: moves, sim_time_s, completed, stopped_safely, message,
+        max_force_oz.
+
+    Raises:
+        SafetyViolation: some set point of the path leaves the envelope (nothing moved).
+    """
+    guard = find_guard(ws.arm)
+    g, safe_z = ws.nominal_geometry, float(safe_p_base_m[2])
+    lift = _lift_first(ws, safe_z)
+    paths = retrace_waypoints(contour, safe_p_base_m, g, lift[-1] if len(lift) else ws.arm.joints())
+    path = np.vstack([lift, paths["approach_q_rad"], contour.q_rad, paths["lift_q_rad"]])
+    if guard is not None:
+        guard.check_path(path)  # the whole replay, full tool pose, before anything moves
+    for q in lift:
+        ws.arm.move(q)
+    _bias_if_needed(ws.sensor)
+    watch = ForceWatch(ws.sensor)
+    arm = ws.arm
+    if progress is not None:
+        progress.total = len(path) - len(lift)
+        arm = _Counted(ws.arm, lambda: progress.step(t_s=ws.clock.now()))
+    result = retrace(arm, ws.clock, contour, should_abort=should_abort, watch=watch, **paths)
+    summary = {"moves": result.moves, "sim_time_s": result.sim_time_s,
+               "completed": result.completed, "stopped_safely": False,
+               "message": result.message or "completed",
+               "max_force_oz": float(newtons_to_ozf(watch.peak_n))}
+    if not result.completed:
+        summary.update(_stopped(ws, result, safe_z, peak_oz=summary["max_force_oz"]))
+    return summary
+
+
+def _lift_first(ws, safe_z_m: float) -> np.ndarray:
+    """Set points straight up to the safe height if the probe is below it (the sensor is then
+    biased with nothing on the probe), shape (k, 5) [rad]; none if it is already up there."""
+    tip = tool_pose(ws.arm.joints(), ws.nominal_geometry).tip_m
+    if tip[2] >= safe_z_m - 1e-3:
+        return np.zeros((0, 5))
+    return inverse(park_path(tip, None, lift_z_m=safe_z_m), ws.nominal_geometry)
+
+
+def _bias_if_needed(sensor) -> None:
+    """Initialise and bias the sensor unless it already reads (the probe is at the safe height)."""
+    if not ForceWatch(sensor).armed:
+        sensor.initialise()
+        sensor.bias()
+
+
+def _stopped(ws, result: RetraceResult, safe_z_m: float, *, peak_oz: float) -> dict:
+    """Stop safely after an early end; what to add to the summary."""
+    report = stop_safely(ws.arm, ws.sensor, ws.nominal_geometry, lift_z_m=safe_z_m,
+                         f_hint_n=result.f_stop_n)
+    print(f"retrace stopped: {result.message}; {report.text}", file=sys.stderr)
+    return {"stopped_safely": report.parked,
+            "message": f"{result.message}; {report.text}",
+            "max_force_oz": max(float(newtons_to_ozf(report.force_n)), peak_oz)}

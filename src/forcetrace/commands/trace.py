@@ -29,7 +29,9 @@ from forcetrace.commands.common import (StdoutWatch, add_db_option, add_place_op
                                         load_placed_shape, open_workstation, output_file,
                                         positive_int, print_summary, refuse_overwrites, wrote)
 from forcetrace.commands.render import add_camera_options
+from forcetrace.contour import TraceStatus
 from forcetrace.errors import UsageError
+from forcetrace.interrupts import Interrupts
 from forcetrace.progress import TraceProgress, add_quiet_option
 from forcetrace.runner import TraceOutcome
 from forcetrace.session import trace_and_store
@@ -92,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     config = PAPER_CONFIG
     stdout = StdoutWatch()
     with ExitStack() as stack:
+        interrupts = stack.enter_context(Interrupts())  # SIGINT/TERM/HUP: stop, back off, lift
         library = stack.enter_context(Library.open(args.db))
         ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed,
                                                   probe=args.probe))
@@ -104,9 +107,10 @@ def run(args: argparse.Namespace) -> int:
                                   config=config, profile=args.profile, algorithm=args.algorithm,
                                   probe=args.probe, seed=args.seed,
                                   on_point=_sinks(watchers, _progress(args, stdout), progress.on_point),
-                                  should_abort=stdout.is_closed, runner=runner,
-                                  faults_injected=injected if args.faults else None,
+                                  should_abort=lambda: interrupts.should_abort() or stdout.is_closed(),
+                                  runner=runner, faults_injected=injected if args.faults else None,
                                   calibration_id=used.get("calibration_id"))
+        _check_stop(outcome, ws, config, interrupts)
     if video is not None and video.written is not None:
         wrote(video.written, f"video of trace {outcome.trace_id}, {video.frames} frames")
     outcome.metrics.update(used)
@@ -115,7 +119,19 @@ def run(args: argparse.Namespace) -> int:
     _report(args, outcome, ws)
     if args.plot:
         _plot(args.plot, args.db, outcome.trace_id)
-    return 1 if stdout.is_closed() else 0  # aborted because stdout's reader went: did not finish
+    return 0 if outcome.result.contour.status is TraceStatus.COMPLETE else 1
+
+
+def _check_stop(outcome: TraceOutcome, ws, config, interrupts: Interrupts) -> None:
+    """``stopped_safely`` as measured: a trace that did not complete stopped safely only if the
+    arm now answers, stands at SAFE's height and nothing presses on the probe."""
+    from forcetrace.safety.stop import is_parked
+
+    ended_early = outcome.result.contour.status is not TraceStatus.COMPLETE
+    outcome.metrics["stopped_safely"] = ended_early and is_parked(
+        ws.arm, ws.sensor, ws.nominal_geometry, lift_z_m=config.safe_p_base_m[2])
+    if interrupts.received is not None:
+        outcome.metrics["interrupted_by"] = interrupts.name
 
 
 def _runner(args, library, ws):

@@ -1,14 +1,18 @@
 """The safety envelope: every joint set point is checked against it before it is sent.
 
-Checks (each names itself and its limit when it refuses a set point):
+Checks (each names itself and its limit when it refuses a set point). The probe's pose comes
+from all five joint angles (`forcetrace.kinematics.tool_pose`), never from the tracing-pose
+shortcut of `forward`, so a wrist turned away from pointing down is seen where it really is:
     * joint limits: ArmGeometry.lower_rad <= q <= upper_rad;
-    * table clearance: the probe ball's lowest point (nominal forward kinematics, eqs 11-14, of
-      the ball centre minus its radius) at least `table_margin_m` above the table top z = 0, at
-      the set point and along the joint-space segment from the previous one (the controller
-      drives each joint as a step, so the tip does not go straight); the elbow too;
+    * table clearance: the probe ball's lowest point (ball centre minus its radius) and every
+      point of the probe from the wrist to the ball at least `table_margin_m` above the table
+      top z = 0, at the set point and along the joint-space segment from the previous one (the
+      controller drives each joint as a step, so the tip does not go straight); the elbow too;
+    * turret: every point of the probe at least `turret_clearance_m` from the waist axis, at
+      the set point and along the segment (the turret and the base are a cylinder round it);
     * workspace: horizontal distance of the ball centre from the waist axis and its height;
-    * step length: nominal tip displacement from the previous set point. Long moves must be
-      broken up by the caller (`forcetrace.motion`, `forcetrace.shell.stepped`).
+    * step length: tip displacement from the previous set point. Long moves must be broken up
+      by the caller (`forcetrace.motion`, `forcetrace.shell.stepped`).
 
 A segment that starts outside the clearance (after a power-up, say) may still rise out of it:
 only going lower than both the clearance and the segment's start is refused.
@@ -21,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forcetrace.errors import SafetyViolation
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward
+from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, ToolPose, tool_pose
 from forcetrace.safety.monitor import DEFAULT_WATCHDOG_N
 
 SWEEP_SAMPLE_RAD = float(np.radians(0.5))
@@ -43,6 +47,8 @@ class Envelope:
             joint step (`forcetrace.motion.MAX_JOINT_STEP_RAD`) moves the tip at most 0.44 m x
             5 deg = 38 mm, tracing steps are below 1 mm.
         joint_tolerance_rad: Slack on the joint limits for rounding [rad] (one controller unit).
+        turret_clearance_m: Least horizontal distance of any probe point from the waist axis
+            [m]: the turret's 50 mm radius plus 20 mm.
         f_watchdog_n: The force watchdog's limit on |F_xy| [N]: F_jam (15 oz) + 12 oz = 27 oz,
             above the 22 oz a clean trace reaches on a corner and below the 40 oz at which the
             simulated drives saturate (jam).
@@ -55,6 +61,7 @@ class Envelope:
     z_max_m: float = 0.30
     max_step_m: float = 0.040
     joint_tolerance_rad: float = float(np.radians(0.01))
+    turret_clearance_m: float = 0.07
     f_watchdog_n: float = DEFAULT_WATCHDOG_N
 
     @classmethod
@@ -80,18 +87,19 @@ def check_set_point(envelope: Envelope, q_rad: np.ndarray, q_prev_rad: np.ndarra
         q_rad: The set point to send, shape (5,), in [rad] (equation angles).
         q_prev_rad: The previous set point (or the joint reading), shape (5,), in [rad]; None
             skips the segment and step checks.
-        geometry: Nominal geometry (forward kinematics, joint limits).
+        geometry: Nominal geometry (tool pose from all five joints, joint limits).
     """
     q = np.asarray(q_rad, dtype=float)
     if q.shape != (5,) or not np.all(np.isfinite(q)):
         raise SafetyViolation("set point", f"need five finite joint angles, got {q!r}")
     _check_joints(envelope, q, geometry)
-    p = forward(q, geometry)
-    _check_point(envelope, p)
+    pose = tool_pose(q, geometry)
+    _check_point(envelope, pose.tip_m)
+    _check_probe(envelope, pose, None)
     _check_elbow(envelope, q, geometry)
     if q_prev_rad is not None:
         q_prev = np.asarray(q_prev_rad, dtype=float)
-        _check_step(envelope, p, forward(q_prev, geometry))
+        _check_step(envelope, pose.tip_m, tool_pose(q_prev, geometry).tip_m)
         _check_sweep(envelope, q_prev, q, geometry)
 
 
@@ -119,10 +127,32 @@ def _check_point(envelope: Envelope, p: np.ndarray) -> None:
                               limit=f"<= {1e3 * envelope.z_max_m:.0f} mm")
 
 
+def _check_probe(envelope: Envelope, pose: ToolPose, floor_m: np.ndarray | None) -> None:
+    """Every point of the probe (wrist to ball, poses of any leading shape) clear of the table
+    (or of `floor_m`, where a segment starts lower) and of the turret."""
+    points = pose.probe_points_m()
+    z = points[..., 2].copy()
+    z[..., -1] -= envelope.probe_radius_m  # the ball's lowest point
+    floor = np.asarray(envelope.table_margin_m if floor_m is None
+                       else np.minimum(envelope.table_margin_m, floor_m))
+    low = z < (floor[..., None] if floor.ndim else floor) - 1e-9
+    if np.any(low):
+        where = np.unravel_index(int(np.argmax(low)), low.shape)
+        raise SafetyViolation("table clearance", f"the probe reaches z = {1e3 * z[where]:.1f} mm "
+                              f"at {_mm(points[where])} (tool pose from all five joints)",
+                              limit=f">= {1e3 * envelope.table_margin_m:.1f} mm")
+    radius = np.hypot(points[..., 0], points[..., 1])
+    if radius.min() < envelope.turret_clearance_m:
+        p = points[np.unravel_index(int(np.argmin(radius)), radius.shape)]
+        raise SafetyViolation("turret clearance", f"the probe passes {1e3 * radius.min():.1f} mm from "
+                              f"the waist axis at {_mm(p)} (tool pose from all five joints)",
+                              limit=f">= {1e3 * envelope.turret_clearance_m:.0f} mm")
+
+
 def _check_elbow(envelope: Envelope, q: np.ndarray, g: ArmGeometry) -> None:
-    z_elbow = g.l1 + g.l2 * np.sin(q[1])
-    if z_elbow < envelope.table_margin_m:
-        raise SafetyViolation("table clearance", f"elbow at z = {1e3 * z_elbow:.1f} mm",
+    z_elbow = g.l1 + g.l2 * np.sin(q[..., 1])
+    if np.min(z_elbow) < envelope.table_margin_m:
+        raise SafetyViolation("table clearance", f"elbow at z = {1e3 * np.min(z_elbow):.1f} mm",
                               limit=f">= {1e3 * envelope.table_margin_m:.1f} mm")
 
 
@@ -135,15 +165,23 @@ def _check_step(envelope: Envelope, p: np.ndarray, p_prev: np.ndarray) -> None:
 
 
 def _check_sweep(envelope: Envelope, q_prev: np.ndarray, q: np.ndarray, g: ArmGeometry) -> None:
-    """Samples of the joint-space segment must not dip below the clearance (or below its start)."""
+    """Samples of the joint-space segment must keep the whole probe off the table (or not
+    lower than where the segment starts) and off the turret, and the elbow up."""
     n = int(np.ceil(np.max(np.abs(q - q_prev)) / SWEEP_SAMPLE_RAD))
     if n < 2:
         return
-    z = forward(q_prev + np.outer(np.arange(1, n) / n, q - q_prev), g)[:, 2]
-    floor = min(envelope.z_min_m, float(forward(q_prev, g)[2]))
-    if z.min() < floor - 1e-9:
-        raise SafetyViolation("table clearance", f"the move from {_mm(forward(q_prev, g))} sweeps the ball "
-                              f"down to z = {1e3 * z.min():.1f} mm", limit=f">= {1e3 * envelope.z_min_m:.1f} mm centre")
+    samples = q_prev + np.outer(np.arange(1, n) / n, q - q_prev)
+    start = tool_pose(q_prev, g)
+    start_z = start.probe_points_m()[..., 2].copy()
+    start_z[..., -1] -= envelope.probe_radius_m
+    pose = tool_pose(samples, g)
+    tip_z = pose.tip_m[:, 2]
+    floor = min(envelope.z_min_m, float(start.tip_m[2]))
+    if tip_z.min() < floor - 1e-9:
+        raise SafetyViolation("table clearance", f"the move from {_mm(start.tip_m)} sweeps the ball "
+                              f"down to z = {1e3 * tip_z.min():.1f} mm", limit=f">= {1e3 * envelope.z_min_m:.1f} mm centre")
+    _check_probe(envelope, pose, np.full(len(samples), float(start_z.min())))
+    _check_elbow(envelope, samples, g)
 
 
 def _mm(p: np.ndarray) -> str:

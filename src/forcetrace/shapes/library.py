@@ -65,8 +65,15 @@ def _named(name: str) -> Shape:
     return shape_from_json_text(text, default_name=name)
 
 
+MAX_SHAPE_FILE_BYTES = 4 << 20
+"""Largest JSON or SVG shape file read [bytes] (an outline of 20000 vertices is under 1 MB)."""
+
+
 def _load_file(path: Path) -> Shape:
     try:
+        if path.is_file() and path.stat().st_size > MAX_SHAPE_FILE_BYTES:
+            raise ShapeError(f"shape file {str(path)!r} is {path.stat().st_size} bytes; valid: at "
+                             f"most {MAX_SHAPE_FILE_BYTES >> 20} MB")
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ShapeError(f"shape file {str(path)!r} does not exist; {_valid_specs()}") from None

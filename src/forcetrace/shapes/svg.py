@@ -25,7 +25,7 @@ import numpy as np
 
 from forcetrace.errors import ShapeError
 from forcetrace.shapes.primitives import CHORD_TOLERANCE_M, arc_segments
-from forcetrace.shapes.shape import Shape, shape_from_outline
+from forcetrace.shapes.shape import MAX_VERTICES, Shape, shape_from_outline
 
 _UNIT_M = {
     "mm": 1e-3,
@@ -40,8 +40,10 @@ _LENGTH = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*([a-zA-
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _MAX_COORDINATE = 1e6
 """Largest magnitude of a path number in user units (an outline is at most 120 mm across)."""
-_MAX_SEGMENTS = 100_000
+_MAX_SEGMENTS = MAX_VERTICES
 """Most chords one curve may be flattened into (more means a curve far too large)."""
+MAX_SVG_BYTES = 1 << 20
+"""Largest SVG document accepted [bytes] (an outline is a few kB)."""
 _MIN_RADIUS_RATIO = 1e-9
 """Arcs whose smaller radius is below this fraction of the larger one are degenerate; an arc
 whose end points are closer than this fraction of its radius is omitted (as for equal ends)."""
@@ -61,6 +63,8 @@ def shape_from_svg_text(text: str, *, name: str) -> Shape:
     Raises:
         ShapeError: Not SVG, not exactly one closed path, or unsupported content.
     """
+    if len(text) > MAX_SVG_BYTES:
+        raise ShapeError(f"SVG file is {len(text)} bytes; valid: at most {MAX_SVG_BYTES} (one outline)")
     root = _parse_xml(text)
     metres_per_unit = user_unit_m(root)
     d = _single_path_data(root)
@@ -71,6 +75,8 @@ def shape_from_svg_text(text: str, *, name: str) -> Shape:
 
 
 def _parse_xml(text: str) -> ElementTree.Element:
+    if "<!DOCTYPE" in text.upper() or "<!ENTITY" in text.upper():
+        raise ShapeError("SVG file declares a DOCTYPE or entities; valid: plain SVG without them")
     try:
         root = ElementTree.fromstring(text)
     except ElementTree.ParseError as exc:
@@ -214,6 +220,8 @@ class _PathBuilder:
 
     def __init__(self, tolerance: float) -> None:
         self.tolerance = tolerance
+        self.budget = MAX_VERTICES
+        """Vertices the outline may still take: curves are refused before they are flattened."""
         self.subpaths: list[tuple[list[np.ndarray], bool]] = []
         self.current = np.zeros(2)
         self.last_control: np.ndarray | None = None
@@ -240,10 +248,20 @@ class _PathBuilder:
         return p + self.current if relative else p
 
     def add(self, points: np.ndarray) -> None:
+        points = np.atleast_2d(points)
+        self.spend(len(points))
         if not self.subpaths or self.subpaths[-1][1]:
             self.subpaths.append(([self.current.copy()], False))
-        self.subpaths[-1][0].extend(np.atleast_2d(points))
-        self.current = np.atleast_2d(points)[-1].copy()
+        self.subpaths[-1][0].extend(points)
+        self.current = points[-1].copy()
+
+    def spend(self, count: float) -> int:
+        """Take `count` vertices from the budget (checked before a curve is flattened)."""
+        if not count <= self.budget:
+            raise ShapeError(f"SVG path needs more than {MAX_VERTICES} vertices at 0.01 mm chord "
+                             "error; valid: one outline at most 120 mm across")
+        self.budget -= int(count)
+        return int(count)
 
     def outline(self) -> np.ndarray:
         drawn = [(pts, closed) for pts, closed in self.subpaths if len(pts) > 1]
@@ -292,7 +310,7 @@ def _reflected(b: _PathBuilder, kinds: str) -> np.ndarray:
 def _cubic(b: _PathBuilder, s: _Scanner, relative: bool, smooth: bool = False) -> None:
     p1 = _reflected(b, "CS") if smooth else b.point(s, relative)
     p2, p3 = b.point(s, relative), b.point(s, relative)
-    b.add(cubic_points(b.current, p1, p2, p3, b.tolerance))
+    b.add(cubic_points(b.current, p1, p2, p3, b.tolerance, max_segments=b.budget))
     b.last_control = p2
 
 
@@ -300,7 +318,8 @@ def _quadratic(b: _PathBuilder, s: _Scanner, relative: bool, smooth: bool = Fals
     p1 = _reflected(b, "QT") if smooth else b.point(s, relative)
     p2 = b.point(s, relative)
     p0 = b.current
-    b.add(cubic_points(p0, p0 + 2 / 3 * (p1 - p0), p2 + 2 / 3 * (p1 - p2), p2, b.tolerance))
+    b.add(cubic_points(p0, p0 + 2 / 3 * (p1 - p0), p2 + 2 / 3 * (p1 - p2), p2, b.tolerance,
+                       max_segments=b.budget))
     b.last_control = p1
 
 
@@ -308,7 +327,8 @@ def _arc(b: _PathBuilder, s: _Scanner, relative: bool) -> None:
     rx, ry, rotation_deg = abs(s.number()), abs(s.number()), s.number()
     large, sweep = s.flag(), s.flag()
     end = b.point(s, relative)
-    b.add(arc_points(b.current, end, rx, ry, rotation_deg, large, sweep, b.tolerance))
+    b.add(arc_points(b.current, end, rx, ry, rotation_deg, large, sweep, b.tolerance,
+                     max_segments=b.budget))
 
 
 _HANDLERS = {
@@ -325,7 +345,7 @@ _HANDLERS = {
 }
 
 
-def cubic_points(p0, p1, p2, p3, tolerance: float) -> np.ndarray:
+def cubic_points(p0, p1, p2, p3, tolerance: float, *, max_segments: int = _MAX_SEGMENTS) -> np.ndarray:
     """Points along a cubic Bezier after p0, with chord error below `tolerance`.
 
     A chord over parameter step h deviates by at most h^2/8 max|B''|, and
@@ -334,19 +354,21 @@ def cubic_points(p0, p1, p2, p3, tolerance: float) -> np.ndarray:
     Args:
         p0, p1, p2, p3: Control points, shape (2,).
         tolerance: Largest chord error, same unit as the points.
+        max_segments: Most chords allowed (ShapeError before anything is computed if more).
 
     Returns:
         shape (n, 2), ending at p3, not including p0.
     """
     p = np.array([p0, p1, p2, p3], dtype=float)
     bound = 6 * max(np.linalg.norm(p[0] - 2 * p[1] + p[2]), np.linalg.norm(p[1] - 2 * p[2] + p[3]))
-    n = _segments(math.sqrt(bound / (8 * tolerance)))
+    n = _segments(math.sqrt(bound / (8 * tolerance)), max_segments)
     t = np.linspace(0.0, 1.0, n + 1)[1:, None]
     u = 1 - t
     return u**3 * p[0] + 3 * u * u * t * p[1] + 3 * u * t * t * p[2] + t**3 * p[3]
 
 
-def arc_points(start, end, rx, ry, rotation_deg, large, sweep, tolerance) -> np.ndarray:
+def arc_points(start, end, rx, ry, rotation_deg, large, sweep, tolerance, *,
+               max_segments: int = _MAX_SEGMENTS) -> np.ndarray:
     """Points along an SVG elliptical arc after `start` (SVG 1.1 F.6.5 endpoint conversion).
 
     Args:
@@ -355,6 +377,7 @@ def arc_points(start, end, rx, ry, rotation_deg, large, sweep, tolerance) -> np.
         rotation_deg: x-axis rotation of the ellipse [deg].
         large, sweep: The large-arc and sweep flags.
         tolerance: Largest chord error, same unit as the points.
+        max_segments: Most chords allowed (ShapeError before anything is computed if more).
 
     Returns:
         shape (n, 2), ending at `end`, not including `start`.
@@ -383,7 +406,7 @@ def arc_points(start, end, rx, ry, rotation_deg, large, sweep, tolerance) -> np.
     delta = (theta2 - theta1) % (2 * math.pi)
     if not sweep:
         delta -= 2 * math.pi
-    n = _segments(arc_segments(max(rx, ry), delta, tolerance / unit))
+    n = _segments(arc_segments(max(rx, ry), delta, tolerance / unit), max_segments)
     theta = theta1 + delta * np.linspace(0.0, 1.0, n + 1)[1:]
     local = np.column_stack([rx * np.cos(theta), ry * np.sin(theta)]) * unit
     points = local @ rot.T + centre
@@ -391,9 +414,9 @@ def arc_points(start, end, rx, ry, rotation_deg, large, sweep, tolerance) -> np.
     return points
 
 
-def _segments(count: float) -> int:
-    """A chord count, at least 1; raises when a curve would need more than _MAX_SEGMENTS."""
-    if not count <= _MAX_SEGMENTS:
+def _segments(count: float, limit: int = _MAX_SEGMENTS) -> int:
+    """A chord count, at least 1; raises when a curve would need more than `limit`."""
+    if not count <= limit:
         raise ShapeError(
             "SVG curve needs too many segments at 0.01 mm chord error; valid: an outline at "
             "most 120 mm across"

@@ -73,7 +73,11 @@ def correct_wrist(ctx: ShellContext, rest: str) -> None:
 
 
 def force(ctx: ShellContext, rest: str) -> None:
-    """FORCE: raw counts and ounces of Fx..Tz; offers to initialise the controller first."""
+    """FORCE: raw counts and ounces of Fx..Tz; offers to initialise the controller first.
+
+    The bias is taken only with the probe at the safe height: biased while it presses on the
+    part, the sensor would read that force as zero. Below it, FORCE offers to lift first.
+    """
     sensor = ctx.ws.sensor
     try:
         reading = sensor.read()
@@ -81,11 +85,35 @@ def force(ctx: ShellContext, rest: str) -> None:
         if not ask_yes_no("Initialise the force controller (OP, FT)? [y/n] "):
             print("force controller not initialised; FORCE needs it")
             return
+        if not _lifted_for_bias(ctx):
+            return
         sensor.initialise()
         sensor.bias()
         print("force controller initialised and biased")
         reading = sensor.read()
     _print_reading(reading)
+
+
+def _lifted_for_bias(ctx: ShellContext) -> bool:
+    """True once the probe is at the safe height (asks to lift it there if it is lower)."""
+    z = float(motion.tip_position(ctx)[2])
+    safe_z = float(ctx.config.safe_p_base_m[2])
+    if z >= safe_z - 1e-3:
+        return True
+    if not ask_yes_no(f"The probe is down at z = {z:.4f} m and may be pressing on the part; a "
+                      f"bias now would read that force as zero. Lift it to z = {safe_z:.4f} m "
+                      "first and bias there? [y/n] "):
+        print("force controller not initialised: bias it with the probe lifted (SAFE, then FORCE)")
+        return False
+    report = motion.stop(ctx)
+    print(report.text)
+    return report.parked
+
+
+def reset(ctx: ShellContext, rest: str) -> None:
+    """RESET: clear a locked-up controller, back off along -F and lift to the safe height."""
+    report = motion.stop(ctx)
+    print(("arm reset: " if report.parked else "warning: ") + report.text)
 
 
 def _print_reading(reading) -> None:
@@ -175,6 +203,8 @@ def retrace(ctx: ShellContext, rest: str) -> None:
         contour = library.contour(trace_id)
     with ctx.abort:
         result = _replay(ctx, contour)
+    if result is not None and not result.completed and not result.message.startswith("aborted"):
+        return  # stopped by the force watch or a jam: _replay said what happened
     if result is None or not result.completed:
         done = 0 if result is None else result.moves
         print(f"RETRACE aborted (Ctrl-X) after {done} of {len(contour)} points: probe backed off "
@@ -201,7 +231,12 @@ def _replay(ctx: ShellContext, contour):
             and motion.line_to(ctx, beside, should_abort=abort)):
         motion.retreat(ctx)
         return None
-    result = replay(ctx.ws.arm, ctx.ws.clock, contour, should_abort=abort)
+    watch = motion.arm_watch(ctx)  # at the safe height: biased now if it was not
+    result = replay(ctx.ws.arm, ctx.ws.clock, contour, should_abort=abort, watch=watch)
+    if not result.completed and result.message and not result.message.startswith("aborted"):
+        report = motion.stop(ctx, f_hint_n=result.f_stop_n)
+        print(f"RETRACE stopped: {result.message}; {report.text}")
+        return result
     motion.retreat(ctx, f_xy_hint=contour.points[max(result.moves - 1, 0)].f_base_n[:2])
     return result
 
@@ -239,11 +274,12 @@ HELP_LINES = (
     "  Z ZERO     safe position, then the software zero",
     "  T TRACE    trace the object's contour by touch and store it",
     "  R RETRACE  replay a stored contour (asks which)",
+    "    RESET    after a jam: reset the controller, back off and lift (type it in full)",
     "  ? HELP     this list",
     "  Q QUIT     leave (also Ctrl-D)",
 )
 
 COMMANDS = {"MOVE": move, "HERE": here, "CORRECT": correct_wrist, "FORCE": force, "SAFE": safe,
-            "ZERO": zero, "TRACE": trace, "RETRACE": retrace, "HELP": help_}
+            "ZERO": zero, "TRACE": trace, "RETRACE": retrace, "RESET": reset, "HELP": help_}
 """Command name -> function(ctx, rest); QUIT is handled by the loop."""
 

@@ -6,9 +6,10 @@ from forcetrace.errors import UsageError
 
 PROMPT = "forcetrace> "
 
-COMMAND_NAMES = ("MOVE", "HERE", "CORRECT", "FORCE", "SAFE", "ZERO", "TRACE", "RETRACE", "HELP",
-                 "QUIT")
-"""Every command; each is typed by its first letter or its full name, in any case."""
+COMMAND_NAMES = ("MOVE", "HERE", "CORRECT", "FORCE", "SAFE", "ZERO", "TRACE", "RETRACE", "RESET",
+                 "HELP", "QUIT")
+"""Every command; each is typed by its first letter or its full name, in any case (R is
+RETRACE: RESET is typed in full)."""
 
 _ALIASES = {"?": "HELP", "EXIT": "QUIT"}
 
@@ -47,7 +48,7 @@ def _resolve(word: str) -> str | None:
     if word in COMMAND_NAMES:
         return word
     if len(word) == 1:
-        return next((n for n in COMMAND_NAMES if n != "HELP" and n[0] == word), None)
+        return next((n for n in COMMAND_NAMES if n not in ("HELP", "RESET") and n[0] == word), None)
     return None
 
 

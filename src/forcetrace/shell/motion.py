@@ -13,12 +13,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from forcetrace.errors import ControllerLocked, SensorNotInitialised, Unreachable
+from forcetrace.errors import ControllerLocked, ForceLimit, ForcetraceError, SensorNotInitialised, Unreachable
 from forcetrace.kinematics import check_limits, forward, inverse
 from forcetrace.safety import check_path
+from forcetrace.safety.stop import ForceWatch, StopReport, stop_safely
 from forcetrace.motion import LINE_STEP_M, MAX_JOINT_STEP_RAD, joint_path, line_path
 from forcetrace.parking import backed_off, touching
 from forcetrace.shell.context import ShellContext
+from forcetrace.units import NEWTONS_PER_OZF
 
 Abort = Callable[[], bool]
 
@@ -57,13 +59,65 @@ def line_to(ctx: ShellContext, p_target: np.ndarray, *, should_abort: Abort = _n
     return _follow(ctx, inverse(path, ctx.geometry), should_abort)
 
 
-def _follow(ctx: ShellContext, q_path: np.ndarray, should_abort: Abort) -> bool:
+class MotionStopped(ForcetraceError):
+    """A shell motion ended early on a jam or the force watch; the arm was stopped safely."""
+
+
+def _follow(ctx: ShellContext, q_path: np.ndarray, should_abort: Abort, *,
+            watched: bool = True) -> bool:
+    """Send set points (k, 5) [rad], checked first; each watched for force (`watch`).
+
+    A jam or too much force is never a dead end: the arm is reset, backed off along -F and
+    lifted (`forcetrace.safety.stop.stop_safely`) and MotionStopped says what happened.
+    """
     check_path(ctx.ws.arm, q_path)  # the safety envelope, before anything moves
+    watch = arm_watch(ctx) if watched else None
     for i, q in enumerate(q_path):
         if i and should_abort():
             return False
-        ctx.ws.arm.move(q)
+        try:
+            ctx.ws.arm.move(q)
+            if watch is not None:
+                watch()
+        except (ControllerLocked, ForceLimit) as error:
+            if not watched:
+                raise
+            report = stop(ctx, f_hint_n=getattr(error, "f_base_n", None))
+            raise MotionStopped(_stopped_text(error, report, forward(q, ctx.geometry))) from None
     return True
+
+
+def arm_watch(ctx: ShellContext) -> ForceWatch | None:
+    """The force watch for a motion; initialises and biases the sensor first if it is not yet
+    and the probe is at the safe height (nothing on the table is that tall). None if the
+    sensor cannot watch (not initialised and the probe is low: a jam is still recovered)."""
+    watch = ForceWatch(ctx.ws.sensor)
+    if watch.armed:
+        return watch
+    if tip_position(ctx)[2] < ctx.config.safe_p_base_m[2] - 1e-3:
+        return None
+    ctx.ws.sensor.initialise()
+    ctx.ws.sensor.bias()
+    print("force watch on: force controller initialised and biased at the safe height")
+    return watch
+
+
+def stop(ctx: ShellContext, *, f_hint_n: np.ndarray | None = None) -> StopReport:
+    """Reset the controller, back off along -F, lift to the safe height (never raises)."""
+    return stop_safely(ctx.ws.arm, ctx.ws.sensor, ctx.geometry,
+                       lift_z_m=ctx.config.safe_p_base_m[2], f_hint_n=f_hint_n)
+
+
+def _stopped_text(error: BaseException, report: StopReport, target_m: np.ndarray) -> str:
+    if isinstance(error, ForceLimit):
+        force_oz = float(np.linalg.norm(np.asarray(error.f_base_n))) / NEWTONS_PER_OZF
+        what = f"the probe pressed on something with {force_oz:.1f} oz (the watch stops at {error.limit})"
+    else:
+        what = "the arm jammed (its drives saturated against something)"
+    where = "x " + ", y ".join(f"{1e3 * v:.1f}" for v in target_m[:2]) + f", z {1e3 * target_m[2]:.1f} mm"
+    advice = ("HERE shows where it is; choose a target clear of the object" if report.parked
+              else "check the arm before the next command (RESET tries again)")
+    return f"motion stopped on the way to {where}: {what}; {report.text}. {advice}"
 
 
 def go_safe(ctx: ShellContext, *, should_abort: Abort = _never) -> bool:
@@ -105,11 +159,14 @@ def retreat(ctx: ShellContext, *, f_xy_hint: np.ndarray | None = None) -> None:
     here = tip_position(ctx)
     f_xy = _contact_force_xy(ctx)
     f_xy = f_xy if f_xy is not None else f_xy_hint
-    if f_xy is not None and np.hypot(*f_xy) > 0:
-        away = backed_off(here, f_xy)
-        line_to(ctx, away)
-        here = away
-    lift(ctx, here)
+    try:
+        if f_xy is not None and np.hypot(*f_xy) > 0:
+            away = backed_off(here, f_xy)
+            line_to(ctx, away)
+            here = away
+        lift(ctx, here)
+    except MotionStopped as stopped:  # already reset, backed off and lifted: say so
+        print(f"warning: {stopped}")
 
 
 def _locked(ctx: ShellContext) -> bool:

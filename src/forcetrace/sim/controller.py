@@ -23,7 +23,9 @@ from forcetrace.sim.clock import SimClock
 from forcetrace.sim.plant import Plant
 from forcetrace.sim.profile import Profile
 
-LOCKED_MESSAGE = "controller locked up; reset() it"
+LOCKED_MESSAGE = ("the arm's controller is locked up (its drives saturated against something) and "
+                  "answers nothing until it is reset (shell: RESET; trace and retrace reset it "
+                  "themselves)")
 
 
 class SimArm(Arm):

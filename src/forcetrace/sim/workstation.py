@@ -40,7 +40,7 @@ class Workstation:
     geometry maps them), the sensor uninitialised.
     """
 
-    def __init__(self, profile: Profile, *, shape: Shape, seed: int, nominal: ArmGeometry,
+    def __init__(self, profile: Profile, *, shape: Shape | None, seed: int, nominal: ArmGeometry,
                  table_origin_m: ArrayLike) -> None:
         self.profile = profile
         self.shape = shape
@@ -56,14 +56,15 @@ class Workstation:
         self._clock: SimClock | None = None
 
     @classmethod
-    def from_profile(cls, profile: str | Profile = "ideal", *, shape: Shape, seed: int = 0,
+    def from_profile(cls, profile: str | Profile = "ideal", *, shape: Shape | None, seed: int = 0,
                      probe: str | None = None, nominal: ArmGeometry = DEFAULT_GEOMETRY,
                      table_origin_m: ArrayLike = DEFAULT_TABLE_ORIGIN_M) -> Workstation:
         """A workstation with a named (or given) profile; nothing is built until entered.
 
         Args:
             profile: A name from PROFILE_NAMES or a Profile.
-            shape: The object on the force table (outline in the table frame).
+            shape: The object on the force table (outline in the table frame); None for an
+                empty table.
             seed: Seeds the parametric errors and the sensor noise.
             probe: "compliant" or "stiff"; None keeps the profile's.
             nominal: The geometry the controller software uses.
@@ -79,6 +80,10 @@ class Workstation:
 
     def mjcf(self) -> str:
         """The MJCF document of this workstation (true geometry, the shape on the table)."""
+        if self.shape is None:  # an empty force table (e.g. to replay an imported contour)
+            return mjcf(self.profile, self.true_geometry, [], height_m=0.0,
+                        table_origin_m=self.table_origin_m, object_mass_kg=0.0,
+                        name=f"forcetrace-{self.profile.name}-empty-table")
         mass = self.shape.outline.area * self.shape.height_m * self.profile.object_density_kg_m3
         return mjcf(self.profile, self.true_geometry, self.shape.convex_pieces(),
                     height_m=self.shape.height_m, table_origin_m=self.table_origin_m,

@@ -50,6 +50,7 @@ class Recovery:
         io, c = self.io, self.io.config
         io.arm.reset()
         f_now = self._force_after_reset()
+        io.result.max_force_n = max(io.result.max_force_n, f_now)  # a jam reports its force
         f_before = 0.0 if io.f_last is None else float(np.hypot(io.f_last[0], io.f_last[1]))
         if f_now > c.f_contact_min_n and f_now - f_before > 0.5 * (c.f_jam_n - c.f_contact_min_n):
             io.event("jam", str(error))
