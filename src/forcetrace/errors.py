@@ -87,3 +87,8 @@ class ForceLimit(SafetyViolation):
         super().__init__("force watch", message, limit=limit)
         self.f_base_n = f_base_n
         self.limit = limit
+
+
+class SerialLinkLost(ForcetraceError):
+    """A serial port failed under a driver (device unplugged, emulator gone): the message names
+    the port and the device, and what to check."""

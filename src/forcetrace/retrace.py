@@ -43,7 +43,7 @@ class RetraceResult:
 
 def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndarray | None = None,
             lift_q_rad: np.ndarray | None = None, should_abort: Callable[[], bool] | None = None,
-            watch: Callable[[], None] | None = None) -> RetraceResult:
+            watch: Callable[[], None] | None = None, watch_every: int = 1) -> RetraceResult:
     """Move the arm through the stored joint angles, in order, then optionally lift off.
 
     Args:
@@ -58,6 +58,10 @@ def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndar
         should_abort: Polled before each move; True stops the replay.
         watch: Called after each move (e.g. a `forcetrace.safety.stop.ForceWatch`); raising
             ForceLimit stops the replay.
+        watch_every: Along the contour, watch after every n-th point only (and the last one);
+            every move of the way down and up is watched. 2 keeps the replay near half the
+            trace's time (a reading costs as much as a short move) while a contour pressing
+            into the part is still caught within 0.8 mm.
 
     Returns:
         The result; a stopped replay leaves the arm where it stopped (unlocked if it jammed is
@@ -82,7 +86,8 @@ def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndar
                                      message=f"aborted after {moves} of {len(contour)} points")
             arm.move(q)
             moves += 1
-            check()
+            if moves % watch_every == 0 or moves == len(contour):
+                check()
         t_end, where = clock.now(), "on the way up after the last point"
         for q in _path(lift_q_rad):
             arm.move(q)

@@ -36,6 +36,10 @@ from forcetrace.trace import PAPER_CONFIG
 from forcetrace.units import newtons_to_ozf
 
 
+CONTOUR_WATCH_EVERY = 2
+"""Along the stored contour the force is read after every second point (see `retrace`)."""
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `retrace` subcommand."""
     parser = subparsers.add_parser("retrace", help="replay a stored contour (RETRACE)")
@@ -132,7 +136,8 @@ def replay_stored(ws, contour: Contour, *, safe_p_base_m, should_abort=None,
     if progress is not None:
         progress.total = len(path) - len(lift)
         arm = _Counted(ws.arm, lambda: progress.step(t_s=ws.clock.now()))
-    result = retrace(arm, ws.clock, contour, should_abort=should_abort, watch=watch, **paths)
+    result = retrace(arm, ws.clock, contour, should_abort=should_abort, watch=watch,
+                     watch_every=CONTOUR_WATCH_EVERY, **paths)
     summary = {"moves": result.moves, "sim_time_s": result.sim_time_s,
                "completed": result.completed, "stopped_safely": False,
                "message": result.message or "completed",

@@ -14,12 +14,14 @@ from __future__ import annotations
 import binascii
 import logging
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
 
-from forcetrace.errors import ProtocolError
+from forcetrace.errors import ProtocolError, SerialLinkLost
 from forcetrace.units import NEWTONS_PER_OZF
 
 _logger = logging.getLogger(__name__)
@@ -392,12 +394,19 @@ class SerialLink:
         self._owns_port = owns_port
         self._opened_port = False
 
+    @property
+    def port_name(self) -> str:
+        """The port's device path or URL, for messages."""
+        return str(getattr(self._port, "port", None) or getattr(self._port, "name", None)
+                   or "its port")
+
     def open(self):
         """Open the port (if it is not open yet) and drop anything already received."""
-        if not self._port.is_open:
-            self._port.open()
-            self._opened_port = True
-        self._port.reset_input_buffer()
+        with self._link_errors("open"):
+            if not self._port.is_open:
+                self._port.open()
+                self._opened_port = True
+            self._port.reset_input_buffer()
         _logger.info("%s on %s", self.device, getattr(self._port, "port", self._port))
         return self
 
@@ -417,13 +426,14 @@ class SerialLink:
         """Drop stale input (a late reply to an earlier request), then write `data`."""
         if not self._port.is_open:
             raise ProtocolError(f"the {self.device}'s port is not open: use open() or a with block")
-        stale = self._port.in_waiting
-        if stale:
-            _logger.warning("%s: dropping %d stale bytes", self.device, stale)
-        self._port.reset_input_buffer()
-        _logger.debug("%s <- %r", self.device, data)
-        self._port.write(data)
-        self._port.flush()
+        with self._link_errors("write to"):
+            stale = self._port.in_waiting
+            if stale:
+                _logger.warning("%s: dropping %d stale bytes", self.device, stale)
+            self._port.reset_input_buffer()
+            _logger.debug("%s <- %r", self.device, data)
+            self._port.write(data)
+            self._port.flush()
 
     def _read_line(self, timeout_s: float) -> bytes | None:
         """One line up to LF within `timeout_s` [s]; None on timeout.
@@ -431,8 +441,9 @@ class SerialLink:
         Raises:
             ProtocolError: more than `MAX_LINE_BYTES` bytes without a line end.
         """
-        self._set_timeout(timeout_s)
-        data = self._port.read_until(b"\n", MAX_LINE_BYTES + 2)
+        with self._link_errors("read from"):
+            self._set_timeout(timeout_s)
+            data = self._port.read_until(b"\n", MAX_LINE_BYTES + 2)
         _logger.debug("%s -> %r", self.device, data)
         if data.endswith(b"\n"):
             return bytes(data)
@@ -443,6 +454,23 @@ class SerialLink:
         if data:
             _logger.warning("%s: torn reply %r, no line end within %s s", self.device, bytes(data), timeout_s)
         return None
+
+    @contextmanager
+    def _link_errors(self, action: str) -> Iterator[None]:
+        """OSError / pyserial errors of the port as one SerialLinkLost naming port and device."""
+        try:
+            yield
+        except OSError as error:
+            raise SerialLinkLost(self._lost(action, error.strerror or str(error))) from None
+        except Exception as error:
+            if type(error).__name__ not in ("SerialException", "PortNotOpenError"):
+                raise
+            raise SerialLinkLost(self._lost(action, str(error))) from None
+
+    def _lost(self, action: str, reason: str) -> str:
+        return (f"cannot {action} the {self.device} on {self.port_name} ({reason}): check that it "
+                "(or `forcetrace emulate`) is running, powered and connected, and that the port "
+                "is the right one")
 
     def _set_timeout(self, timeout_s: float) -> None:
         if self._port.timeout != timeout_s:

@@ -172,13 +172,16 @@ class SerialArm(SerialLink, Arm):
     def _command(self, command: Command, timeout_s: float) -> Reply:
         """Send a command that a locked controller does not answer; silence means locked."""
         if self._locked:
-            raise ControllerLocked("the robot controller is locked up (it stopped answering); reset() it")
+            raise ControllerLocked(f"the robot controller on {self.port_name} is locked up (it stopped "
+                                   "answering); it must be reset (shell: RESET) before it moves")
         with self._lock:
             reply = self._transact(command, timeout_s)
         if reply is None:
             self._locked = True
-            raise ControllerLocked(f"the robot controller did not answer {command.name} within "
-                                   f"{timeout_s} s: it has locked up (or is disconnected); reset() it")
+            raise ControllerLocked(f"the robot controller on {self.port_name} did not answer "
+                                   f"{command.name} within {timeout_s} s: it has locked up (or is "
+                                   "disconnected: check its power and cable); it must be reset "
+                                   "(shell: RESET)")
         return reply
 
     def _transact(self, command: Command, timeout_s: float) -> Reply | None:
@@ -194,12 +197,25 @@ class SerialArm(SerialLink, Arm):
             raise Unreachable(f"the robot controller refused {sent}: {reply.text}")
         if reply.kind == "E" and reply.code == ErrorCode.LOCKED:
             self._locked = True
-            raise ControllerLocked(f"the robot controller reports it is locked ({reply.text}); reset() it")
+            raise ControllerLocked(f"the robot controller on {self.port_name} reports it is locked "
+                                   f"({reply.text}); it must be reset (shell: RESET)")
         if reply.kind == "S" and reply.text == "LOCKED":
             self._locked = True
-            raise ControllerLocked("the robot controller reports LOCKED; reset() it")
+            raise ControllerLocked(f"the robot controller on {self.port_name} reports LOCKED; it must be "
+                                   "reset (shell: RESET)")
         detail = f"E {reply.code} {reply.text}" if reply.kind == "E" else reply.kind
-        raise ProtocolError(f"the robot controller answered {sent} with {detail}, expected {kind}")
+        raise ProtocolError(f"the robot controller on {self.port_name} answered {sent} with "
+                            f"{detail}, expected {kind}")
+
+    def hello(self) -> None:
+        """Check that a robot controller answers on the port (`RJ`), before anything moves.
+
+        Raises:
+            ProtocolError: something else answers (a force controller says "unknown command
+                RJ": the ports are swapped), naming the port.
+            ControllerLocked: nothing answers (power, cable, port) or it is locked.
+        """
+        self.joints()
 
 
 class ControllerClock(Clock):

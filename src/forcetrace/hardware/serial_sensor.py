@@ -120,6 +120,17 @@ class SerialForceSensor(SerialLink, ForceSensor):
         super().close()
         self._initialised = False
 
+    def hello(self) -> None:
+        """Check that a force controller answers on the port (``OP``, which changes nothing a
+        trace relies on: `initialise` still sends OP and FT), before anything moves.
+
+        Raises:
+            SerialTimeout: no answer (power, cable, port, or the robot controller's port, which
+                waits for a LF the force controller's CR lines never send).
+            ProtocolError: something else answers.
+        """
+        self._text_command("OP")
+
     def initialise(self) -> None:
         """Send ``OP`` then ``FT`` (each answered ``OK``); frames can be read afterwards.
 
@@ -176,7 +187,8 @@ class SerialForceSensor(SerialLink, ForceSensor):
         self._send(encode_command(Command(name), commands=SENSOR_COMMANDS, eol=b"\r"))
         line = self._read_line(self.timeout_s)
         if line is None:
-            raise SerialTimeout(f"the force controller did not answer {name} within {self.timeout_s} s")
+            raise SerialTimeout(f"the force controller on {self.port_name} did not answer {name} "
+                                f"within {self.timeout_s} s")
         self._check_text_reply(parse_reply(line), name)
 
     def _check_text_reply(self, reply: Reply, sent: str) -> None:
@@ -186,7 +198,8 @@ class SerialForceSensor(SerialLink, ForceSensor):
             self._initialised = False
             raise SensorNotInitialised(f"the force controller answered {sent} with: {reply.text}")
         detail = f"E {reply.code} {reply.text}" if reply.kind == "E" else reply.kind
-        raise ProtocolError(f"the force controller answered {sent} with {detail}, expected OK")
+        raise ProtocolError(f"the force controller on {self.port_name} answered {sent} with "
+                            f"{detail}, expected OK")
 
     def _read_frame(self) -> Frame:
         """Request frames until one is valid, at most 1 + `retries` times."""

@@ -83,7 +83,8 @@ class SerialWorkstation:
         try:
             self._open()
         except serial.SerialException as error:
-            raise UsageError(f"cannot open the serial port: {error}") from None
+            raise UsageError(f"cannot open the serial port ({error}): check the port names "
+                             f"--robot {self.arm_port} and --sensor {self.sensor_port}") from None
         return self
 
     def _open(self) -> None:
@@ -95,7 +96,42 @@ class SerialWorkstation:
             clock = _clock(arm)
             sensor = stack.enter_context(sensor_from_url(self.sensor_port, clock=clock))
             self._devices = (arm, sensor, clock)
+            try:
+                self._hello()
+            except BaseException:
+                self._devices = None  # the stack closes both ports
+                raise
             self._stack = stack.pop_all()
+
+    def _hello(self) -> None:
+        """Both controllers answer as what they are, before a trace is begun or anything moves;
+        a swapped pair is named as such.
+
+        Raises:
+            UsageError: naming the port, what answered, and what to check.
+        """
+        from forcetrace.errors import ForcetraceError
+
+        try:
+            self.arm.hello()  # type: ignore[attr-defined]
+        except ForcetraceError as error:
+            if "unknown command" in str(error):
+                raise UsageError(f"--robot {self.arm_port} answers like the force controller "
+                                 f"({error}); --robot and --sensor look swapped: give --robot "
+                                 f"serial:{self.sensor_port} --sensor serial:{self.arm_port}") from None
+            raise UsageError(f"no robot controller on {self.arm_port}: {error}; check its power, the "
+                             "cable, the baud rate and that --robot names its port") from None
+        hello = getattr(self.sensor, "hello", None)
+        if hello is None:
+            return
+        try:
+            hello()
+        except ForcetraceError as error:
+            if "unknown command" in str(error) or "did not answer OP" in str(error):
+                raise UsageError(f"no force controller on {self.sensor_port} ({error}); if it is the "
+                                 f"robot controller's port, --robot and --sensor are swapped: give "
+                                 f"--sensor serial:{self.arm_port}") from None
+            raise UsageError(f"no force controller on {self.sensor_port}: {error}") from None
 
     def __exit__(self, *exc_info: object) -> None:
         if self._stack is not None:

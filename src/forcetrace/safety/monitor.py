@@ -19,7 +19,15 @@ sensor faults, reporting each through ``on_fault(kind, detail)``:
     * serial-noise: the sensor driver reports resynchronisations (``resyncs``) on its line;
       frames its driver requested again after no answer (``missing_frames``) are dropouts.
 
-The watchdog's limit (`over_limit`) is checked by the tracer on every accepted reading.
+The watchdog's limit (`over_limit`) is checked by the tracer on every accepted reading. It has
+two tiers. A rise past `f_watchdog_n` (27 oz) that the probe's own last move explains (it moved
+into the direction the new force points: an inner corner's second wall met by a right-angle step)
+is real contact, not a fault: the band hold backs off from it, and only `f_hard_n` (34 oz, below
+the 40 oz at which the drives saturate) trips the watchdog. A rise the motion does not explain
+(the force grew while the probe moved along the wall or away: the object was bumped into it)
+trips at `f_watchdog_n` and is re-approached as a slip. Clean ideal-profile traces of l-notch and
+star met 27.7 oz at their inner corners (a 0.4 mm step on the 20 N/mm probe adds ~12 oz to the
+band's 15) and were counted as slips before this distinction.
 """
 
 from __future__ import annotations
@@ -37,13 +45,23 @@ FaultSink = Callable[[str, str], None]
 DEFAULT_WATCHDOG_N = float(ozf_to_newtons(27.0))
 """The watchdog's default limit on |F_xy| [N] (see `forcetrace.safety.Envelope.f_watchdog_n`)."""
 
+DEFAULT_HARD_LIMIT_N = float(ozf_to_newtons(34.0))
+"""The watchdog's limit on |F_xy| a move into the force may reach [N]: the largest the paper's
+step makes at an inner corner (~31 oz head-on with the ideal profile's probe) plus margin, below
+the 40 oz at which the simulated drives saturate."""
+
+INTO_FORCE_COS = 0.5
+"""A move explains a force rise if it went within 60 degrees of the new force's direction."""
+
 
 class ForceMonitor:
     """Fault-tolerant force reading for one trace.
 
     Args:
         f_jam_n: F_jam [N]: a reading above it is always confirmed by a second one.
-        f_watchdog_n: The watchdog's limit on |F_xy| [N].
+        f_watchdog_n: The watchdog's limit on |F_xy| [N] for a rise the last move does not
+            explain.
+        f_hard_n: The watchdog's limit on |F_xy| [N] for any reading.
         spike_jump_n: A change of |F| larger than this from the last accepted reading is
             confirmed by a second reading [N] (8 oz: a 0.4 mm step on the 8 N/mm probe changes
             the force by at most about 3 N = 11 oz on a corner, usually far less).
@@ -56,10 +74,13 @@ class ForceMonitor:
     """
 
     def __init__(self, *, f_jam_n: float, f_watchdog_n: float = DEFAULT_WATCHDOG_N,
+                 f_hard_n: float = DEFAULT_HARD_LIMIT_N,
                  spike_jump_n: float = float(ozf_to_newtons(8.0)),
                  agree_n: float = float(ozf_to_newtons(3.0)), retries: int = 3,
                  stuck_move_m: float = 0.00015, on_fault: FaultSink | None = None) -> None:
         self.f_jam_n, self.f_watchdog_n = f_jam_n, f_watchdog_n
+        self.f_hard_n = max(f_hard_n, f_watchdog_n)
+        self._moved_m: np.ndarray | None = None
         self.spike_jump_n, self.agree_n = spike_jump_n, agree_n
         self.retries, self.stuck_move_m = retries, stuck_move_m
         self.on_fault = on_fault or (lambda kind, detail: None)
@@ -80,18 +101,36 @@ class ForceMonitor:
         """
         reading = self._unstuck(sensor, self._read_once(sensor), position_m)
         reading = self._despiked(sensor, reading)
+        self._moved_m = (None if position_m is None or self._last_position is None
+                         else np.asarray(position_m, dtype=float) - self._last_position)
         self._last = reading
         self._last_position = None if position_m is None else np.array(position_m, dtype=float)
         self._check_line(sensor)
         return reading
 
     def over_limit(self, f_base_n: np.ndarray) -> bool:
-        """True if |F_xy| of an accepted reading, (3,) [N] in the base frame, trips the watchdog."""
-        return float(np.hypot(f_base_n[0], f_base_n[1])) > self.f_watchdog_n
+        """True if |F_xy| of the last accepted reading, (3,) [N] in the base frame, trips the
+        watchdog: over `f_hard_n`, or over `f_watchdog_n` without a move into it (module doc)."""
+        magnitude = float(np.hypot(f_base_n[0], f_base_n[1]))
+        if magnitude > self.f_hard_n:
+            return True
+        return magnitude > self.f_watchdog_n and not self._moved_into(f_base_n)
+
+    def _moved_into(self, f_base_n: np.ndarray) -> bool:
+        """True if the move before the last reading went towards the force's xy direction."""
+        moved = self._moved_m
+        if moved is None:
+            return False
+        length = float(np.hypot(moved[0], moved[1]))
+        magnitude = float(np.hypot(f_base_n[0], f_base_n[1]))
+        if length < 1e-7 or magnitude <= 0.0:
+            return False
+        cos = float(moved[0] * f_base_n[0] + moved[1] * f_base_n[1]) / (length * magnitude)
+        return cos >= INTO_FORCE_COS
 
     def forget(self) -> None:
         """Drop the last accepted reading (after the sensor was re-initialised or the arm parked)."""
-        self._last = self._last_position = None
+        self._last = self._last_position = self._moved_m = None
 
     # -- faults -----------------------------------------------------------------------------
 

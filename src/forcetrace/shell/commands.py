@@ -232,7 +232,8 @@ def _replay(ctx: ShellContext, contour):
         motion.retreat(ctx)
         return None
     watch = motion.arm_watch(ctx)  # at the safe height: biased now if it was not
-    result = replay(ctx.ws.arm, ctx.ws.clock, contour, should_abort=abort, watch=watch)
+    result = replay(ctx.ws.arm, ctx.ws.clock, contour, should_abort=abort, watch=watch,
+                    watch_every=2)
     if not result.completed and result.message and not result.message.startswith("aborted"):
         report = motion.stop(ctx, f_hint_n=result.f_stop_n)
         print(f"RETRACE stopped: {result.message}; {report.text}")
