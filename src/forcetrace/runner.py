@@ -118,6 +118,25 @@ def faults_detected(result: TraceResult) -> dict[str, int]:
             if kind.startswith("fault:")}
 
 
+def check_tall_enough(height_m: float, probe_radius_m: float, *,
+                      config: TraceConfig = PAPER_CONFIG) -> None:
+    """Raise UsageError, before anything moves, if the part is lower than the probe ball's top
+    at the tracing height (the probe would pass over it or only graze its edge).
+
+    Args:
+        height_m: The part's height above the table top [m].
+        probe_radius_m: Probe ball radius [m].
+        config: Its ``z_m`` is the tracing height of the ball centre [m].
+    """
+    from forcetrace.errors import UsageError
+
+    least_m = config.z_m + probe_radius_m
+    if not height_m >= least_m:
+        raise UsageError(f"the part is {1e3 * height_m:.1f} mm tall, but the probe traces with its "
+                         f"centre at {1e3 * config.z_m:.0f} mm (ball radius {1e3 * probe_radius_m:.0f} "
+                         f"mm) and would pass over it; valid: height_m >= {1e3 * least_m:.0f} mm")
+
+
 def prepare_approach(outline_base: Polygon, probe_radius_m: float, *,
                      config: TraceConfig = PAPER_CONFIG,
                      geometry: ArmGeometry = DEFAULT_GEOMETRY) -> Approach:

@@ -15,7 +15,7 @@ from forcetrace.kinematics import ArmGeometry, forward, inverse
 from forcetrace.motion import joint_path, line_path
 from forcetrace.parking import BACK_OFF_M, backed_off, park_path
 from forcetrace.peaks import PEAK_EVENT, PeakLog, peak_detail
-from forcetrace.runner import TraceOutcome, prepare_approach, run_trace
+from forcetrace.runner import TraceOutcome, check_tall_enough, prepare_approach, run_trace
 from forcetrace.trace import TraceConfig
 
 
@@ -49,6 +49,7 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
         The outcome with ``trace_id`` set; the trace is finished with the tracer's status, or
         as aborted if anything (an exception, Ctrl-C) interrupts it.
     """
+    check_tall_enough(shape.height_m, ws.probe_radius_m, config=config)
     approach = prepare_approach(outline_base, ws.probe_radius_m, config=config,
                                 geometry=ws.nominal_geometry)
     trace_id = library.begin_trace(

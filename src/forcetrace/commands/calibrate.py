@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from forcetrace.interrupts import Interrupts
 from forcetrace.strictjson import dumps
 from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
                                         add_workstation_options, load_placed_shape, open_workstation,
@@ -37,16 +38,40 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(run=run)
 
 
+def _aborted(args: argparse.Namespace, ws, interrupts: Interrupts) -> int:
+    """A calibration stopped by SIGINT/SIGTERM/SIGHUP: nothing stored, the JSON line, exit 1."""
+    from forcetrace.safety.stop import is_parked
+    from forcetrace.trace import PAPER_CONFIG
+
+    summary = {"calibration_id": None, "status": "aborted", "interrupted_by": interrupts.name,
+               "stopped_safely": is_parked(ws.arm, ws.sensor, ws.nominal_geometry,
+                                           lift_z_m=PAPER_CONFIG.safe_p_base_m[2])}
+    if args.json:
+        sys.stdout.write(dumps(summary) + "\n")
+    else:
+        print_summary("calibration aborted", summary)
+    return 1
+
+
 def run(args: argparse.Namespace) -> int:
     """Trace the reference, fit, store, report."""
     from forcetrace.improved.run import arm_key_for, calibrate_on
     from forcetrace.store import Library
 
+    from forcetrace.improved.calibration import CalibrationError
+
     shape = load_placed_shape(args.shape, args.place, profile=args.profile)
     with Library.open(args.db) as library:
-        with open_workstation(args, shape, profile=args.profile, seed=args.seed) as ws:
-            with TraceProgress(f"calibrate on {shape.name}", quiet=args.quiet) as progress:
-                fit, outcome = calibrate_on(ws, shape, on_point=progress.on_point)
+        with Interrupts() as interrupts, open_workstation(args, shape, profile=args.profile,
+                                                          seed=args.seed) as ws:
+            try:
+                with TraceProgress(f"calibrate on {shape.name}", quiet=args.quiet) as progress:
+                    fit, outcome = calibrate_on(ws, shape, on_point=progress.on_point,
+                                                should_abort=interrupts.should_abort)
+            except CalibrationError:
+                if interrupts.received is None:
+                    raise
+                return _aborted(args, ws, interrupts)
         key = arm_key_for(args.robot, args.profile, args.seed)
         calibration_id = library.save_calibration(arm_key=key, parameters=fit.parameters(),
                                                   residual_mm=fit.residual_mm)

@@ -96,7 +96,8 @@ them while the kinematics does not and the fit separates compliance from radial 
 
 def calibrate_on(ws, shape, *, config: TraceConfig = PAPER_CONFIG,
                  improved: ImprovedConfig = IMPROVED_CONFIG,
-                 forces_oz: tuple[float, ...] = CALIBRATION_FORCES_OZ, on_point=None, on_event=None):
+                 forces_oz: tuple[float, ...] = CALIBRATION_FORCES_OZ, on_point=None, on_event=None,
+                 should_abort=None):
     """Trace the reference `shape` (known outline, known table position) at each desired force
     and fit the geometry and the tip compliance together (`calibrate_with_compliance`).
 
@@ -106,6 +107,7 @@ def calibrate_on(ws, shape, *, config: TraceConfig = PAPER_CONFIG,
         shape: The reference artefact on the table.
         forces_oz: Desired contact force of each reference trace [oz]; one level gives the
             geometry-only fit (`calibrate`) with the probe-measured compliance.
+        should_abort: Polled by each reference trace; True ends it (aborted, parked).
 
     Returns:
         (Calibration, TraceOutcome of the first reference trace).
@@ -116,6 +118,9 @@ def calibrate_on(ws, shape, *, config: TraceConfig = PAPER_CONFIG,
     from forcetrace.improved.calibration import CalibrationError, calibrate, calibrate_with_compliance
     from forcetrace.runner import prepare_approach
 
+    from forcetrace.runner import check_tall_enough
+
+    check_tall_enough(shape.height_m, ws.probe_radius_m, config=config)
     outline = shape.placed(ws.table_origin_m)
     approach = prepare_approach(outline, ws.probe_radius_m, config=config, geometry=ws.nominal_geometry)
     outcomes = []
@@ -124,7 +129,7 @@ def calibrate_on(ws, shape, *, config: TraceConfig = PAPER_CONFIG,
         outcome = run_improved(ws.arm, ws.sensor, ws.clock, outline_base=outline,
                                probe_radius_m=ws.probe_radius_m, approach=approach, config=config,
                                geometry=ws.nominal_geometry, improved=level, on_point=on_point,
-                               on_event=on_event)
+                               on_event=on_event, should_abort=should_abort)
         if not outcome.metrics["closed"] or outcome.result.compliance is None:
             raise CalibrationError(f"the reference trace of {shape.name} at {force_oz:g} oz did not "
                                    f"close: {outcome.result.message}")

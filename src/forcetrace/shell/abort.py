@@ -4,6 +4,10 @@ While a command runs the terminal is in cbreak mode (no line buffering, no echo)
 Ctrl-X byte (0x18) can be seen at once; `AbortKey.pressed` polls stdin with ``select`` and a zero
 timeout, so the tracer can call it between moves without any thread. The terminal's settings
 are restored when the command ends, however it ends.
+
+SIGINT, SIGTERM and SIGHUP during a command count as Ctrl-X (`forcetrace.interrupts`): the
+command stops at the next set point, backs off and lifts; ``signal`` then tells the command loop
+which one arrived (SIGTERM and SIGHUP end the session afterwards, SIGINT returns to the prompt).
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ import sys
 import termios
 import tty
 from typing import TextIO
+
+from forcetrace.interrupts import Interrupts
 
 ABORT_BYTE = b"\x18"
 """Ctrl-X."""
@@ -32,6 +38,9 @@ class AbortKey:
         self._saved: list | None = None
         self._pressed = False
         self._depth = 0
+        self._interrupts: Interrupts | None = None
+        self.signal: int | None = None
+        """The signal that stopped the last command (SIGINT, SIGTERM, SIGHUP), or None."""
 
     @property
     def watching(self) -> bool:
@@ -47,6 +56,8 @@ class AbortKey:
         if self._depth > 1:
             return self
         self._pressed = False
+        self.signal = None
+        self._interrupts = Interrupts().__enter__()
         if self.watching:
             fd = self.stream.fileno()
             self._saved = termios.tcgetattr(fd)
@@ -61,12 +72,19 @@ class AbortKey:
     def restore(self) -> None:
         """Put the terminal back as it was (idempotent); ends every watch."""
         self._depth = 0
+        if self._interrupts is not None:
+            self.signal = self._interrupts.received
+            self._interrupts.__exit__(None, None, None)
+            self._interrupts = None
         if self._saved is not None:
             termios.tcsetattr(self.stream.fileno(), termios.TCSADRAIN, self._saved)
             self._saved = None
 
     def pressed(self) -> bool:
-        """True once Ctrl-X has been typed since the command started; other keys are dropped."""
+        """True once Ctrl-X has been typed (or SIGINT/SIGTERM/SIGHUP arrived) since the command
+        started; other keys are dropped."""
+        if self._interrupts is not None and self._interrupts.should_abort():
+            self._pressed = True
         if self._pressed or self._saved is None:
             return self._pressed
         fd = self.stream.fileno()

@@ -56,6 +56,7 @@ def _dispatch(ctx: ShellContext, line: str) -> bool:
         COMMANDS[name](ctx, rest)
         if ctx.viewer is not None:
             ctx.viewer.refresh()
+        _leave_on_signal(ctx)
     except ForcetraceError as error:
         print(f"error: {_one_line(error)}")
     except KeyboardInterrupt:
@@ -63,6 +64,13 @@ def _dispatch(ctx: ShellContext, line: str) -> bool:
     except Exception as error:  # a defect, but the session and the arm must survive it
         print(f"error: unexpected {type(error).__name__}: {_one_line(error)}")
     return True
+
+
+def _leave_on_signal(ctx: ShellContext) -> None:
+    """After a command that SIGTERM or SIGHUP stopped (safely): end the session, non-zero."""
+    if ctx.abort.signal in (signal.SIGTERM, signal.SIGHUP):
+        print(f"{signal.Signals(ctx.abort.signal).name}: the arm is parked; leaving the shell")
+        raise SystemExit(128 + ctx.abort.signal)
 
 
 def _one_line(error: BaseException) -> str:
