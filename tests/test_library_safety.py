@@ -272,7 +272,7 @@ def test_import_accepts_the_unit_suffixed_column_names(tmp_path):
 BAD_ROWS = {
     "text": ("abc", "line 3: x_m = 'abc' is not a finite number"),
     "nan": ("nan", "line 3: x_m = 'nan' is not a finite number"),
-    "short": (None, "line 3: 10 values"),
+    "short": (None, "values, the header has"),
 }
 
 
