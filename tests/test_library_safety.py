@@ -33,6 +33,22 @@ def forcetrace(*args, cwd=None, preexec_fn=None, timeout=120) -> subprocess.Comp
                           preexec_fn=preexec_fn)
 
 
+class _Ran:
+    """What `cli` returns: like a CompletedProcess (returncode, stdout, stderr)."""
+
+    def __init__(self, returncode: int, stdout: str, stderr: str) -> None:
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def cli(capsys, *args) -> _Ran:
+    """The command line in this process (fast: no interpreter start); output captured."""
+    from forcetrace.cli import main
+
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return _Ran(code, out, err)
+
+
 def one_line_exit_2(result: subprocess.CompletedProcess, mentions: str) -> None:
     assert "Traceback" not in result.stderr + result.stdout
     assert result.returncode == 2, (result.returncode, result.stderr)
@@ -124,7 +140,7 @@ DAMAGE = {
 
 
 @pytest.mark.parametrize("damage", sorted(DAMAGE))
-def test_a_damaged_row_is_listed_as_damaged_never_a_traceback(tmp_path, damage):
+def test_a_damaged_row_is_listed_as_damaged_never_a_traceback(tmp_path, damage, capsys):
     path = tmp_path / "lib.db"
     stored_circle(path, n=3)
     stored_circle(path, n=4)
@@ -133,14 +149,14 @@ def test_a_damaged_row_is_listed_as_damaged_never_a_traceback(tmp_path, damage):
     raw.execute(DAMAGE[damage])
     raw.commit()
     raw.close()
-    listing = forcetrace("parts", "list", "--db", path)
+    listing = cli(capsys, "parts", "list", "--db", path)
     assert listing.returncode == 0 and "Traceback" not in listing.stderr, listing.stderr
     assert "damaged" in listing.stdout and "complete" in listing.stdout  # trace 1 still listed
-    as_json = forcetrace("parts", "list", "--db", path, "--json")
+    as_json = cli(capsys, "parts", "list", "--db", path, "--json")
     records = json.loads(as_json.stdout, parse_constant=lambda name: pytest.fail(name))
     assert [r["damage"] is not None for r in records] == [False, True]
-    assert forcetrace("parts", "show", "2", "--db", path).returncode == 0
-    one_line_exit_2(forcetrace("parts", "export", "2", "--db", path, "--csv", tmp_path / "o.csv"),
+    assert cli(capsys, "parts", "show", "2", "--db", path).returncode == 0
+    one_line_exit_2(cli(capsys, "parts", "export", "2", "--db", path, "--csv", tmp_path / "o.csv"),
                     "damaged")
 
 
@@ -197,19 +213,22 @@ def test_names_are_printed_with_control_characters_escaped(tmp_path):
 
 @pytest.mark.parametrize("option,target", [("--csv", "lib.db"), ("--svg", "lib.db"),
                                            ("--csv", "lib.db-wal"), ("--svg", "lib.db-shm")])
-def test_export_onto_the_library_is_refused_and_the_library_survives(tmp_path, option, target):
+def test_export_onto_the_library_is_refused_and_the_library_survives(tmp_path, option, target,
+                                                                     capsys, monkeypatch):
     stored_circle(tmp_path / "lib.db", n=5)
+    monkeypatch.chdir(tmp_path)
     before = (tmp_path / "lib.db").read_bytes()
-    result = forcetrace("parts", "export", "1", "--db", "lib.db", option, target, cwd=tmp_path)
+    result = cli(capsys, "parts", "export", "1", "--db", "lib.db", option, target)
     one_line_exit_2(result, "would overwrite")
     assert (tmp_path / "lib.db").read_bytes() == before
-    assert forcetrace("parts", "list", "--db", "lib.db", cwd=tmp_path).returncode == 0
+    assert cli(capsys, "parts", "list", "--db", "lib.db").returncode == 0
 
 
-def test_export_to_one_file_twice_is_refused(tmp_path):
+def test_export_to_one_file_twice_is_refused(tmp_path, capsys, monkeypatch):
     stored_circle(tmp_path / "lib.db", n=5)
-    one_line_exit_2(forcetrace("parts", "export", "1", "--db", "lib.db", "--csv", "a.svg", "--svg",
-                               "./a.svg", cwd=tmp_path), "would overwrite")
+    monkeypatch.chdir(tmp_path)
+    one_line_exit_2(cli(capsys, "parts", "export", "1", "--db", "lib.db", "--csv", "a.svg",
+                        "--svg", "./a.svg"), "would overwrite")
 
 
 def test_trace_outputs_onto_the_library_or_the_shape_are_refused_before_anything_moves(tmp_path):
