@@ -12,7 +12,7 @@ user would, through the command line only:
 1. ``calibrate --shape square --profile paper --seed S`` (the arm's calibration);
 2. ``trace --shape bracket.dxf --place ... --profile paper --algorithm improved`` and the same
    with ``--algorithm paper`` (the baseline), started at --start when the trace command has
-   that option (else where it plans the approach);
+   that option (``--start search``: the table search; older trace commands plan the approach);
 3. ``inspect ID --nominal bracket.dxf --tolerance T --json`` for both;
 4. ``parts export ID --csv``: the deviations recomputed independently with shapely from the
    exported points and the reported transform, and the least-squares cost compared with
@@ -100,7 +100,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=3, help="which simulated arm (default 3)")
     parser.add_argument("--place", default="-0.015,-0.012,25", help="DX,DY,DEG of the hidden part")
-    parser.add_argument("--start", default="0.255,0.0", help="X,Y [m] base frame where the trace starts")
+    parser.add_argument("--start", default="0.255,0.0",
+                        help="X,Y [m] base frame where the trace starts, or 'search' (the table search)")
     parser.add_argument("--tolerance", default="0.5", help="profile tolerance [mm] (default 0.5)")
     parser.add_argument("--out", type=Path, default=None, help="folder for the files (default: a temp one)")
     parser.add_argument("--picture", default=None, help="write the improved trace's deviation map here")
@@ -111,7 +112,7 @@ def main() -> int:
     write_drawing(drawing)
     place = [float(v) for v in args.place.split(",")]
     _, trace_help = forcetrace("trace", "--help")
-    start = ["--start", args.start] if "--start" in trace_help else []
+    start = ["--start", args.start] if "--start" in trace_help and args.start != "search" else []
     common = ["--shape", str(drawing), f"--place={args.place}", "--profile", "paper", "--seed",
               str(args.seed), "--db", db, "--json", *start]
     forcetrace("calibrate", "--shape", "square", "--profile", "paper", "--seed", str(args.seed),
@@ -119,7 +120,8 @@ def main() -> int:
     improved = last_json(forcetrace("trace", *common, "--algorithm", "improved", check_codes=(0, 1))[1])
     paper = last_json(forcetrace("trace", *common, "--algorithm", "paper", check_codes=(0, 1))[1])
     improved_id = improved.get("compensated_trace_id") or improved["trace_id"]
-    print(f"drawing {drawing}; hidden placement {args.place}; start {args.start if start else 'planned'}")
+    how = args.start if start else ("the table search" if "--start" in trace_help else "planned")
+    print(f"drawing {drawing}; hidden placement {args.place}; start {how}")
     print(f"improved trace: printed id {improved['trace_id']}, compensated points in trace {improved_id}"
           f" ({'one trace id' if improved_id == improved['trace_id'] else 'compensated_trace_id'}); "
           f"paper trace {paper['trace_id']}")
