@@ -73,10 +73,9 @@ def placement(text: str):
 
 
 def add_place_option(parser: argparse.ArgumentParser) -> None:
-    """Add --place DX,DY,DEG: where the simulated part stands on the force table."""
-    from forcetrace.shapes import NO_PLACEMENT
-
-    parser.add_argument("--place", type=placement, default=NO_PLACEMENT, metavar="DX,DY,DEG",
+    """Add --place DX,DY,DEG: where the simulated part stands on the force table (a string
+    default, which argparse parses when the option is absent: no shapes import to build it)."""
+    parser.add_argument("--place", type=placement, default="0,0,0", metavar="DX,DY,DEG",
                         help="place the shape on the simulated table: rotate DEG degrees CCW about "
                         "the table origin, then shift DX, DY metres (table frame; default 0,0,0)")
 

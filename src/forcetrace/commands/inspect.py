@@ -16,15 +16,22 @@ import argparse
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from forcetrace.commands.common import add_db_option, output_file, print_summary
 from forcetrace.commands.parts import open_existing, parse_trace_id, trace_id_argument
 from forcetrace.errors import UsageError
-from forcetrace.inspection import DEFAULT_TOLERANCE_M, Inspection
 from forcetrace.store.records import TraceRecord
 from forcetrace.strictjson import dumps
+
+if TYPE_CHECKING:
+    from forcetrace.inspection import Inspection
+
+DEFAULT_TOLERANCE_MM = 0.5
+"""--tolerance's default [mm]: forcetrace.inspection.DEFAULT_TOLERANCE_M (a test checks they
+agree), written here so building the parser does not import the inspection code (shapely)."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -38,9 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="the drawing: a .dxf, .svg or .json outline, or a library shape name")
     parser.add_argument("--layer", default=None, metavar="NAME",
                         help="DXF: the layer whose first closed entity is the nominal outline")
-    parser.add_argument("--tolerance", type=_millimetres, default=DEFAULT_TOLERANCE_M * 1e3,
+    parser.add_argument("--tolerance", type=_millimetres, default=DEFAULT_TOLERANCE_MM,
                         metavar="MM", help="profile tolerance zone width t [mm] (default "
-                        f"{DEFAULT_TOLERANCE_M * 1e3:g})")
+                        f"{DEFAULT_TOLERANCE_MM:g})")
     parser.add_argument("--fit", choices=("least-squares", "minimax"), default="least-squares",
                         help="best-fit criterion (default least-squares)")
     add_db_option(parser)

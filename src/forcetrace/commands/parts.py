@@ -13,9 +13,9 @@ import argparse
 import sys
 from collections import Counter
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from shapely.geometry import Polygon
 
 from forcetrace.commands.common import MAX_INT, add_db_option, printable, refuse_overwrites, wrote
 from forcetrace.contour import Contour, TraceStatus
@@ -23,6 +23,9 @@ from forcetrace.errors import StoreError, UsageError
 from forcetrace.store import Library, TraceRecord, export_csv, export_svg
 from forcetrace.store.records import require_sound
 from forcetrace.strictjson import dumps
+
+if TYPE_CHECKING:  # annotations only (building the parser loads no shapely)
+    from shapely.geometry import Polygon
 
 
 def trace_id_argument(parser: argparse.ArgumentParser) -> None:

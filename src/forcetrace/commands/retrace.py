@@ -30,9 +30,7 @@ from forcetrace.progress import CountProgress, add_quiet_option
 from forcetrace.retrace import RetraceResult, retrace
 from forcetrace.safety import GuardedWorkstation, find_guard
 from forcetrace.safety.stop import ForceWatch, stop_safely
-from forcetrace.session import retrace_waypoints
 from forcetrace.strictjson import dumps
-from forcetrace.trace import PAPER_CONFIG
 from forcetrace.units import newtons_to_ozf
 
 
@@ -56,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.shapes import shape_from_outline
     from forcetrace.store import Library
     from forcetrace.store.records import require_sound
+    from forcetrace.trace import PAPER_CONFIG
 
     with Library.open(args.db, readonly=True) as library:
         record = require_sound(library.trace(args.trace_id))
@@ -121,6 +120,8 @@ def replay_stored(ws, contour: Contour, *, safe_p_base_m, should_abort=None,
     Raises:
         SafetyViolation: some set point of the path leaves the envelope (nothing moved).
     """
+    from forcetrace.session import retrace_waypoints
+
     guard = find_guard(ws.arm)
     g, safe_z = ws.nominal_geometry, float(safe_p_base_m[2])
     lift = _lift_first(ws, safe_z)

@@ -23,6 +23,7 @@ import sys
 
 from collections.abc import Callable
 from contextlib import ExitStack
+from typing import TYPE_CHECKING
 
 from forcetrace.commands.common import (StdoutWatch, add_db_option, add_place_option,
                                         add_profile_options, add_workstation_options,
@@ -33,10 +34,10 @@ from forcetrace.contour import TraceStatus
 from forcetrace.errors import UsageError
 from forcetrace.interrupts import Interrupts
 from forcetrace.progress import TraceProgress, add_quiet_option
-from forcetrace.runner import TraceOutcome
-from forcetrace.session import trace_and_store
 from forcetrace.strictjson import dumps
-from forcetrace.trace import PAPER_CONFIG
+
+if TYPE_CHECKING:
+    from forcetrace.runner import TraceOutcome
 
 ALGORITHMS = ("paper", "improved")
 
@@ -85,7 +86,9 @@ def _fault_list(text: str) -> tuple[str, ...]:
 
 def run(args: argparse.Namespace) -> int:
     """Trace on the chosen workstation, store, measure, report."""
+    from forcetrace.session import trace_and_store
     from forcetrace.store import Library
+    from forcetrace.trace import PAPER_CONFIG
 
     refuse_overwrites({"--plot": args.plot, "--video": args.video}, db=args.db,
                       inputs={"--shape": args.shape})

@@ -19,10 +19,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from forcetrace.errors import RenderError
+
+if TYPE_CHECKING:  # MuJoCo loads when a camera is made: the presets' names come without it
+    import mujoco
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,8 @@ MAX_TURN_DEG = 15.0
 
 def camera_names(model: mujoco.MjModel) -> list[str]:
     """Every camera name valid for this model: the presets and its own named cameras."""
+    import mujoco
+
     own = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
     return [*PRESETS, *sorted(MJCF_PREFIX + name if name in PRESETS else name
                               for name in own if name)]
@@ -86,6 +92,8 @@ def make_camera(model: mujoco.MjModel, name: str, *, table_origin_m) -> mujoco.M
     Raises:
         RenderError: No camera of that name; the message lists the valid names.
     """
+    import mujoco
+
     camera = mujoco.MjvCamera()
     if name in PRESETS:
         return _free_camera(camera, PRESETS[name], table_origin_m)
@@ -106,6 +114,8 @@ def follow_lookat(camera: mujoco.MjvCamera, p_base_m, *, centre_xy_m=None) -> No
             to look from outside the part: along centre -> probe, reversed, its +x component
             at most MAX_FORWARD_X, by at most MAX_TURN_DEG from where it looked before.
     """
+    import mujoco
+
     if camera.type != mujoco.mjtCamera.mjCAMERA_FREE:
         return
     p = np.asarray(p_base_m, dtype=float).reshape(3)
@@ -124,6 +134,8 @@ def follow_lookat(camera: mujoco.MjvCamera, p_base_m, *, centre_xy_m=None) -> No
 
 
 def _free_camera(camera: mujoco.MjvCamera, view: FreeView, table_origin_m) -> mujoco.MjvCamera:
+    import mujoco
+
     origin = np.zeros(3)
     given = np.asarray(table_origin_m, dtype=float).reshape(-1)[:3]
     origin[: given.size] = given

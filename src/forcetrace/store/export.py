@@ -7,14 +7,16 @@ import csv
 import io
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
-from shapely.geometry import Polygon
 
 from forcetrace.contour import Contour
 from forcetrace.errors import StoreError
 from forcetrace.segments import Segment
+
+if TYPE_CHECKING:  # annotations only: the package loads without shapely (fast --help)
+    from shapely.geometry import Polygon
 
 CSV_HEADER = ("x_m", "y_m", "z_m", "q1_rad", "q2_rad", "q3_rad", "q4_rad", "q5_rad",
               "fx_n", "fy_n", "fz_n", "t_s")

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
-
-from shapely.affinity import translate
-from shapely.geometry import Polygon
+from typing import TYPE_CHECKING, Any
 
 from forcetrace.contour import TraceStatus
 from forcetrace.strictjson import dumps as strict_dumps
 from forcetrace.strictjson import finite
+
+if TYPE_CHECKING:  # shapely loads when an outline is asked for (fast --help)
+    from shapely.geometry import Polygon
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,9 @@ class TraceRecord:
 
     def outline_base(self) -> Polygon:
         """The true object outline placed in the base frame, coordinates in [m]."""
+        from shapely.affinity import translate
+        from shapely.geometry import Polygon
+
         polygon = Polygon(self.outline_table_m if len(self.outline_table_m) >= 3 else [])
         return translate(polygon, xoff=self.table_origin_m[0], yoff=self.table_origin_m[1])
 
