@@ -254,6 +254,14 @@ def _cli(*args, env):
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
+def _over_serial(common, env):
+    """`common` for a trace over serial lines: where `trace` refuses to be told the part over
+    serial (the part on a real table is unknown), it is named with --truth, which only measures."""
+    usage = subprocess.run([sys.executable, "-m", "forcetrace.cli", "trace", "--help"], env=env,
+                           capture_output=True, text=True, timeout=60).stdout
+    return [("--truth" if arg == "--shape" and "--truth" in usage else arg) for arg in common]
+
+
 @pytest.mark.slow
 def test_a_trace_with_the_net_ft_sensor_gives_the_in_process_contour(tmp_path):
     """The issue's check as a user runs it: `forcetrace emulate --sensor-protocol netft` in one
@@ -268,7 +276,7 @@ def test_a_trace_with_the_net_ft_sensor_gives_the_in_process_contour(tmp_path):
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     try:
         addresses = json.loads(emulator.stdout.readline())
-        served = _cli("trace", *common, "--robot", f"serial:{addresses['arm_port']}",
+        served = _cli("trace", *_over_serial(common, env), "--robot", f"serial:{addresses['arm_port']}",
                       "--sensor", addresses["sensor_url"], "--db", str(tmp_path / "s.db"), env=env)
         emulator.send_signal(signal.SIGTERM)
         assert emulator.wait(timeout=10) == 0
