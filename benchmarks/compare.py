@@ -57,17 +57,22 @@ def calibrate(profile: str, seed: int, reference: str):
 
 
 def run_one(job: tuple) -> dict:
-    """Trace one shape with one algorithm on the arm (profile, seed); returns the metrics row."""
+    """Trace one shape with one algorithm on the arm (profile, seed), started where the table
+    search touches it; returns the metrics row (scored against the simulated part)."""
+    from forcetrace.evaluation import Truth, score_outcome
     from forcetrace.improved.run import run_improved
-    from forcetrace.runner import prepare_approach, run_trace
+    from forcetrace.runner import run_trace, search_start
     from forcetrace.sim import Workstation
 
     spec, algorithm, profile, seed, geometry, compliance = job
     shape = _shape(spec)
     with Workstation.from_profile(profile, shape=shape, seed=seed) as ws:
-        outline = shape.placed(ws.table_origin_m)
-        approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
-        kwargs = dict(outline_base=outline, probe_radius_m=ws.probe_radius_m, approach=approach,
+        search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
+                              probe_radius_m=ws.probe_radius_m, geometry=ws.nominal_geometry)
+        if search.approach is None:
+            raise RuntimeError(f"{spec}: {search.message}")
+        approach = search.approach
+        kwargs = dict(probe_radius_m=ws.probe_radius_m, approach=approach,
                       geometry=ws.nominal_geometry)
         if algorithm == "paper":
             outcome = run_trace(ws.arm, ws.sensor, ws.clock, **kwargs)
@@ -76,6 +81,7 @@ def run_one(job: tuple) -> dict:
                                    compliance=compliance, **kwargs)
         else:
             outcome = run_improved(ws.arm, ws.sensor, ws.clock, **kwargs)
+        score_outcome(outcome, Truth.of_shape(shape, ws.table_origin_m), probe_radius_m=ws.probe_radius_m)
     start = np.array([*approach.start_xy_m, 0.02])
     return {"shape": spec, "algorithm": algorithm, "profile": profile, "seed": seed,
             "start_m": start.tolist(), **outcome.metrics}

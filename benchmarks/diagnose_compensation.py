@@ -36,7 +36,7 @@ def trace_with_truth(profile: str, seed: int, spec: str, calibration, improved=N
     from forcetrace.improved.run import run_improved
     from forcetrace.improved.tracer import IMPROVED_CONFIG
     from forcetrace.kinematics import forward
-    from forcetrace.runner import prepare_approach
+    from forcetrace.runner import search_start
     from forcetrace.sim import Workstation
     from forcetrace.sim.compliance import tip_compliance_m_per_n
 
@@ -48,10 +48,12 @@ def trace_with_truth(profile: str, seed: int, spec: str, calibration, improved=N
             c_true = tip_compliance_m_per_n(ws.plant, ws.profile)[:2, :2]
             truth.append((ws.tip_true_base_m(), rigid, c_true))
 
-        outline = shape.placed(ws.table_origin_m)
-        approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
-        outcome = run_improved(ws.arm, ws.sensor, ws.clock, outline_base=outline,
-                               probe_radius_m=ws.probe_radius_m, approach=approach,
+        search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
+                              probe_radius_m=ws.probe_radius_m, geometry=ws.nominal_geometry)
+        if search.approach is None:
+            raise RuntimeError(f"{spec}: {search.message}")
+        outcome = run_improved(ws.arm, ws.sensor, ws.clock,
+                               probe_radius_m=ws.probe_radius_m, approach=search.approach,
                                geometry=ws.nominal_geometry, calibration=calibration, compliance=compliance,
                                improved=improved or IMPROVED_CONFIG, on_point=on_point)
     return {"outcome": outcome, "truth": truth}

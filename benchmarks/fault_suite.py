@@ -32,6 +32,9 @@ COLUMNS = ("fault", "runs", "injected", "detected", "missed", "extra", "recovere
 def run_one(job: tuple[str, str, str, int]) -> dict:
     """One trace of `shape` with fault `kind` injected; returns its row."""
     from forcetrace.shapes import load_shape
+    from functools import partial
+
+    from forcetrace.evaluation import Truth, score_outcome
     from forcetrace.session import trace_and_store
     from forcetrace.sim import Workstation
     from forcetrace.sim.faults import FAULT_KINDS, with_faults
@@ -44,9 +47,13 @@ def run_one(job: tuple[str, str, str, int]) -> dict:
     with tempfile.TemporaryDirectory() as tmp, Library.open(Path(tmp) / "lib.db") as library:
         with Workstation.from_profile(profile, shape=shape, seed=seed) as sim, \
                 with_faults(sim, kinds, seed=seed) as (ws, log):
-            outcome = trace_and_store(ws, library, shape=shape, outline_base=shape.placed(ws.table_origin_m),
+            truth = Truth.of_shape(shape, ws.table_origin_m)
+            outcome = trace_and_store(ws, library, approach=None, shape=shape.name,
+                                      outline_table_m=truth.vertices_table_m(),
                                       config=PAPER_CONFIG, profile=profile, algorithm="paper",
-                                      probe=None, seed=seed)
+                                      probe=None, seed=seed,
+                                      measure=partial(score_outcome, truth=truth,
+                                                      probe_radius_m=ws.probe_radius_m))
             sim_jams = sim.jams
         stored = library.trace(outcome.trace_id).points
     m = outcome.metrics

@@ -4,8 +4,10 @@
     python benchmarks/trace_suite.py [--profiles ideal,paper] [--shapes square,circle]
                                      [--hidden N] [--seed S] [--jobs J] [--json out/suite.json]
 
-Each row is one TRACE on the MuJoCo workstation followed by a RETRACE of its joint angles;
-figures are the runner's metrics (lengths in mm, forces in oz, times in s).
+Each row is one TRACE on the MuJoCo workstation, started where the table search
+(`forcetrace.search`) touches the part, followed by a RETRACE of its joint angles; figures are
+the runner's, scored by `forcetrace.evaluation` against the simulated part (lengths in mm,
+forces in oz, times in s; the search's own time is not in sim_time_s).
 """
 
 from __future__ import annotations
@@ -44,7 +46,8 @@ COLUMNS = [
 def run_one(job: tuple[str, str, int, int | None]) -> dict:
     """Trace one shape under one profile; returns the metrics row."""
     from forcetrace.retrace import retrace
-    from forcetrace.runner import prepare_approach, run_trace
+    from forcetrace.evaluation import Truth, score_outcome
+    from forcetrace.runner import run_trace, search_start
     from forcetrace.session import retrace_waypoints
     from forcetrace.trace import PAPER_CONFIG
     from forcetrace.shapes import load_shape, random_shape
@@ -53,11 +56,13 @@ def run_one(job: tuple[str, str, int, int | None]) -> dict:
     spec, profile, seed, hidden_seed = job
     shape = random_shape(np.random.default_rng(hidden_seed)) if hidden_seed is not None else load_shape(spec)
     with Workstation.from_profile(profile, shape=shape, seed=seed) as ws:
-        outline = shape.placed(ws.table_origin_m)
-        approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
-        outcome = run_trace(ws.arm, ws.sensor, ws.clock, outline_base=outline,
-                            probe_radius_m=ws.probe_radius_m, approach=approach,
-                            geometry=ws.nominal_geometry)
+        search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
+                              probe_radius_m=ws.probe_radius_m, geometry=ws.nominal_geometry)
+        if search.approach is None:
+            raise RuntimeError(f"{spec}: {search.message}")
+        outcome = run_trace(ws.arm, ws.sensor, ws.clock, probe_radius_m=ws.probe_radius_m,
+                            approach=search.approach, geometry=ws.nominal_geometry)
+        score_outcome(outcome, Truth.of_shape(shape, ws.table_origin_m), probe_radius_m=ws.probe_radius_m)
         paths = retrace_waypoints(outcome.result.contour, PAPER_CONFIG.safe_p_base_m,
                                   ws.nominal_geometry, ws.arm.joints())
         replay = retrace(ws.arm, ws.clock, outcome.result.contour, **paths)

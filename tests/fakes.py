@@ -94,3 +94,24 @@ class _FakeSensor(ForceSensor):
         counts = np.rint(f_sensor / 0.278013851 * 100).astype(np.int16)
         return ForceReading(np.array([*f_sensor, 0, 0, 0]), np.array([*counts, 0, 0, 0], np.int16),
                             self.ws.clock.t_s)
+
+
+def operator_start(outline_base: Polygon, probe_radius_m: float = 0.003, *, clearance_m: float = 0.008):
+    """Where a test, as the operator who placed the part, puts the probe: clearance_m outside the
+    part's -x side at its centroid y, approaching along +x. Nothing in forcetrace does this (the
+    tracer and the runner never see an outline); tests know where they put the part."""
+    from forcetrace.approach import Approach
+
+    start = np.array([outline_base.bounds[0] - probe_radius_m - clearance_m, outline_base.centroid.y])
+    return Approach(start_xy_m=start, direction_xy=np.array([1.0, 0.0]))
+
+
+def scored(outcome, outline_base: Polygon, probe_radius_m: float, name: str = "test"):
+    """The outcome with `forcetrace.evaluation`'s figures against outline_base (base frame)."""
+    from shapely import affinity
+
+    from forcetrace.evaluation import Truth, score_outcome
+
+    truth = Truth(name, affinity.translate(outline_base, 0.0, 0.0), (0.0, 0.0))
+    score_outcome(outcome, truth, probe_radius_m=probe_radius_m)
+    return outcome

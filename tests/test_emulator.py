@@ -222,15 +222,16 @@ def test_a_trace_over_the_serial_line_gives_the_in_process_contour():
     from forcetrace.contour import TraceStatus
     from forcetrace.hardware.serial_arm import SerialArm
     from forcetrace.hardware.serial_sensor import SerialForceSensor
-    from forcetrace.runner import prepare_approach, run_trace
+    from fakes import operator_start
+    from forcetrace.runner import run_trace
     from forcetrace.shapes import load_shape
     from forcetrace.sim import Workstation
 
     shape = load_shape("l-notch")
     with Workstation.from_profile("paper", shape=shape, seed=5) as ws:
         outline = shape.placed(ws.table_origin_m)
-        approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
-        options = dict(outline_base=outline, probe_radius_m=ws.probe_radius_m, approach=approach,
+        approach = operator_start(outline, ws.probe_radius_m)
+        options = dict(probe_radius_m=ws.probe_radius_m, approach=approach,
                        geometry=ws.nominal_geometry)
         direct = run_trace(ws.arm, ws.sensor, ws.clock, **options).result
     lock = threading.Lock()
@@ -265,14 +266,17 @@ def test_forcetrace_trace_against_forcetrace_emulate_matches_the_in_process_trac
     from forcetrace.store import Library
 
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
-    common = ["--shape", "triangle", "--profile", "paper", "--seed", "4"]
-    emulator = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", *common, "--json"],
+    common = ["--profile", "paper", "--seed", "4"]
+    emulator = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", "--shape", "triangle",
+                                 *common, "--json"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     try:
         ports = json.loads(emulator.stdout.readline())
         serial_options = ["--robot", f"serial:{ports['arm_port']}", "--sensor", f"serial:{ports['sensor_port']}",
                           "--db", str(tmp_path / "s.db")]
-        served = _cli("trace", *common, *serial_options, env=env)
+        served = _cli("trace", *common, *serial_options, env=env)  # no --shape: a real table's part
+        assert served["truth"] is None and served["rms_error_mm"] is None  # nothing to measure against
+        assert served["start"]["from"] == "search"
         # the same arm, straight after: the trace left the probe off the object, so it retraces
         replayed = _cli("retrace", str(served["trace_id"]), *serial_options, env=env)
         assert replayed["completed"] and replayed["moves"] == served["points"]
@@ -283,7 +287,7 @@ def test_forcetrace_trace_against_forcetrace_emulate_matches_the_in_process_trac
         if emulator.poll() is None:
             emulator.kill()
             emulator.wait()
-    direct = _cli("trace", *common, "--db", str(tmp_path / "d.db"), env=env)
+    direct = _cli("trace", "--shape", "triangle", *common, "--db", str(tmp_path / "d.db"), env=env)
     assert served["closed"] and direct["closed"] and served["jams"] == direct["jams"] == 0
     with Library.open(tmp_path / "s.db", readonly=True) as a, Library.open(tmp_path / "d.db", readonly=True) as b:
         p_served, p_direct = a.contour(served["trace_id"]).p_base_m, b.contour(direct["trace_id"]).p_base_m

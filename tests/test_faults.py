@@ -24,7 +24,8 @@ from forcetrace.errors import SensorFault, UsageError
 from forcetrace.hardware.interfaces import ForceReading, ForceSensor
 from forcetrace.hardware.protocol import FrameScanner, encode_frame
 from forcetrace.kinematics import forward
-from forcetrace.runner import faults_detected, plan_approach
+from fakes import operator_start
+from forcetrace.runner import faults_detected
 from forcetrace.safety import ForceMonitor, GuardedArm
 from forcetrace.sim.faults import (FAULT_KINDS, FaultLog, FaultPlan, FaultyArm, FaultySensor,
                                    NoisyForceControllerServer, parse_faults)
@@ -66,7 +67,7 @@ def faulty_trace(kinds, *, seed=1, plan=PLAN, bump=None, k_n_per_m=5000.0):
     rng, log = np.random.default_rng(seed), FaultLog()
     sensor = FaultySensor(TorqueSensor(ws), kinds, rng, log, plan=plan, bump=bump)
     arm = FaultyArm(ws.arm, rng, log, plan=plan) if "lockup" in kinds else ws.arm
-    approach = plan_approach(SQUARE, 0.003)
+    approach = operator_start(SQUARE, 0.003)
     result = trace(GuardedArm(arm), sensor, ws.clock, start_xy_m=approach.start_xy_m,
                    approach_dir_xy=approach.direction_xy)
     return result, log, ws
@@ -122,7 +123,7 @@ def test_a_slip_is_detected_and_re_approached(sign):
     rng, log = np.random.default_rng(3), FaultLog()
     sensor = FaultySensor(TorqueSensor(ws), ("slip",), rng, log, plan=PLAN,
                           bump=bump_along_force(ws, sign))
-    approach = plan_approach(SQUARE, 0.003)
+    approach = operator_start(SQUARE, 0.003)
     result = trace(GuardedArm(ws.arm), sensor, ws.clock, start_xy_m=approach.start_xy_m,
                    approach_dir_xy=approach.direction_xy)
     assert log["slip"] == 1

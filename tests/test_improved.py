@@ -8,17 +8,16 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, box
 
-from fakes import FakeWorkstation
+from fakes import FakeWorkstation, operator_start, scored
 from forcetrace.cli import main
 from forcetrace.improved.calibration import PRIOR_SCALE, calibrate, measured_xy, perturbed
-from forcetrace.improved.compensation import (ProbeSample, compensate, fit_compliance,
-                                              object_outline, outline_errors_m)
+from forcetrace.improved.compensation import ProbeSample, compensate, fit_compliance, object_outline
 from forcetrace.improved.run import calibrate_on, run_improved
 from forcetrace.improved.tracer import trace_improved
 from forcetrace.kinematics import DEFAULT_GEOMETRY, inverse
-from forcetrace.runner import prepare_approach, run_trace
+from forcetrace.runner import run_trace
 from forcetrace.shapes import load_shape, random_shape
-from forcetrace.truth import probe_centre_path
+from forcetrace.evaluation import outline_errors_m, probe_centre_path
 
 UNSEEN_SHAPE_SEED = 90731
 """A random shape used nowhere else in the project."""
@@ -75,7 +74,7 @@ def test_fake_workstation_stiffness_and_compensated_contour():
     """The plain fake: exact kinematics, a 5 N/mm isotropic contact spring."""
     outline = Point(0.30, 0.0).buffer(0.02, quad_segs=64)
     ws = FakeWorkstation(outline, k_n_per_m=5000.0)
-    approach = prepare_approach(outline, 0.003)
+    approach = operator_start(outline, 0.003)
     reads, read = [], ws.arm.joints
     ws.arm.joints = lambda: reads.append(1) or read()
     result = trace_improved(ws.arm, ws.sensor, ws.clock, start_xy_m=approach.start_xy_m,
@@ -135,14 +134,14 @@ def test_improved_beats_the_paper_baseline_on_an_unseen_shape_after_calibration(
     for name in ("paper", "improved"):
         with Workstation.from_profile("paper", shape=shape, seed=seed) as ws:
             outline = shape.placed(ws.table_origin_m)
-            approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
-            kwargs = dict(outline_base=outline, probe_radius_m=ws.probe_radius_m, approach=approach,
+            approach = operator_start(outline, ws.probe_radius_m)
+            kwargs = dict(probe_radius_m=ws.probe_radius_m, approach=approach,
                           geometry=ws.nominal_geometry)
             if name == "paper":
-                runs[name] = run_trace(ws.arm, ws.sensor, ws.clock, **kwargs).metrics
+                outcome = run_trace(ws.arm, ws.sensor, ws.clock, **kwargs)
             else:
-                runs[name] = run_improved(ws.arm, ws.sensor, ws.clock, calibration=fit.geometry,
-                                          **kwargs).metrics
+                outcome = run_improved(ws.arm, ws.sensor, ws.clock, calibration=fit.geometry, **kwargs)
+            runs[name] = scored(outcome, outline, ws.probe_radius_m).metrics
     paper, improved = runs["paper"], runs["improved"]
     assert improved["closed"] and improved["jams"] == 0
     assert improved["rms_error_mm"] <= 0.25

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fakes import operator_start
 from test_store import SRC, begin, circle_contour, stored_circle
 
 from forcetrace.contour import TraceStatus
@@ -351,10 +352,11 @@ def test_faults_injected_and_calibration_id_are_stored_with_the_trace(tmp_path):
         return TraceOutcome(TraceResult(Contour(status=TraceStatus.FAILED)), {"x": math.nan}, 0.0)
 
     with Library.open(tmp_path / "lib.db") as library:
-        outcome = trace_and_store(Ws(), library, shape=shape, outline_base=shape.placed((0.3, 0)),
+        outcome = trace_and_store(Ws(), library, approach=operator_start(shape.placed((0.3, 0))),
+                                  shape=shape.name, outline_table_m=shape.vertices_m.tolist(),
                                   config=PAPER_CONFIG, profile="ideal", algorithm="paper",
                                   probe=None, seed=0, runner=runner, faults_injected=log,
                                   calibration_id=7)
         record = library.trace(outcome.trace_id)
     assert record.faults_injected == {"spike": 2} and record.calibration_id == 7
-    assert record.metrics == {"x": None}
+    assert record.metrics["x"] is None and record.metrics["start"]["from"] == "operator"

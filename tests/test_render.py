@@ -28,7 +28,7 @@ from forcetrace.render.picture import WorkstationCamera, pose_arm, save_picture
 from forcetrace.render.scene import Overlay
 from forcetrace.render.video import VideoRecorder
 from forcetrace.shapes import load_shape
-from forcetrace.truth import probe_centre_path
+from forcetrace.evaluation import probe_centre_path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 Z_TRACE_M = 0.02  # tracing height of the probe centre above the table top [m]

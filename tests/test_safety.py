@@ -19,7 +19,7 @@ from forcetrace.contour import TraceStatus
 from forcetrace.errors import SafetyViolation
 from forcetrace.hardware.interfaces import Arm, ForceReading, ForceSensor
 from forcetrace.kinematics import DEFAULT_GEOMETRY, forward, inverse
-from forcetrace.runner import check_reachable, plan_approach
+from fakes import operator_start
 from forcetrace.safety import Envelope, GuardedArm, guarded
 from forcetrace.shapes import random_shape
 from forcetrace.trace import PAPER_CONFIG, trace
@@ -127,8 +127,7 @@ def test_guarded_does_not_wrap_twice():
 def test_no_command_of_a_trace_leaves_the_envelope(seed, dx, dy, angle):
     shape = random_shape(np.random.default_rng(seed), kind="blob")
     outline = affinity.rotate(shape.placed((0.30 + dx, dy)), angle, origin="centroid")
-    approach = plan_approach(outline, 0.003)
-    check_reachable(outline, 0.003, approach)
+    approach = operator_start(outline, 0.003)
     ws = FakeWorkstation(outline, k_n_per_m=5000.0)
     q_start = ws.q.copy()
     arm = GuardedArm(ws.arm, ENVELOPE, geometry=DEFAULT_GEOMETRY, record=True)
@@ -177,7 +176,7 @@ def test_watchdog_backs_off_and_stops_safely_on_a_sustained_overload():
     """The fake object pushes back 40 N/mm: past the band, the watchdog (27 oz) trips."""
     outline = affinity.translate(box(-0.025, -0.025, 0.025, 0.025), 0.30, 0.0)
     ws = FakeWorkstation(outline, k_n_per_m=40000.0, f_jam_max_n=100.0)
-    approach = plan_approach(outline, 0.003)
+    approach = operator_start(outline, 0.003)
     config = PAPER_CONFIG.__class__(max_reapproaches=0)
     arm = GuardedArm(ws.arm, ENVELOPE, geometry=DEFAULT_GEOMETRY)
     result = trace(arm, ws.sensor, ws.clock, start_xy_m=approach.start_xy_m,

@@ -123,11 +123,14 @@ def test_trace_aborted_with_ctrl_x_is_kept_and_retraced(tmp_path):
     db = tmp_path / "lib.db"
     child = spawn_shell("--db", str(db), then="echo exit=$?; stty -a")
     run(child, "r", r"error: .*no such part library")  # nothing stored yet: one line
+    run(child, "m 0.26 0 0.06", r"moved to")  # MOVE near the object, then TRACE (the paper)
     child.sendline("t")
+    child.expect_exact(commands.TRACE_DIRECTION_PROMPT)
+    child.sendline("")  # return: towards the table centre
     child.expect(r"points\s+([1-9]\d)\s+perimeter\s+" + NUMBER + r" mm\s+force\s+" + NUMBER + " oz")
     child.send("\x18")  # Ctrl-X
     child.expect(r"TRACE aborted \(Ctrl-X\)")
-    child.expect(r"trace (\d+) of square: aborted, closed no, (\d+) points, rms error")
+    child.expect(r"trace (\d+) of square: aborted, closed no, (\d+) points, rms error [\d.]+ mm against square")
     trace_id, points = (int(v) for v in child.match.groups())
     child.expect_exact(PROMPT)
     p_m = hand_position(child)

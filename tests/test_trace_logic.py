@@ -15,8 +15,9 @@ from fakes import FakeWorkstation
 from forcetrace.contour import TraceStatus
 from forcetrace.hardware.interfaces import ForceSensor
 from forcetrace.kinematics import forward
-from forcetrace.metrics import contour_metrics
+from forcetrace.evaluation import contour_metrics
 from forcetrace.retrace import retrace
+from forcetrace.runner import band_fraction
 from forcetrace.trace import PAPER_CONFIG, bisect_towards, paper_step_sensor_frame, right_angle_step, trace
 
 SQUARE = affinity.translate(box(-0.025, -0.025, 0.025, 0.025), 0.30, 0.0)
@@ -60,12 +61,12 @@ def test_closes_round_convex_and_concave_outlines(outline):
     # the arm is not left pressing on the part: backed off and lifted to SAFE's height
     assert np.hypot(*ws.force_base()[:2]) == 0.0
     assert forward(ws.q)[2] == pytest.approx(PAPER_CONFIG.safe_p_base_m[2], abs=1e-6)
-    m = contour_metrics(result.contour, outline_base=outline, probe_radius_m=0.003,
-                        f_low_n=PAPER_CONFIG.f_band_low_n, f_high_n=PAPER_CONFIG.f_jam_n)
+    m = contour_metrics(result.contour, outline_base=outline, probe_radius_m=0.003)
     # exact kinematics: the only error is the spring deflection F/K, 10-15 oz at 5 N/mm
     assert -0.85 < m.mean_signed_error_mm < -0.5
     assert m.largest_gap_mm < 1.0
-    assert m.band_fraction > 0.9
+    assert band_fraction(result.contour.f_base_n, f_low_n=PAPER_CONFIG.f_band_low_n,
+                         f_high_n=PAPER_CONFIG.f_jam_n) > 0.9
 
 
 def test_aborting_keeps_the_points_recorded_so_far():

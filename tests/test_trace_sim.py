@@ -12,7 +12,8 @@ import pytest
 
 from forcetrace.contour import TraceStatus
 from forcetrace.retrace import retrace
-from forcetrace.runner import prepare_approach, run_trace
+from fakes import operator_start, scored
+from forcetrace.runner import run_trace
 from forcetrace.session import retrace_waypoints
 from forcetrace.shapes import load_shape, named_shapes, random_shape
 from forcetrace.sim import Workstation
@@ -27,10 +28,10 @@ def traced(shape_spec, profile, *, probe=None, seed=0, hidden_seed=None, config=
              else load_shape(shape_spec))
     with Workstation.from_profile(profile, shape=shape, seed=seed, probe=probe) as ws:
         outline = shape.placed(ws.table_origin_m)
-        approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
-        outcome = run_trace(ws.arm, ws.sensor, ws.clock, outline_base=outline,
-                            probe_radius_m=ws.probe_radius_m, approach=approach,
-                            config=config, geometry=ws.nominal_geometry)
+        approach = operator_start(outline, ws.probe_radius_m)
+        outcome = scored(run_trace(ws.arm, ws.sensor, ws.clock, probe_radius_m=ws.probe_radius_m,
+                                   approach=approach, config=config, geometry=ws.nominal_geometry),
+                         outline, ws.probe_radius_m)
         replay = None
         if len(outcome.result.contour):  # the trace left the arm lifted clear: go back in short steps
             paths = retrace_waypoints(outcome.result.contour, config.safe_p_base_m,

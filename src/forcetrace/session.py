@@ -6,54 +6,70 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import asdict
+from typing import Any
 
 import numpy as np
-from shapely.geometry import Polygon
 
+from forcetrace.approach import Approach
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.kinematics import ArmGeometry, forward, inverse
 from forcetrace.motion import joint_path, line_path
 from forcetrace.parking import BACK_OFF_M, backed_off, park_path
 from forcetrace.peaks import PEAK_EVENT, PeakLog, peak_detail
-from forcetrace.runner import TraceOutcome, check_tall_enough, prepare_approach, run_trace
+from forcetrace.runner import TraceOutcome, nothing_found, run_trace, search_start
 from forcetrace.trace import TraceConfig
 
+UNKNOWN_SHAPE = "unknown"
+"""The shape name stored for a part nobody named (a real table, no --truth)."""
 
-def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceConfig,
+
+def trace_and_store(ws: Any, library: Any, *, approach: Approach | None, config: TraceConfig,
                     profile: str, algorithm: str, probe: str | None, seed: int,
+                    shape: str | None = None, outline_table_m: list[list[float]] | None = None,
                     on_point: Callable[[ContourPoint], None] | None = None,
                     should_abort: Callable[[], bool] | None = None,
                     runner: Callable[..., TraceOutcome] = run_trace,
+                    measure: Callable[[TraceOutcome], None] | None = None,
                     faults_injected: Mapping[str, int] | None = None,
                     calibration_id: int | None = None) -> TraceOutcome:
-    """Run a trace with every point and event committed to the library as it happens, and
-    every force peak above F_jam between points as a ``force_peak`` event (`forcetrace.peaks`).
+    """Find the start (or take the operator's), trace, and commit every point and event.
+
+    Nothing here reads a true outline: the start is the operator's `approach` or, when it is
+    None, the table search's (`forcetrace.search`); a known outline is only stored and handed
+    to `measure`.
+
+    Every force peak above F_jam between points is stored as a ``force_peak`` event
+    (`forcetrace.peaks`).
 
     Args:
         ws: An open workstation (``arm``, ``sensor``, ``clock``, ``table_origin_m``,
             ``probe_radius_m``, ``nominal_geometry``).
         library: An open, writable `forcetrace.store.Library`.
-        shape: The traced `Shape` (its name and outline in the table frame are stored).
-        outline_base: The object outline in [m] in the base frame.
+        approach: Where the approach starts and its direction (base frame), or None to search
+            the force table first. Nothing found: the trace is stored as failed with 0 points
+            and "no object found on the force table", the arm at SAFE.
         config: Tracer parameters.
         profile, algorithm, probe, seed: Stored as the trace's metadata.
+        shape: The name stored with the trace (default UNKNOWN_SHAPE).
+        outline_table_m: The known outline stored with the trace (vertices [m], table frame),
+            or None: the library then stores no truth.
         on_point: Also called with each point after it is committed (e.g. progress).
         should_abort: Polled by the tracer; True ends the trace as aborted (kept in the library).
-        runner: Runs and measures the trace, with `forcetrace.runner.run_trace`'s signature
-            (the paper baseline by default; e.g. `forcetrace.improved.run.improved_runner`).
+        runner: Runs the trace, with `forcetrace.runner.run_trace`'s signature (the paper
+            baseline by default; e.g. `forcetrace.improved.run.improved_runner`).
+        measure: Adds accuracy figures to the outcome's metrics before they are stored (e.g.
+            `forcetrace.evaluation.score_outcome` bound to a truth), or None.
         faults_injected: The live count of injected faults {kind: count} (stored with the
             trace when it ends), or None if no faults were asked for.
         calibration_id: The arm calibration the runner uses (stored with the trace), or None.
 
     Returns:
-        The outcome with ``trace_id`` set; the trace is finished with the tracer's status, or
-        as aborted if anything (an exception, Ctrl-C) interrupts it.
+        The outcome with ``trace_id`` set and ``metrics["start"]`` saying where the trace began
+        (``"operator"`` or ``"search"``, with the search's figures); the trace is finished with
+        the tracer's status, or as aborted if anything (an exception, Ctrl-C) interrupts it.
     """
-    check_tall_enough(shape.height_m, ws.probe_radius_m, config=config)
-    approach = prepare_approach(outline_base, ws.probe_radius_m, config=config,
-                                geometry=ws.nominal_geometry)
     trace_id = library.begin_trace(
-        shape=shape.name, outline_table_m=[list(p) for p in shape.outline.exterior.coords],
+        shape=shape or UNKNOWN_SHAPE, outline_table_m=outline_table_m,
         table_origin_m=tuple(float(v) for v in ws.table_origin_m[:2]),
         probe_radius_m=ws.probe_radius_m, profile=profile, algorithm=algorithm,
         parameters={**asdict(config), "probe": probe}, seed=seed,
@@ -63,12 +79,12 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
     peaks = PeakLog(ws.sensor, threshold_n=config.f_jam_n, on_peak=lambda t_s, f_n: library.add_event(
         trace_id, PEAK_EVENT, t_s=t_s, detail=peak_detail(f_n)))
     try:
-        outcome = runner(
-            ws.arm, peaks, ws.clock, outline_base=outline_base, probe_radius_m=ws.probe_radius_m,
-            approach=approach, config=config, geometry=ws.nominal_geometry,
-            on_point=_committing(library, trace_id, on_point),
-            on_event=lambda kind, t_s, detail: library.add_event(trace_id, kind, t_s=t_s, detail=detail),
-            should_abort=should_abort)
+        outcome, start = _locate_and_trace(ws, library, trace_id, approach, sensor=peaks,
+                                           config=config, on_point=on_point,
+                                           should_abort=should_abort, runner=runner)
+        outcome.metrics["start"] = start
+        if measure is not None:
+            measure(outcome)
     except BaseException:
         library.finish_trace(trace_id, TraceStatus.ABORTED, {"message": "interrupted"},
                              faults_injected=injected())
@@ -82,6 +98,33 @@ def trace_and_store(ws, library, *, shape, outline_base: Polygon, config: TraceC
         outcome.metrics["compensated_trace_id"] = _store_derived(
             library, trace_id, compensated, outcome.metrics, algorithm=f"{algorithm}-compensated")
     return outcome
+
+
+def _locate_and_trace(ws: Any, library: Any, trace_id: int, approach: Approach | None, *,
+                      sensor: Any, config: TraceConfig, on_point: Callable[[ContourPoint], None] | None,
+                      should_abort: Callable[[], bool] | None,
+                      runner: Callable[..., TraceOutcome]) -> tuple[TraceOutcome, dict[str, Any]]:
+    """The search (if there is no approach), then the trace reading `sensor` (the workstation's,
+    through the peak log); and the ``start`` record."""
+    start: dict[str, Any] = {"from": "operator"}
+    if approach is None:
+        search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
+                              probe_radius_m=ws.probe_radius_m, config=config,
+                              geometry=ws.nominal_geometry, should_abort=should_abort)
+        start = {"from": "search", **search.as_dict()}
+        library.add_event(trace_id, "search", t_s=ws.clock.now(), detail=search.message)
+        if search.approach is None:
+            return nothing_found(search, config=config), start
+        approach = search.approach
+    start.update(start_xy_m=[float(v) for v in approach.start_xy_m],
+                 toward=[float(v) for v in approach.direction_xy])
+    outcome = runner(
+        ws.arm, sensor, ws.clock, probe_radius_m=ws.probe_radius_m, approach=approach,
+        config=config, geometry=ws.nominal_geometry,
+        on_point=_committing(library, trace_id, on_point),
+        on_event=lambda kind, t_s, detail: library.add_event(trace_id, kind, t_s=t_s, detail=detail),
+        should_abort=should_abort)
+    return outcome, start
 
 
 def _store_derived(library, source_id: int, contour: Contour, metrics: dict, *, algorithm: str) -> int:

@@ -3,9 +3,10 @@
     forcetrace calibrate --shape REF [--place DX,DY,DEG] [--profile ideal|paper] [--seed N] [--db FILE] [--json]
                          [--robot sim|serial:PORT] [--sensor sim|serial:PORT|netft://HOST[:PORT]]
 
-Traces the reference shape REF (known outline at the known table position) with the improved
-tracer at two contact forces, fits link lengths, zero offsets, gear ratios and the tip compliance
-with their 1-sigma uncertainties (`forcetrace.improved.calibration`) and
+Finds the reference shape REF by the table search (the known outline, placed by --place, only
+scores the fit) and traces it with the improved tracer at two contact forces, fits link lengths,
+zero offsets, gear ratios and the tip compliance with their 1-sigma uncertainties
+(`forcetrace.improved.calibration`) and
 stores the calibration in the part library --db under the arm's key (in the simulator
 "sim:PROFILE:SEED": the same seed gives the same arm; over serial the --robot value). A later `trace --algorithm improved` with
 the same --db, profile and seed uses the newest one. Prints the fitted parameters and residual;
@@ -55,6 +56,7 @@ def _aborted(args: argparse.Namespace, ws, interrupts: Interrupts) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Trace the reference, fit, store, report."""
+    from forcetrace.improved.calibration import CalibrationError
     from forcetrace.improved.run import arm_key_for, calibrate_on
     from forcetrace.store import Library
 
@@ -62,17 +64,17 @@ def run(args: argparse.Namespace) -> int:
 
     shape = load_placed_shape(args.shape, args.place, profile=args.profile)
     with Library.open(args.db) as library:
+        key = arm_key_for(args.robot, args.profile, args.seed)
         with Interrupts() as interrupts, open_workstation(args, shape, profile=args.profile,
                                                           seed=args.seed) as ws:
             try:
                 with TraceProgress(f"calibrate on {shape.name}", quiet=args.quiet) as progress:
                     fit, outcome = calibrate_on(ws, shape, on_point=progress.on_point,
                                                 should_abort=interrupts.should_abort)
-            except CalibrationError:
-                if interrupts.received is None:
-                    raise
+            except CalibrationError as error:
+                if interrupts.received is None:  # ran, but the reference gave no fit: exit 1
+                    return _failed(args, key, shape.name, str(error))
                 return _aborted(args, ws, interrupts)
-        key = arm_key_for(args.robot, args.profile, args.seed)
         calibration_id = library.save_calibration(arm_key=key, parameters=fit.parameters(),
                                                   residual_mm=fit.residual_mm)
     summary = {"calibration_id": calibration_id, "arm_key": key, "reference_shape": shape.name,
@@ -88,3 +90,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         print_summary(f"calibration {calibration_id} of {key} on {shape.name}", summary)
     return 0
+
+
+def _failed(args: argparse.Namespace, key: str, shape: str, message: str) -> int:
+    """No calibration stored: the JSON line (calibration_id null) or one line on stderr; exit 1."""
+    if args.json:
+        sys.stdout.write(dumps({"calibration_id": None, "arm_key": key, "reference_shape": shape,
+                                      "message": message}) + "\n")
+    else:
+        print(f"forcetrace: calibration failed: {message}", file=sys.stderr)
+    return 1

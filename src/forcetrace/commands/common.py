@@ -98,6 +98,77 @@ def load_placed_shape(spec: str, placement, *, profile: str, probe: str | None =
     return shape
 
 
+SHAPE_OVER_SERIAL = ("the object on a real table is not named; use --truth to measure against a "
+                     "known outline")
+"""The exit-2 message of --shape with serial devices (issue 12's contract, exact)."""
+
+
+def xy_pair(text: str) -> tuple[float, float]:
+    """argparse type: "X,Y", two finite numbers (a point [m] or a direction)."""
+    import math
+
+    parts = str(text).split(",")
+    try:
+        x, y = (float(p) for p in parts) if len(parts) == 2 else (math.nan, math.nan)
+    except ValueError:
+        x = y = math.nan
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"{text!r} is not valid; valid: X,Y, two numbers")
+    return x, y
+
+
+def is_serial(args: argparse.Namespace) -> bool:
+    """True when --robot names a serial port (the real workstation, or the emulator)."""
+    return getattr(args, "robot", "sim") != "sim"
+
+
+def add_truth_options(parser: argparse.ArgumentParser) -> None:
+    """Add --truth NAME|FILE|none and --truth-place DX,DY,DEG (only measures: `forcetrace.evaluation`)."""
+    from forcetrace.shapes import NO_PLACEMENT
+
+    parser.add_argument("--truth", metavar="NAME|FILE|none", default=None,
+                        help="a known outline to measure the trace against (default in the simulator: "
+                        "the simulated object as placed; none: measure nothing)")
+    parser.add_argument("--truth-place", type=placement, default=None, metavar="DX,DY,DEG",
+                        help=f"where the --truth outline lies on the table (default {NO_PLACEMENT.text()})")
+
+
+def check_object_options(args: argparse.Namespace) -> None:
+    """Usage checks of --shape/--place/--truth/--truth-place, before anything opens or moves.
+
+    Raises:
+        UsageError: --shape or --place over serial, no --shape in the simulator,
+            --truth-place without --truth.
+    """
+    from forcetrace.errors import UsageError
+
+    if is_serial(args):
+        if args.shape is not None:
+            raise UsageError(SHAPE_OVER_SERIAL)
+        if not args.place.is_identity:
+            raise UsageError("--place places the simulated part; on a real table the part is "
+                             "where it stands (use --truth-place for a known outline)")
+    elif args.shape is None:
+        raise UsageError("--shape is required on the simulated workstation: name the object "
+                         "on the simulated table (a named shape or a .json/.svg/.dxf file)")
+    if args.truth_place is not None and args.truth is None:
+        raise UsageError("--truth-place goes with --truth NAME|FILE")
+
+
+def resolve_truth(args: argparse.Namespace, shape, table_origin_m):
+    """The outline to measure against: --truth (placed by --truth-place), else in the simulator
+    the simulated `shape` as placed, else None (`forcetrace.evaluation.Truth`)."""
+    from forcetrace.evaluation import Truth
+    from forcetrace.shapes import NO_PLACEMENT, load_shape, place
+
+    if args.truth is not None and args.truth.lower() == "none":
+        return None
+    if args.truth is not None:
+        known = place(load_shape(args.truth), args.truth_place or NO_PLACEMENT)
+        return Truth.of_shape(known, table_origin_m)
+    return None if shape is None else Truth.of_shape(shape, table_origin_m)
+
+
 def add_db_option(parser: argparse.ArgumentParser) -> None:
     """Add --db FILE (the SQLite part library, default forcetrace.db)."""
     parser.add_argument("--db", default=DEFAULT_DB, metavar="FILE",
@@ -127,17 +198,21 @@ def open_workstation(args: argparse.Namespace, shape, *, profile: str, seed: int
                      probe: str | None = None, table_origin_m=None):
     """The simulated workstation, or the serial one when --robot/--sensor name ports.
 
-    With serial devices the shape is only the ground truth and the table placement; the object
-    is wherever the hardware (or the emulator) has it. Returns an unopened context manager.
+    With serial devices there is no shape (None): the object is wherever the hardware (or the
+    emulator) has it. Returns an unopened context manager.
 
     Raises:
-        UsageError: one of --robot/--sensor is sim and the other serial, or a malformed port.
+        UsageError: one of --robot/--sensor is sim and the other serial, a malformed port, or
+            the simulator without a shape.
     """
     from forcetrace.errors import UsageError
 
     sensor = args.sensor if args.sensor is not None else args.robot
     if args.robot == "sim" and sensor == "sim":
         from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M, Workstation
+
+        if shape is None:
+            raise UsageError("the simulated workstation needs an object on its table: give --shape")
 
         origin = DEFAULT_TABLE_ORIGIN_M if table_origin_m is None else table_origin_m
         return Workstation.from_profile(profile, shape=shape, seed=seed, probe=probe,

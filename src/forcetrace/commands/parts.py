@@ -317,7 +317,7 @@ def _metadata_table(record: TraceRecord):
               "started (UTC)": record.started_utc, "finished (UTC)": record.finished_utc or "",
               "table origin [m]": list(record.table_origin_m),
               "probe radius [m]": record.probe_radius_m,
-              "outline vertices": len(record.outline_table_m),
+              "outline vertices": len(record.outline_table_m or []),
               "faults injected": dumps(record.faults_injected),
               "calibration id": record.calibration_id,
               "parameters": dumps(record.parameters, sort_keys=True)}

@@ -123,6 +123,11 @@ def _recorded_shape(record):
     """The traced object as stored with the trace (its true outline, default height)."""
     from pathlib import Path
 
+    from forcetrace.errors import UsageError
     from forcetrace.shapes import shape_from_outline
+
+    if not record.outline_table_m:
+        raise UsageError(f"trace {record.trace_id} was made without a known outline: there is no "
+                         "object to draw; render --shape S instead")
 
     return shape_from_outline(Path(record.shape).stem or "shape", record.outline_table_m)

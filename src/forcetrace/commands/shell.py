@@ -1,10 +1,13 @@
 """`forcetrace shell`: the paper's interactive command program (MOVE, HERE, ... TRACE, RETRACE).
 
     forcetrace shell [--robot sim|serial:PORT] [--sensor sim|serial:PORT] [--shape S]
-                     [--place DX,DY,DEG] [--profile P] [--seed N] [--db FILE] [--view]
+                     [--place DX,DY,DEG] [--truth NAME|FILE|none [--truth-place DX,DY,DEG]]
+                     [--profile P] [--seed N] [--db FILE] [--view]
 
-On the simulated workstation by default (the object is --shape on the force table); with
---robot serial:PORT --sensor serial:PORT it drives the controllers over their serial lines.
+On the simulated workstation by default (the object is --shape on the force table, default
+square); with --robot serial:PORT --sensor serial:PORT it drives the controllers over their
+serial lines and needs no shape (--shape is refused there). TRACE reports accuracy only
+against a truth (--truth, or in the simulator the simulated object as placed).
 """
 
 from __future__ import annotations
@@ -14,7 +17,12 @@ from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
 from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
-                                        add_workstation_options, load_placed_shape, open_workstation)
+                                        add_truth_options, add_workstation_options,
+                                        check_object_options, is_serial, load_placed_shape,
+                                        open_workstation, resolve_truth)
+
+DEFAULT_SHAPE = "square"
+"""The simulated object when --shape is not given."""
 from forcetrace.errors import UsageError
 from forcetrace.workstation import Workstation
 
@@ -27,9 +35,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("shell", help="the interactive command program (MOVE, HERE, "
                                    "CORRECT, FORCE, SAFE, ZERO, TRACE, RETRACE)")
     add_workstation_options(parser)
-    parser.add_argument("--shape", default="square", help="object on the force table: a named "
-                        "shape or a .json/.svg outline file (default square)")
+    parser.add_argument("--shape", default=None, help="object on the simulated force table: a named "
+                        "shape or a .json/.svg outline file (default square; refused over serial)")
     add_place_option(parser)
+    add_truth_options(parser)
     add_profile_options(parser)
     add_db_option(parser)
     parser.add_argument("--view", action="store_true",
@@ -43,13 +52,23 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.shell import ShellContext, run_shell
     from forcetrace.shell.stepped import SteppedWorkstation
 
-    shape = load_placed_shape(args.shape, args.place, profile=args.profile)
+    from functools import partial
+
+    from forcetrace.evaluation import score_outcome
+
+    if args.shape is None and not is_serial(args):
+        args.shape = DEFAULT_SHAPE
+    check_object_options(args)
+    shape = None if args.shape is None else load_placed_shape(args.shape, args.place, profile=args.profile)
     with ExitStack() as stack:
         ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed))
         viewer = stack.enter_context(_viewer(ws)) if args.view else None
+        truth = resolve_truth(args, shape, ws.table_origin_m)
         return run_shell(ShellContext(ws=SteppedWorkstation(GuardedWorkstation(ws)), shape=shape,
                                       profile=args.profile, seed=args.seed, db=args.db,
-                                      viewer=viewer))
+                                      viewer=viewer, truth=truth,
+                                      measure=partial(score_outcome, truth=truth,
+                                                      probe_radius_m=ws.probe_radius_m)))
 
 
 def _viewer(ws: Workstation) -> LiveViewer:

@@ -1,14 +1,24 @@
-"""`forcetrace trace`: learn an object's outline by touch on the simulated workstation.
+"""`forcetrace trace`: learn an object's outline by touch.
 
-    forcetrace trace --shape NAME|FILE [--profile ideal|paper] [--seed N] [--algorithm paper|improved]
+    forcetrace trace [--shape NAME|FILE [--place DX,DY,DEG]] [--start X,Y [--toward DX,DY]]
+                     [--truth NAME|FILE|none [--truth-place DX,DY,DEG]]
+                     [--profile ideal|paper] [--seed N] [--algorithm paper|improved]
                      [--probe compliant|stiff] [--robot sim|serial:PORT --sensor serial:PORT]
                      [--db FILE] [--plot FILE.png] [--video FILE.gif|mp4] [--view] [--json]
                      [--faults dropout,spike,stuck,lockup,slip,serial-noise] [--progress]
                      [--camera overview|top|side|closeup] [--size WxH] [--quiet]
 
+--shape names the object on the *simulated* table (required there, refused over serial);
+--place puts it on the table. The trace starts where the operator says (--start, base frame
+[m], approaching along --toward, default towards the force-table origin) or, without --start,
+where a search of the force table touches the object (`forcetrace.search`). --truth gives an
+outline to measure against (default in the simulator: the simulated object as placed); without
+one every accuracy figure is null. Exit 0: the trace closed; 1: it ran but did not close
+(failed, aborted, stopped safely, nothing found; the JSON line is still printed); 2: bad input.
+
 Stores the contour in the part library (every point committed as it is recorded) and prints a
-summary; with --json one JSON object on the last stdout line. --faults injects faults into the
-simulated workstation (`forcetrace.sim.faults`, seeded by --seed); --progress prints one JSON
+summary; with --json one strict JSON object on the last stdout line. --faults injects faults into
+the simulated workstation (`forcetrace.sim.faults`, seeded by --seed); --progress prints one JSON
 line {"progress": {...}} on stdout, flushed, after each point is committed to the library; if
 stdout is closed (``trace --progress | head -1``) the trace is aborted, the arm backed off and
 lifted, and the command ends quietly. On a terminal a live progress line is drawn on stderr
@@ -26,9 +36,11 @@ from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
 from forcetrace.commands.common import (StdoutWatch, add_db_option, add_place_option,
-                                        add_profile_options, add_workstation_options,
+                                        add_profile_options, add_truth_options,
+                                        add_workstation_options, check_object_options,
                                         load_placed_shape, open_workstation, output_file,
-                                        positive_int, print_summary, refuse_overwrites, wrote)
+                                        positive_int, print_summary, refuse_overwrites,
+                                        resolve_truth, wrote, xy_pair)
 from forcetrace.commands.render import add_camera_options
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import UsageError
@@ -45,10 +57,18 @@ ALGORITHMS = ("paper", "improved")
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `trace` subcommand."""
     parser = subparsers.add_parser("trace", help="trace an object's contour by touch (TRACE)")
-    parser.add_argument("--shape", required=True, help="a named shape or a .json/.svg/.dxf outline file")
+    parser.add_argument("--shape", default=None, help="the object on the simulated table: a named "
+                        "shape or a .json/.svg/.dxf outline file (required with --robot sim; "
+                        "refused over serial)")
     parser.add_argument("--layer", default=None, metavar="NAME",
                         help="DXF files: the layer whose first closed entity is the outline")
     add_place_option(parser)
+    parser.add_argument("--start", type=xy_pair, default=None, metavar="X,Y",
+                        help="start the approach here, base frame [m], at tracing height "
+                        "(default: search the force table)")
+    parser.add_argument("--toward", type=xy_pair, default=None, metavar="DX,DY",
+                        help="approach direction with --start (default: towards the table origin)")
+    add_truth_options(parser)
     add_profile_options(parser)
     parser.add_argument("--algorithm", default="paper", choices=ALGORITHMS, help="tracing algorithm")
     parser.add_argument("--probe", choices=("compliant", "stiff"), default=None,
@@ -86,14 +106,22 @@ def _fault_list(text: str) -> tuple[str, ...]:
 
 def run(args: argparse.Namespace) -> int:
     """Trace on the chosen workstation, store, measure, report."""
+    from functools import partial
+
+    from forcetrace.approach import approach_from
+    from forcetrace.evaluation import score_outcome
+    from forcetrace.runner import check_tall_enough
     from forcetrace.session import trace_and_store
     from forcetrace.store import Library
     from forcetrace.trace import PAPER_CONFIG
 
+    check_object_options(args)
+    if args.toward is not None and args.start is None:
+        raise UsageError("--toward goes with --start X,Y")
     refuse_overwrites({"--plot": args.plot, "--video": args.video}, db=args.db,
-                      inputs={"--shape": args.shape})
-    shape = load_placed_shape(args.shape, args.place, profile=args.profile, probe=args.probe,
-                              layer=args.layer)
+                      inputs={"--shape": args.shape, "--truth": args.truth})
+    shape = None if args.shape is None else load_placed_shape(
+        args.shape, args.place, profile=args.profile, probe=args.probe, layer=args.layer)
     config = PAPER_CONFIG
     stdout = StdoutWatch()
     with ExitStack() as stack:
@@ -102,17 +130,26 @@ def run(args: argparse.Namespace) -> int:
         ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed,
                                                   probe=args.probe))
         ws, injected = _with_faults(stack, ws, args)
-        outline_base = shape.placed(ws.table_origin_m)
+        if shape is not None:  # a simulated part lower than the probe: exit 2 before it moves
+            check_tall_enough(shape.height_m, ws.probe_radius_m, config=config)
+        truth = resolve_truth(args, shape, ws.table_origin_m)
+        approach = None if args.start is None else approach_from(
+            args.start, args.toward, table_origin_m=ws.table_origin_m)
         runner, used = _runner(args, library, ws)
         watchers, video = _watchers(stack, ws, args)
-        progress = stack.enter_context(TraceProgress(f"trace {shape.name}", quiet=args.quiet))
-        outcome = trace_and_store(ws, library, shape=shape, outline_base=outline_base,
-                                  config=config, profile=args.profile, algorithm=args.algorithm,
-                                  probe=args.probe, seed=args.seed,
-                                  on_point=_sinks(watchers, _progress(args, stdout), progress.on_point),
-                                  should_abort=lambda: interrupts.should_abort() or stdout.is_closed(),
-                                  runner=runner, faults_injected=injected if args.faults else None,
-                                  calibration_id=used.get("calibration_id"))
+        label = shape.name if shape is not None else "the part on the table"
+        progress = stack.enter_context(TraceProgress(f"trace {label}", quiet=args.quiet))
+        outcome = trace_and_store(
+            ws, library, approach=approach, config=config, profile=args.profile,
+            algorithm=args.algorithm, probe=args.probe, seed=args.seed,
+            shape=shape.name if shape is not None else (truth.name if truth else None),
+            outline_table_m=truth.vertices_table_m() if truth else None,
+            on_point=_sinks(watchers, _progress(args, stdout), progress.on_point),
+            should_abort=lambda: interrupts.should_abort() or stdout.is_closed(),
+            runner=runner,
+            measure=partial(score_outcome, truth=truth, probe_radius_m=ws.probe_radius_m),
+            faults_injected=injected if args.faults else None,
+            calibration_id=used.get("calibration_id"))
         _check_stop(outcome, ws, config, interrupts)
     if video is not None and video.written is not None:
         wrote(video.written, f"video of trace {outcome.trace_id}, {video.frames} frames")
@@ -206,15 +243,16 @@ def _watchers(stack: ExitStack, ws, args):
 def _report(args, outcome: TraceOutcome, ws) -> None:
     summary = {
         "trace_id": outcome.trace_id,
-        "points": len(outcome.result.contour),
         **outcome.metrics,
+        "points": len(outcome.result.contour),
         "probe_radius_m": ws.probe_radius_m,
         "table_origin_m": [float(v) for v in ws.table_origin_m],
     }
     if args.json:
         sys.stdout.write(dumps(summary) + "\n")
     else:
-        print_summary(f"trace {outcome.trace_id} of {args.shape} ({args.profile})", summary)
+        print_summary(f"trace {outcome.trace_id} of {args.shape or 'the part on the table'} "
+                      f"({args.profile})", summary)
 
 
 def _plot(path: str, db: str, trace_id: int) -> None:

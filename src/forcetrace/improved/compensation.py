@@ -201,10 +201,3 @@ def object_outline(probe_xy_m: np.ndarray, probe_radius_m: float) -> Polygon:
     pieces = getattr(inner, "geoms", [inner])
     return max((g for g in pieces if isinstance(g, Polygon)), key=lambda g: g.area)
 
-
-def outline_errors_m(outline: Polygon, true_outline: Polygon, *, spacing_m: float = 0.0002) -> np.ndarray:
-    """Distances from points every spacing_m along the estimated outline to the true one [m], (n,)."""
-    ring = LineString(outline.exterior.coords)
-    n = max(int(ring.length / spacing_m), 8)
-    samples = shapely.line_interpolate_point(ring, np.linspace(0.0, ring.length, n, endpoint=False))
-    return shapely.distance(samples, LineString(true_outline.exterior.coords))

@@ -1,9 +1,10 @@
-"""One improved TRACE end to end, measured like the baseline (`forcetrace.runner`).
+"""One improved TRACE end to end, with the baseline's run figures (`forcetrace.runner`).
 
-The accuracy figures (``rms_error_mm`` ...) are those of the COMPENSATED probe-centre points
-against the true probe-centre path, by the same metric code as the baseline; ``raw_*`` are the
+Accuracy is added afterwards by `forcetrace.evaluation.score_outcome`: there the main figures
+(``rms_error_mm`` ...) are those of the COMPENSATED probe-centre points, ``raw_*`` those of the
 uncompensated (calibrated rigid-arm) points, ``outline_*`` the object outline (compensated path
-offset inwards by the probe radius) against the true outline.
+offset inwards by the probe radius) against the true outline. Only `calibrate_on` reads a true
+outline here (calibration on a known artefact), through `forcetrace.evaluation`.
 """
 
 from __future__ import annotations
@@ -11,58 +12,33 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 from functools import partial
+from typing import Any
 
 import numpy as np
-from shapely.geometry import Polygon
 
-from forcetrace.errors import ForcetraceError
-from forcetrace.improved.compensation import Compliance, object_outline, outline_errors_m
+from forcetrace.improved.compensation import Compliance
 from forcetrace.improved.config import IMPROVED_CONFIG, ImprovedConfig
 from forcetrace.improved.tracer import ImprovedResult, trace_improved
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
-from forcetrace.runner import Approach, TraceOutcome, guard_arm, measure
+from forcetrace.runner import Approach, TraceOutcome, guard_arm, run_figures
 from forcetrace.trace import PAPER_CONFIG, TraceConfig
 from forcetrace.units import ozf_to_newtons
 
 
-def improved_metrics(result: ImprovedResult, *, outline_base: Polygon, probe_radius_m: float,
-                     config: TraceConfig, wall_time_s: float) -> dict:
-    """The runner's metrics of the compensated points, plus raw and outline figures [mm]."""
-    raw = measure(result, outline_base=outline_base, probe_radius_m=probe_radius_m, config=config,
-                  wall_time_s=wall_time_s)
-    if result.compensated is None:
-        return {**raw, "compensated": False}
-    result.contour, kept = result.compensated, result.contour
-    try:
-        m = measure(result, outline_base=outline_base, probe_radius_m=probe_radius_m, config=config,
-                    wall_time_s=wall_time_s)
-    finally:
-        result.contour = kept
-    m.update(compensated=True, raw_rms_error_mm=raw["rms_error_mm"], raw_max_error_mm=raw["max_error_mm"],
-             probes=result.events["probe"], **_outline_figures(result, outline_base, probe_radius_m))
-    m["compliance"] = result.compliance.as_dict() if result.compliance else None
+def improved_metrics(result: ImprovedResult, *, config: TraceConfig, wall_time_s: float) -> dict[str, Any]:
+    """The runner's run figures, plus whether the points were compensated, probes, compliance."""
+    m = run_figures(result, config=config, wall_time_s=wall_time_s)
+    m.update(compensated=result.compensated is not None, probes=result.events["probe"],
+             compliance=result.compliance.as_dict() if result.compliance else None)
     return m
 
 
-def _outline_figures(result: ImprovedResult, outline_base: Polygon, probe_radius_m: float) -> dict:
-    xy = result.compensated.p_base_m[:, :2]
-    try:
-        errors = outline_errors_m(object_outline(xy, probe_radius_m), outline_base) if len(xy) >= 3 else None
-    except ForcetraceError:
-        errors = None
-    if errors is None:
-        return {"outline_rms_error_mm": float("nan"), "outline_max_error_mm": float("nan")}
-    return {"outline_rms_error_mm": float(np.sqrt(np.mean(errors**2)) * 1e3),
-            "outline_max_error_mm": float(np.max(errors) * 1e3)}
-
-
-def run_improved(arm, sensor, clock, *, outline_base: Polygon, probe_radius_m: float,
-                 approach: Approach, config: TraceConfig = PAPER_CONFIG,
-                 geometry: ArmGeometry = DEFAULT_GEOMETRY, calibration: ArmGeometry | None = None,
-                 compliance: Compliance | None = None,
+def run_improved(arm, sensor, clock, *, probe_radius_m: float, approach: Approach,
+                 config: TraceConfig = PAPER_CONFIG, geometry: ArmGeometry = DEFAULT_GEOMETRY,
+                 calibration: ArmGeometry | None = None, compliance: Compliance | None = None,
                  improved: ImprovedConfig = IMPROVED_CONFIG, on_point=None, on_event=None,
                  should_abort=None) -> TraceOutcome:
-    """Trace with the improved algorithm and measure (the signature of `runner.run_trace`, plus
+    """Trace with the improved algorithm (the signature of `runner.run_trace`, plus
     ``calibration``, ``compliance`` (a calibrated tip compliance, see `trace_improved`) and
     ``improved``); the arm goes through the same safety envelope."""
     arm = guard_arm(arm, probe_radius_m=probe_radius_m, geometry=geometry)
@@ -73,9 +49,8 @@ def run_improved(arm, sensor, clock, *, outline_base: Polygon, probe_radius_m: f
                             on_point=on_point,
                             on_event=on_event, should_abort=should_abort)
     wall = time.perf_counter() - t0
-    metrics = improved_metrics(result, outline_base=outline_base, probe_radius_m=probe_radius_m,
-                               config=config, wall_time_s=wall)
-    return TraceOutcome(result=result, metrics=metrics, wall_time_s=wall)
+    return TraceOutcome(result=result, metrics=improved_metrics(result, config=config, wall_time_s=wall),
+                        wall_time_s=wall)
 
 
 def improved_runner(calibration: ArmGeometry | None, improved: ImprovedConfig = IMPROVED_CONFIG,
@@ -94,17 +69,21 @@ CALIBRATION_FORCES_OZ = (8.0, 13.0)
 them while the kinematics does not and the fit separates compliance from radial scale."""
 
 
-def calibrate_on(ws, shape, *, config: TraceConfig = PAPER_CONFIG,
+def calibrate_on(ws, shape, *, approach: Approach | None = None, config: TraceConfig = PAPER_CONFIG,
                  improved: ImprovedConfig = IMPROVED_CONFIG,
                  forces_oz: tuple[float, ...] = CALIBRATION_FORCES_OZ, on_point=None, on_event=None,
                  should_abort=None):
     """Trace the reference `shape` (known outline, known table position) at each desired force
     and fit the geometry and the tip compliance together (`calibrate_with_compliance`).
 
+    The start is the operator's `approach` or, if None, the table search's: even here the known
+    outline only measures (the fit, and the reference trace's scores), it does not steer.
+
     Args:
         ws: An open workstation (``arm``, ``sensor``, ``clock``, ``table_origin_m``,
             ``probe_radius_m``, ``nominal_geometry``).
-        shape: The reference artefact on the table.
+        shape: The reference artefact on the table (placed; outline in the table frame).
+        approach: Where the reference traces start, or None to search the table.
         forces_oz: Desired contact force of each reference trace [oz]; one level gives the
             geometry-only fit (`calibrate`) with the probe-measured compliance.
         should_abort: Polled by each reference trace; True ends it (aborted, parked).
@@ -115,28 +94,37 @@ def calibrate_on(ws, shape, *, config: TraceConfig = PAPER_CONFIG,
     Raises:
         CalibrationError: a reference trace did not close or gave too few points.
     """
+    from forcetrace.evaluation import Truth, score_outcome
     from forcetrace.improved.calibration import CalibrationError, calibrate, calibrate_with_compliance
-    from forcetrace.runner import prepare_approach
+    from forcetrace.runner import search_start
 
     from forcetrace.runner import check_tall_enough
 
     check_tall_enough(shape.height_m, ws.probe_radius_m, config=config)
-    outline = shape.placed(ws.table_origin_m)
-    approach = prepare_approach(outline, ws.probe_radius_m, config=config, geometry=ws.nominal_geometry)
+    if approach is None:
+        search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
+                              probe_radius_m=ws.probe_radius_m, config=config,
+                              geometry=ws.nominal_geometry)
+        if search.approach is None:
+            raise CalibrationError(f"the reference {shape.name} was not found: {search.message}")
+        approach = search.approach
+    truth = Truth.of_shape(shape, ws.table_origin_m)
     outcomes = []
     for force_oz in forces_oz:
         level = replace(improved, f_desired_n=float(ozf_to_newtons(force_oz)))
-        outcome = run_improved(ws.arm, ws.sensor, ws.clock, outline_base=outline,
-                               probe_radius_m=ws.probe_radius_m, approach=approach, config=config,
-                               geometry=ws.nominal_geometry, improved=level, on_point=on_point,
-                               on_event=on_event, should_abort=should_abort)
+        outcome = run_improved(ws.arm, ws.sensor, ws.clock, probe_radius_m=ws.probe_radius_m,
+                               approach=approach, config=config, geometry=ws.nominal_geometry,
+                               improved=level, on_point=on_point, on_event=on_event,
+                               should_abort=should_abort)
+        score_outcome(outcome, truth, probe_radius_m=ws.probe_radius_m)
         if not outcome.metrics["closed"] or outcome.result.compliance is None:
             raise CalibrationError(f"the reference trace of {shape.name} at {force_oz:g} oz did not "
                                    f"close: {outcome.result.message}")
         outcomes.append(outcome)
     first = outcomes[0].result
     q = np.vstack([o.result.contour.q_rad for o in outcomes])
-    kwargs = dict(outline_base=outline, probe_radius_m=ws.probe_radius_m, nominal=ws.nominal_geometry)
+    kwargs = dict(outline_base=truth.outline_base, probe_radius_m=ws.probe_radius_m,
+                  nominal=ws.nominal_geometry)
     if len(outcomes) == 1:
         deflection = first.contour.p_base_m[:, :2] - first.compensated.p_base_m[:, :2]
         fit = calibrate(q, deflection, **kwargs)

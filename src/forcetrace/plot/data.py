@@ -1,7 +1,7 @@
 """Data behind the trace plots, computed before anything is drawn.
 
 Errors are measured against the true probe-centre path (the object outline offset by the probe
-radius, ``forcetrace.truth``). For each recorded point p, the nearest point n on the path gives
+radius, ``forcetrace.evaluation``, the only reader of a true outline). For each recorded point p, the nearest point n on the path gives
 the error vector e = p - n with components e_x, e_y in the base frame, and the signed normal
 error: |e|, negative when p lies inside the path (the recorded outline has shrunk there).
 """
@@ -15,7 +15,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from forcetrace.contour import Contour
-from forcetrace.truth import point_errors_m, probe_centre_path
+from forcetrace.evaluation import point_errors_m, probe_centre_path
 from forcetrace.units import newtons_to_ozf
 
 

@@ -151,31 +151,64 @@ def zero(ctx: ShellContext, rest: str) -> None:
         print("at the software zero (all joint angles 0)")
 
 
+TRACE_DIRECTION_PROMPT = "approach direction dx dy [return: towards the table centre]: "
+
+
 def trace(ctx: ShellContext, rest: str) -> None:
-    """TRACE: learn the object's outline by touch, with live progress, stored in the library."""
+    """TRACE: from where the arm is (MOVE near the object first, as in the paper), approach
+    along the direction asked for (default towards the force-table centre) and learn the
+    outline by touch, with live progress, stored in the library.
+
+    The rms error is reported only when a true outline is known (`ctx.truth`).
+    """
     from forcetrace.store import Library
 
-    with Library.open(ctx.db) as library:
-        outcome = _run_trace(ctx, library)
+    if ctx.shape is not None:  # a simulated part lower than the probe: refused before it moves
+        from forcetrace.runner import check_tall_enough
+
+        check_tall_enough(ctx.shape.height_m, ctx.ws.probe_radius_m, config=ctx.config)
+    with Library.open(ctx.db) as library:  # a bad library is an error before any question
+        approach = _approach_from_here(ctx, ask(TRACE_DIRECTION_PROMPT, rest))
+        outcome = _run_trace(ctx, library, approach)
     metrics, status = outcome.metrics, outcome.result.contour.status
     if status is TraceStatus.ABORTED:
         print(f"TRACE aborted (Ctrl-X): probe backed off and lifted to the safe height; partial "
               f"trace {outcome.trace_id} kept in {ctx.db}, marked aborted")
-    print(f"trace {outcome.trace_id} of {ctx.shape.name}: {status}, closed "
-          f"{'yes' if metrics['closed'] else 'no'}, {len(outcome.result.contour)} points, "
-          f"rms error {metrics['rms_error_mm']:.3f} mm ({outcome.result.message})")
+    accuracy = ("" if metrics.get("rms_error_mm") is None
+                else f", rms error {metrics['rms_error_mm']:.3f} mm against {metrics['truth']}")
+    print(f"trace {outcome.trace_id} of {ctx.object_name}: {status}, closed "
+          f"{'yes' if metrics['closed'] else 'no'}, {len(outcome.result.contour)} points"
+          f"{accuracy} ({outcome.result.message})")
 
 
-def _run_trace(ctx: ShellContext, library):
+def _approach_from_here(ctx: ShellContext, text: str):
+    """The approach from the tip's xy now, along "dx dy" (blank: towards the table centre)."""
+    from forcetrace.approach import approach_from
+
+    words = text.replace(",", " ").split()
+    toward = None
+    if words:
+        try:
+            toward = [float(w) for w in words]
+        except ValueError:
+            toward = []
+        if len(toward) != 2 or not np.all(np.isfinite(toward)):
+            raise UsageError(f"{text!r} is not a direction; give dx dy (two numbers, base frame) "
+                             "or return for towards the table centre")
+    return approach_from(motion.tip_position(ctx)[:2], toward, table_origin_m=ctx.ws.table_origin_m)
+
+
+def _run_trace(ctx: ShellContext, library, approach):
     """SAFE in short steps (the tracer's own first move to SAFE is then no move), then trace."""
     motion.go_safe(ctx)
     try:
         with ctx.abort, TraceProgress() as progress:
             outcome = trace_and_store(
-                ctx.ws, library, shape=ctx.shape, outline_base=ctx.outline_base,
-                config=ctx.config, profile=ctx.profile, algorithm="paper", probe=ctx.probe,
-                seed=ctx.seed, on_point=_point_sinks(ctx, progress),
-                should_abort=ctx.abort.pressed)
+                ctx.ws, library, approach=approach, config=ctx.config, profile=ctx.profile,
+                algorithm="paper", probe=ctx.probe, seed=ctx.seed, shape=ctx.object_name,
+                outline_table_m=ctx.truth.vertices_table_m() if ctx.truth else None,
+                on_point=_point_sinks(ctx, progress), should_abort=ctx.abort.pressed,
+                measure=ctx.measure)
     finally:
         motion.retreat(ctx)
     return outcome
@@ -199,7 +232,7 @@ def retrace(ctx: ShellContext, rest: str) -> None:
         trace_id = parse_trace_id(ask("Trace id: ", rest))
         if trace_id not in {r.trace_id for r in records}:
             raise UsageError(f"trace {trace_id} is not one of the listed traces of "
-                             f"{ctx.shape.name}: give one of {sorted(r.trace_id for r in records)}")
+                             f"{ctx.object_name}: give one of {sorted(r.trace_id for r in records)}")
         contour = library.contour(trace_id)
     with ctx.abort:
         result = _replay(ctx, contour)
@@ -245,10 +278,10 @@ def _replay(ctx: ShellContext, contour):
 def _replayable(ctx: ShellContext, library) -> list:
     """Stored traces of this shape, on this table, with points; raises if there are none."""
     origin = np.asarray(ctx.ws.table_origin_m, dtype=float)[:2]
-    records = [r for r in library.traces() if r.shape == ctx.shape.name and r.points > 0
+    records = [r for r in library.traces() if r.shape == ctx.object_name and r.points > 0
                and np.allclose(r.table_origin_m, origin, atol=1e-6)]
     if not records:
-        raise UsageError(f"{library.path} holds no traces of {ctx.shape.name} to retrace: "
+        raise UsageError(f"{library.path} holds no traces of {ctx.object_name} to retrace: "
                          "run TRACE first")
     return records
 
@@ -273,7 +306,7 @@ HELP_LINES = (
     "  F FORCE    force/torque readings, raw counts and oz (initialises the sensor if needed)",
     "  S SAFE     move to the safe position above the table",
     "  Z ZERO     safe position, then the software zero",
-    "  T TRACE    trace the object's contour by touch and store it",
+    "  T TRACE    from here, approach (asks which way) and trace the contour by touch; store it",
     "  R RETRACE  replay a stored contour (asks which)",
     "    RESET    after a jam: reset the controller, back off and lift (type it in full)",
     "  ? HELP     this list",

@@ -1,16 +1,23 @@
-"""What a shell session holds: the open workstation, the object's shape, the library file."""
+"""What a shell session holds: the open workstation, the object (if simulated), the library file.
+
+Nothing here reads a true outline: ``truth`` is only handed to ``measure`` (built by the
+command layer from `forcetrace.evaluation`) and stored with each trace.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-
-from shapely.geometry import Polygon
+from typing import Any
 
 from forcetrace.kinematics import ArmGeometry
 from forcetrace.shell.abort import AbortKey
 from forcetrace.shapes import Shape
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.workstation import Workstation
+
+UNKNOWN_OBJECT = "unknown"
+"""The name of a part nobody named (over serial without --truth): `forcetrace.session.UNKNOWN_SHAPE`."""
 
 
 @dataclass
@@ -19,7 +26,8 @@ class ShellContext:
 
     Attributes:
         ws: The open workstation.
-        shape: The object on the force table (`forcetrace.shapes.Shape`).
+        shape: The object on the simulated force table (`forcetrace.shapes.Shape`), or None over
+            serial lines (the part is wherever it stands).
         profile: Workstation profile name, stored with each trace.
         seed: Seed of the workstation, stored with each trace.
         db: Path of the part library file (opened per TRACE / RETRACE).
@@ -27,17 +35,23 @@ class ShellContext:
         config: Tracer parameters; ``safe_p_base_m`` is the SAFE position.
         abort: The Ctrl-X watcher.
         viewer: A `forcetrace.render.LiveViewer` showing the workstation (shell --view), or None.
+        truth: A known outline (`forcetrace.evaluation.Truth`) to measure traces against, or
+            None: TRACE then reports no accuracy.
+        measure: Adds the accuracy figures to a trace's outcome (`evaluation.score_outcome`
+            bound to ``truth``), or None.
     """
 
     ws: Workstation
-    shape: Shape
+    shape: Shape | None
     profile: str
     seed: int
     db: str
     probe: str | None = None
     config: TraceConfig = PAPER_CONFIG
     abort: AbortKey = field(default_factory=AbortKey)
-    viewer: object | None = None
+    viewer: Any | None = None
+    truth: Any | None = None
+    measure: Callable[[Any], None] | None = None
 
     @property
     def geometry(self) -> ArmGeometry:
@@ -45,6 +59,8 @@ class ShellContext:
         return self.ws.nominal_geometry
 
     @property
-    def outline_base(self) -> Polygon:
-        """The object's true outline in [m] in the base frame."""
-        return self.shape.placed(self.ws.table_origin_m)
+    def object_name(self) -> str:
+        """The name traces are stored under: the simulated shape's, the truth's, or "unknown"."""
+        if self.shape is not None:
+            return str(self.shape.name)
+        return str(self.truth.name) if self.truth is not None else UNKNOWN_OBJECT

@@ -22,7 +22,8 @@ def run_shell(ctx: ShellContext) -> int:
     _enable_line_editing()
     previous = {s: signal.signal(s, _exit_on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
     try:
-        print(f"forcetrace shell: {ctx.shape.name} on the force table, library {ctx.db}. "
+        table = f"{ctx.shape.name} on the force table" if ctx.shape is not None else "serial workstation"
+        print(f"forcetrace shell: {table}, library {ctx.db}. "
               "Type ? for the commands, Q to quit.")
         while _one_command(ctx):
             pass

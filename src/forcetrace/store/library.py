@@ -219,7 +219,7 @@ class Library:
 
     # --- traces ----------------------------------------------------------------------------
 
-    def begin_trace(self, *, shape: str, outline_table_m: list[list[float]],
+    def begin_trace(self, *, shape: str, outline_table_m: list[list[float]] | None,
                     table_origin_m: tuple[float, float], probe_radius_m: float, profile: str,
                     algorithm: str, parameters: dict, seed: int | None = None,
                     part: str | None = None, faults_injected: dict[str, int] | None = None,
@@ -229,7 +229,8 @@ class Library:
         Args:
             shape: Name or file of the traced shape.
             outline_table_m: True outline vertices, shape (n, 2), in [m] in the table frame;
-                empty when no outline is known (an imported contour).
+                empty or None when no outline is known (an imported contour, a part nobody
+                described): none is stored.
             table_origin_m: (x, y) of the table frame in the base frame [m].
             probe_radius_m: Probe tip radius [m].
             profile: Workstation profile name.
@@ -244,6 +245,7 @@ class Library:
         Returns:
             The new trace id (never one given out before in this file).
         """
+        outline_table_m = [] if outline_table_m is None else outline_table_m
         outline = np.asarray(outline_table_m, dtype=float).reshape(-1, 2) if len(
             outline_table_m) == 0 else np.asarray(outline_table_m, dtype=float)
         if outline.ndim != 2 or outline.shape[1] != 2 or 0 < len(outline) < 3:

@@ -21,7 +21,8 @@ class TraceRecord:
         trace_id: The library's id of the trace.
         part: Name of the part the trace belongs to, or None.
         shape: Name (or file) of the traced shape.
-        outline_table_m: True object outline, vertices [[x, y], ...] in [m] in the table frame.
+        outline_table_m: True object outline, vertices [[x, y], ...] in [m] in the table frame,
+            or None (traced without a known outline).
         table_origin_m: (x, y) of the force-table frame in the base frame [m].
         probe_radius_m: Radius of the probe tip [m].
         profile: Workstation profile ("ideal", "paper", ...).
@@ -43,7 +44,7 @@ class TraceRecord:
     trace_id: int
     part: str | None
     shape: str
-    outline_table_m: list[list[float]]
+    outline_table_m: list[list[float]] | None
     table_origin_m: tuple[float, float]
     probe_radius_m: float
     profile: str
@@ -59,12 +60,15 @@ class TraceRecord:
     calibration_id: int | None = None
     damage: str | None = None
 
-    def outline_base(self) -> Polygon:
-        """The true object outline placed in the base frame, coordinates in [m]."""
+    def outline_base(self) -> Polygon | None:
+        """The true object outline placed in the base frame, coordinates in [m]; None if the
+        trace was made without one (no truth stored, or an imported contour)."""
         from shapely.affinity import translate
         from shapely.geometry import Polygon
 
-        polygon = Polygon(self.outline_table_m if len(self.outline_table_m) >= 3 else [])
+        if not self.outline_table_m or len(self.outline_table_m) < 3:
+            return None
+        polygon = Polygon(self.outline_table_m)
         return translate(polygon, xoff=self.table_origin_m[0], yoff=self.table_origin_m[1])
 
     def to_json(self) -> dict[str, Any]:

@@ -1,4 +1,5 @@
-"""Metrics against the ground truth on synthetic contours with known errors."""
+"""Evaluation, the only reader of a true outline: metrics on synthetic contours with known
+errors, and the import graph that keeps the truth away from everything that moves the arm."""
 
 import numpy as np
 import pytest
@@ -6,8 +7,8 @@ from shapely import affinity
 from shapely.geometry import box
 
 from forcetrace.contour import Contour, ContourPoint
-from forcetrace.metrics import contour_metrics, largest_gap_m
-from forcetrace.truth import probe_centre_path
+from forcetrace.evaluation import contour_metrics, largest_gap_m, probe_centre_path
+from forcetrace.runner import band_fraction
 
 OUTLINE = affinity.translate(box(-0.02, -0.02, 0.02, 0.02), 0.3, 0.0)
 R = 0.003
@@ -25,7 +26,11 @@ def contour_on(path, *, spacing_m=0.0005, inset_m=0.0, force_n=3.0):
 
 
 def metrics(c):
-    return contour_metrics(c, outline_base=OUTLINE, probe_radius_m=R, f_low_n=2.78, f_high_n=4.17)
+    return contour_metrics(c, outline_base=OUTLINE, probe_radius_m=R)
+
+
+def band(c):
+    return band_fraction(c.f_base_n, f_low_n=2.78, f_high_n=4.17)
 
 
 def test_points_on_the_true_path_have_zero_error():
@@ -33,7 +38,7 @@ def test_points_on_the_true_path_have_zero_error():
     assert m.rms_error_mm < 1e-6 and m.max_error_mm < 1e-6
     assert m.largest_gap_mm == 0.0
     assert abs(m.x_extent_error_mm) < 0.01 and abs(m.area_error_fraction) < 1e-3
-    assert m.band_fraction == 1.0
+    assert band(contour_on(probe_centre_path(OUTLINE, R))) == 1.0
 
 
 def test_an_inset_contour_reads_as_shrunk():
@@ -51,5 +56,4 @@ def test_a_missing_stretch_is_reported_as_a_gap():
 
 
 def test_force_outside_the_band_is_counted():
-    m = metrics(contour_on(probe_centre_path(OUTLINE, R), force_n=5.0))
-    assert m.band_fraction == 0.0
+    assert band(contour_on(probe_centre_path(OUTLINE, R), force_n=5.0)) == 0.0

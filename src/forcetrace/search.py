@@ -1,0 +1,257 @@
+"""Finding the object: a search of the force table when the operator gives no start.
+
+It sees only the `Arm`, `ForceSensor` and `Clock` interfaces and the table's place (the force
+table origin, a fixture of the workstation), never an outline.
+
+The pattern (`SearchPattern`): straight lanes along the base x axis at the tracing height,
+spanning the table area |x - x0|, |y - y0| <= half_width_m round the table origin (x0, y0) plus
+the probe radius and a clearance on each end. Lanes are lane_spacing_m (10 mm) apart, tried from
+the table's centre line outwards (y0, y0 + 10 mm, y0 - 10 mm, y0 + 20 mm, ...), alternately away
+from and towards the robot, so that the moves from one lane to the next run beyond the table
+area, clear of any object. Along a lane the probe advances by the paper's approach step
+(0.6 mm) and reads the force after each step; the first |F_xy| > F_contact_min (5 oz, eq 70)
+is the object. Lanes 10 mm apart with a 3 mm ball hit every part at least 5 mm across
+(`forcetrace.shapes.MIN_EXTENT_M`): 10 mm <= 5 mm + 2 x 3 mm.
+
+On contact the probe backs off along -F and lifts to SAFE's height; the trace then starts
+`start_back_m` back along the lane from the contact, approaching along the lane, and the
+paper's algorithm takes over. With no contact in any lane the arm goes to SAFE and the search
+says "no object found on the force table".
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from forcetrace.approach import Approach
+from forcetrace.errors import ForcetraceError
+from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
+from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward, inverse
+from forcetrace.motion import joint_path, line_path
+from forcetrace.trace import PAPER_CONFIG, TraceConfig
+
+NOTHING_FOUND = "no object found on the force table"
+"""The search's message when no lane touched anything."""
+
+
+@dataclass(frozen=True)
+class SearchPattern:
+    """The lanes of the table search.
+
+    Attributes:
+        half_width_m: Half side of the square table area searched round the table origin [m]
+            (objects lie within it: `forcetrace.shapes.WORKSPACE_HALF_M`).
+        lane_spacing_m: Distance between neighbouring lanes [m].
+        clearance_m: Lanes begin and end this far beyond the area plus the probe radius [m].
+        start_back_m: The trace's start lies this far back along the lane from the contact [m].
+    """
+
+    half_width_m: float = 0.08
+    lane_spacing_m: float = 0.010
+    clearance_m: float = 0.004
+    start_back_m: float = 0.005
+
+    def lane_offsets_m(self) -> np.ndarray:
+        """Lane offsets in y from the table origin [m], centre line first, then outwards."""
+        k = int(np.floor(self.half_width_m / self.lane_spacing_m + 1e-9))
+        order = [0] + [sign * i for i in range(1, k + 1) for sign in (1, -1)]
+        return np.array(order, dtype=float) * self.lane_spacing_m
+
+
+DEFAULT_PATTERN = SearchPattern()
+
+
+@dataclass
+class SearchResult:
+    """What the search found.
+
+    Attributes:
+        approach: Where the trace should start (base frame), or None if nothing was found.
+        contact_xy_m: Probe centre at the first contact, (2,) [m] base frame, or None.
+        lanes: Lanes swept (the last one possibly in part).
+        moves: Set points sent.
+        sim_time_s: Workstation time the search took [s].
+        max_force_n: Largest |F_xy| read [N].
+        message: One line: where the object was touched, or why nothing was found.
+        aborted: The user stopped the search, or a fault ended it (the arm was parked).
+    """
+
+    approach: Approach | None
+    contact_xy_m: np.ndarray | None
+    lanes: int
+    moves: int
+    sim_time_s: float
+    max_force_n: float
+    message: str
+    aborted: bool = False
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (lengths [m], time [s])."""
+        return {"found": self.approach is not None, "lanes": self.lanes, "moves": self.moves,
+                "sim_time_s": self.sim_time_s, "message": self.message,
+                "contact_xy_m": None if self.contact_xy_m is None else [float(v) for v in self.contact_xy_m],
+                "start_xy_m": None if self.approach is None else [float(v) for v in self.approach.start_xy_m],
+                "toward": None if self.approach is None else [float(v) for v in self.approach.direction_xy]}
+
+
+class _Stopped(Exception):
+    """The user asked to stop the search."""
+
+
+class _Search:
+    """One search: holds the arm, sensor, the count of moves and the last force."""
+
+    def __init__(self, arm: Arm, sensor: ForceSensor, config: TraceConfig, geometry: ArmGeometry,
+                 should_abort: Callable[[], bool]) -> None:
+        self.arm, self.sensor, self.config, self.geometry = arm, sensor, config, geometry
+        self.should_abort = should_abort
+        self.moves = 0
+        self.max_force_n = 0.0
+        self.f_last = np.zeros(3)
+
+    def move_to(self, p_base_m: np.ndarray) -> None:
+        self.arm.move(inverse(p_base_m, self.geometry))
+        self.moves += 1
+
+    def force_xy(self) -> np.ndarray:
+        """|F_xy| check: the reading's force in the base frame, (3,) [N]."""
+        f = self.sensor.R_base_sensor @ self.sensor.read().force
+        self.f_last = f
+        self.max_force_n = max(self.max_force_n, float(np.hypot(f[0], f[1])))
+        return f
+
+    def to_safe(self) -> None:
+        """From where the arm is: up to SAFE's height, then joint steps to SAFE."""
+        safe = np.asarray(self.config.safe_p_base_m, dtype=float)
+        here = forward(self.arm.joints(), self.geometry)
+        above = np.array([here[0], here[1], max(here[2], safe[2])])
+        for p in line_path(here, above):
+            self.move_to(p)
+        for q in joint_path(self.arm.joints(), inverse(safe, self.geometry)):
+            self.arm.move(q)
+            self.moves += 1
+
+    def descend(self, xy: np.ndarray) -> None:
+        """From SAFE: over to above xy, straight down to the tracing height."""
+        safe = np.asarray(self.config.safe_p_base_m, dtype=float)
+        above = np.array([xy[0], xy[1], safe[2]])
+        down = np.array([xy[0], xy[1], self.config.z_m])
+        for p in np.vstack([line_path(safe, above), line_path(above, down)]):
+            self.move_to(p)
+
+    def sweep(self, lane_from: np.ndarray, lane_to: np.ndarray) -> np.ndarray | None:
+        """Step from lane_from to lane_to (2,) [m] at the tracing height; the contact point or None."""
+        z = self.config.z_m
+        length = float(np.linalg.norm(lane_to - lane_from))
+        unit = (lane_to - lane_from) / length
+        for s in np.arange(self.config.approach_step_m, length + 1e-12, self.config.approach_step_m):
+            if self.should_abort():
+                raise _Stopped
+            p = lane_from + s * unit
+            self.move_to(np.array([p[0], p[1], z]))
+            if np.hypot(*self.force_xy()[:2]) > self.config.f_contact_min_n:  # eq 70
+                return p
+        return None
+
+    def traverse(self, xy_from: np.ndarray, xy_to: np.ndarray) -> None:
+        """Straight move at tracing height beyond the table area (between lanes)."""
+        z = self.config.z_m
+        for p in line_path(np.array([*xy_from, z]), np.array([*xy_to, z])):
+            self.move_to(p)
+
+    def back_off_and_lift(self) -> None:
+        """Back off the object along -F (if touching) and lift to SAFE's height."""
+        here = forward(self.arm.joints(), self.geometry)
+        f_xy = self.f_last[:2]
+        p = here.copy()
+        if np.hypot(*f_xy) > 1e-9:
+            p[:2] -= self.config.back_off_m * f_xy / np.hypot(*f_xy)
+        above = np.array([p[0], p[1], max(here[2], self.config.safe_p_base_m[2])])
+        for point in np.vstack([line_path(here, p), line_path(p, above)]):
+            self.move_to(point)
+
+
+def lanes(table_origin_m: Any, probe_radius_m: float,
+          pattern: SearchPattern = DEFAULT_PATTERN) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """The lanes in order: (start, end) points (2,) [m] in the base frame, at tracing height.
+
+    Lane i runs along +x for even i and along -x for odd i, so each lane starts where the
+    previous one ended, in x, beyond the table area.
+    """
+    x0, y0 = (float(v) for v in np.asarray(table_origin_m, dtype=float).reshape(-1)[:2])
+    reach = pattern.half_width_m + probe_radius_m + pattern.clearance_m
+    near, far = x0 - reach, x0 + reach
+    for i, dy in enumerate(pattern.lane_offsets_m()):
+        a, b = (near, far) if i % 2 == 0 else (far, near)
+        yield np.array([a, y0 + dy]), np.array([b, y0 + dy])
+
+
+def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m: Any,
+                 probe_radius_m: float, config: TraceConfig = PAPER_CONFIG,
+                 geometry: ArmGeometry = DEFAULT_GEOMETRY, pattern: SearchPattern = DEFAULT_PATTERN,
+                 should_abort: Callable[[], bool] | None = None) -> SearchResult:
+    """Sweep the force table for the object (see the module doc); the arm ends off the object.
+
+    Args:
+        arm: The arm (behind the safety envelope: `forcetrace.runner.search_start`).
+        sensor: The force table's sensor (initialised and biased here, at SAFE).
+        clock: Workstation time.
+        table_origin_m: Force-table origin, (2,) or (3,), [m] in the base frame.
+        probe_radius_m: Probe ball radius [m].
+        config: Tracing height, approach step, contact threshold, SAFE (the paper's).
+        geometry: Nominal geometry.
+        pattern: The lanes.
+        should_abort: Polled before each step; True ends the search at SAFE, aborted.
+
+    Returns:
+        The approach (found: lifted to SAFE's height beside the object) or None (at SAFE).
+    """
+    search = _Search(arm, sensor, config, geometry, should_abort or (lambda: False))
+    t0 = clock.now()
+    count = 0
+    try:
+        search.to_safe()
+        sensor.initialise()
+        sensor.bias()
+        previous_end: np.ndarray | None = None
+        for count, (start, end) in enumerate(lanes(table_origin_m, probe_radius_m, pattern), 1):
+            if previous_end is None:
+                search.descend(start)
+            else:
+                search.traverse(previous_end, start)
+            contact = search.sweep(start, end)
+            if contact is not None:
+                search.back_off_and_lift()
+                unit = (end - start) / np.linalg.norm(end - start)
+                approach = Approach(start_xy_m=contact - pattern.start_back_m * unit, direction_xy=unit)
+                return SearchResult(approach, contact, count, search.moves, clock.now() - t0,
+                                    search.max_force_n, f"object touched at ({1e3 * contact[0]:.1f}, "
+                                    f"{1e3 * contact[1]:.1f}) mm in lane {count}")
+            previous_end = end
+        search.to_safe()
+        return SearchResult(None, None, count, search.moves, clock.now() - t0, search.max_force_n,
+                            NOTHING_FOUND)
+    except (_Stopped, ForcetraceError) as error:
+        reason = "search aborted by the user" if isinstance(error, _Stopped) else f"search stopped: {error}"
+        where = "the arm is at SAFE" if _park(search, arm) else "the arm was reset where it stopped"
+        return SearchResult(None, None, count, search.moves, clock.now() - t0, search.max_force_n,
+                            f"{reason}; {where}", aborted=True)
+
+
+def _park(search: _Search, arm: Arm) -> bool:
+    """Reset, back off, lift and go to SAFE (True); if a move fails, reset where it is (False)."""
+    try:
+        arm.reset()
+        search.back_off_and_lift()
+        search.to_safe()
+        return True
+    except ForcetraceError:
+        try:
+            arm.reset()
+        except ForcetraceError:
+            pass
+        return False

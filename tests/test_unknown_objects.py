@@ -1,0 +1,199 @@
+"""Tracing a part nobody described: the start comes from the operator or the table search, and
+the true outline only measures (issue 12).
+
+Full traces run on the `ideal` profile; the search's and the runner's logic run on the plain
+fake workstation (milliseconds).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import LineString, Polygon, box
+
+from fakes import FakeWorkstation
+from forcetrace import evaluation
+from forcetrace.cli import main
+from forcetrace.contour import TraceStatus
+from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
+from forcetrace.search import NOTHING_FOUND, DEFAULT_PATTERN, search_table
+from forcetrace.session import trace_and_store
+from forcetrace.shapes import WORKSPACE_HALF_M, random_shape
+from forcetrace.store import Library
+from forcetrace.trace import PAPER_CONFIG
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+ORIGIN = np.array([0.30, 0.0])
+SAFE = np.asarray(PAPER_CONFIG.safe_p_base_m)
+MOVERS = ("forcetrace.trace", "forcetrace.trace_recovery", "forcetrace.runner", "forcetrace.session",
+          "forcetrace.search", "forcetrace.approach", "forcetrace.improved.tracer",
+          "forcetrace.shell.motion", "forcetrace.shell.stepped", "forcetrace.shell.commands",
+          "forcetrace.shell.context", "forcetrace.safety", "forcetrace.hardware.serial_workstation")
+"""Everything that moves the arm, or decides where it goes."""
+
+
+def strict(text: str):
+    """json.loads that refuses NaN and infinities (RFC 8259)."""
+    def refuse(name):
+        raise ValueError(f"not strict JSON: {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def fake_ws(outline_base: Polygon) -> FakeWorkstation:
+    ws = FakeWorkstation(outline_base, k_n_per_m=5000.0)
+    ws.table_origin_m, ws.probe_radius_m, ws.nominal_geometry = ORIGIN, 0.003, DEFAULT_GEOMETRY
+    return ws
+
+
+# --- the truth only measures -------------------------------------------------------------------
+
+def test_nothing_that_moves_the_arm_imports_evaluation():
+    """The import graph: loading every module that moves the arm never loads `evaluation`."""
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in MOVERS)
+            + "print(sorted(m for m in sys.modules if m in ('forcetrace.evaluation', "
+              "'forcetrace.plot.data', 'forcetrace.improved.calibration') or 'truth' in m or 'metrics' in m))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={"PYTHONPATH": str(SRC), "PATH": "/usr/bin:/bin"}).stdout
+    loaded = eval(out)  # a printed list of names
+    assert "forcetrace.evaluation" not in loaded and not [m for m in loaded if "truth" in m], loaded
+
+
+def test_the_runner_session_search_and_tracer_run_with_no_truth_at_all(tmp_path, monkeypatch):
+    """Poison every way into a true outline: a run that read one would raise."""
+    def poisoned(*args, **kwargs):
+        raise AssertionError("a true outline was read during the run")
+    for name in ("probe_centre_path", "contour_metrics", "truth_metrics", "score_outcome",
+                 "point_errors_m", "signed_errors_m", "largest_gap_m"):
+        monkeypatch.setattr(evaluation, name, poisoned)
+    monkeypatch.setattr(evaluation.Truth, "outline_base", property(poisoned))
+    part = shapely.affinity.rotate(box(0.31, -0.03, 0.35, 0.0), 25, origin=(0.33, -0.015))
+    ws = fake_ws(part)
+    with Library.open(tmp_path / "lib.db") as library:
+        outcome = trace_and_store(ws, library, approach=None, config=PAPER_CONFIG, profile="fake",
+                                  algorithm="paper", probe=None, seed=0)
+        record = library.trace(outcome.trace_id)
+    assert outcome.result.contour.status is TraceStatus.COMPLETE, outcome.result.message
+    assert outcome.metrics["start"]["from"] == "search"
+    assert record.outline_table_m == [] and record.outline_base() is None  # no truth stored
+    assert record.shape == "unknown" and "rms_error_mm" not in record.metrics
+
+
+def test_shell_trace_from_where_the_arm_is_reports_no_accuracy_without_a_truth(tmp_path, capsys):
+    from forcetrace.shell import ShellContext, commands
+
+    ws = fake_ws(box(0.275, -0.025, 0.325, 0.025))
+    ctx = ShellContext(ws=ws, shape=None, profile="fake", seed=0, db=str(tmp_path / "lib.db"))
+    commands.move(ctx, "0.26 0.0 0.06")  # near the part, as the paper's operator does
+    commands.trace(ctx, "1 0")
+    out = capsys.readouterr().out
+    assert "trace 1 of unknown: complete, closed yes" in out, out
+    assert "rms" not in out
+
+
+# --- the table search ----------------------------------------------------------------------------
+
+def test_search_lanes_cover_the_table_closer_than_the_smallest_part():
+    lanes = DEFAULT_PATTERN.lane_offsets_m()
+    assert DEFAULT_PATTERN.half_width_m == WORKSPACE_HALF_M
+    assert lanes[0] == 0.0 and np.isclose(np.max(np.abs(lanes)), WORKSPACE_HALF_M)
+    assert np.max(np.diff(np.sort(lanes))) <= 0.010 + 1e-12
+
+
+def test_search_of_an_empty_table_finds_nothing_and_ends_at_safe():
+    ws = fake_ws(box(0.60, 0.30, 0.62, 0.32))  # nowhere near the force table
+    result = search_table(ws.arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003)
+    assert result.approach is None and result.message == NOTHING_FOUND
+    assert result.lanes == len(DEFAULT_PATTERN.lane_offsets_m())
+    assert np.allclose(forward(ws.q), SAFE, atol=1e-9)
+
+
+# --- the command line ---------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def hidden(tmp_path_factory) -> tuple[Path, Polygon]:
+    """A random part saved as a file, and its outline placed by PLACE in the base frame,
+    computed here independently of forcetrace's placement code."""
+    shape = random_shape(np.random.default_rng(4))
+    path = tmp_path_factory.mktemp("hidden") / "part.json"
+    path.write_text(json.dumps({"name": "hidden", "outline": shape.vertices_m.tolist()}))
+    a = math.radians(PLACE[2])
+    xy = shape.vertices_m @ np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+    return path, Polygon(xy + ORIGIN + np.array(PLACE[:2]))
+
+
+PLACE = (0.014, -0.021, 35.0)
+
+
+def independent_rms_mm(db: Path, trace_id: int, outline_base: Polygon, radius_m: float) -> float:
+    with Library.open(db, readonly=True) as library:
+        p_xy = library.contour(trace_id).p_base_m[:, :2]
+    path = LineString(outline_base.buffer(radius_m, quad_segs=256).exterior.coords)
+    d = np.array([path.distance(shapely.Point(p)) for p in p_xy])
+    return float(np.sqrt(np.mean(d**2)) * 1e3)
+
+
+def run_trace_cli(capsys, *args: str) -> tuple[int, dict]:
+    code = main(["trace", "--json", *args])
+    return code, strict(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_a_hidden_placed_part_is_found_by_the_search_and_traced_to_closure(tmp_path, capsys, hidden):
+    path, outline = hidden
+    db = tmp_path / "lib.db"
+    code, report = run_trace_cli(capsys, "--shape", str(path), "--place", ",".join(map(str, PLACE)),
+                                 "--db", str(db))
+    assert code == 0 and report["closed"] and report["jams"] == 0, report["message"]
+    assert report["start"]["from"] == "search" and report["truth"] == "hidden"
+    assert report["rms_error_mm"] <= 0.5 and report["largest_gap_mm"] <= 3.0
+    # the reported rms is the distance to the placed outline, measured independently (0.005 mm)
+    rms = independent_rms_mm(db, report["trace_id"], outline, report["probe_radius_m"])
+    assert report["rms_error_mm"] == pytest.approx(rms, abs=0.005)
+
+
+@pytest.mark.slow
+def test_from_an_operator_start_without_a_truth_every_metric_is_null(tmp_path, capsys, hidden):
+    path, outline = hidden
+    x_min, y_mid = outline.bounds[0], outline.centroid.y
+    db = tmp_path / "lib.db"
+    code, report = run_trace_cli(capsys, "--shape", str(path), "--place", ",".join(map(str, PLACE)),
+                                 "--start", f"{x_min - 0.01},{y_mid}", "--toward", "1,0",
+                                 "--truth", "none", "--db", str(db), "--plot", str(tmp_path / "p.png"))
+    assert code == 0 and report["closed"], report["message"]
+    assert report["start"] == {"from": "operator", "start_xy_m": [x_min - 0.01, y_mid], "toward": [1.0, 0.0]}
+    assert report["truth"] is None
+    assert all(report[k] is None for k in evaluation.TRUTH_FIELDS)
+    with Library.open(db, readonly=True) as library:
+        assert library.trace(report["trace_id"]).outline_table_m == []
+    assert independent_rms_mm(db, report["trace_id"], outline, report["probe_radius_m"]) <= 0.5
+    assert (tmp_path / "p.png").stat().st_size > 0
+
+
+def test_a_start_pointing_away_is_exit_1_strict_json_no_points_arm_safe(tmp_path, capsys):
+    from forcetrace.approach import approach_from
+    from forcetrace.runner import run_trace
+
+    code, report = run_trace_cli(capsys, "--shape", "square", "--start", "0.24,0", "--toward=-1,0",
+                                 "--db", str(tmp_path / "lib.db"))
+    assert code == 1 and report["points"] == 0 and not report["closed"]
+    assert "no contact" in report["message"]
+    ws = fake_ws(box(0.275, -0.025, 0.325, 0.025))
+    outcome = run_trace(ws.arm, ws.sensor, ws.clock, probe_radius_m=0.003,
+                        approach=approach_from((0.24, 0.0), (-1.0, 0.0), table_origin_m=ORIGIN))
+    assert len(outcome.result.contour) == 0
+    assert np.hypot(*ws.force_base()[:2]) == 0.0 and forward(ws.q)[2] >= SAFE[2] - 1e-9  # lifted
+
+
+def test_shape_over_serial_is_exit_2_with_the_exact_message(tmp_path, capsys):
+    code = main(["trace", "--shape", "square", "--robot", "serial:/dev/null", "--db", str(tmp_path / "l.db")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err == ["forcetrace: error: the object on a real table is not named; use "
+                                 "--truth to measure against a known outline"]
+    assert not (tmp_path / "l.db").exists()
