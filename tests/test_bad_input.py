@@ -89,6 +89,16 @@ BAD_ARGS = {
     "picture into a missing folder": ["render", "-o", "/nonexistent/r.png"],
     "model into a missing folder": ["model", "--mjcf", "/nonexistent/m.xml"],
     "workspace plot not an image": ["workspace", "-o", "w.txt"],
+    "start not a point": ["trace", "--shape", "square", "--start", "0.26"],
+    "toward without start": ["trace", "--shape", "square", "--toward", "1,0"],
+    "zero toward": ["trace", "--shape", "square", "--start", "0.26,0", "--toward", "0,0"],
+    "truth-place without truth": ["trace", "--shape", "square", "--truth-place", "0,0,10"],
+    "unknown truth": ["trace", "--shape", "square", "--truth", "no-such-outline"],
+    "shape over serial": ["trace", "--shape", "square", "--robot", "serial:/dev/null"],
+    "place over serial": ["trace", "--place", "0.01,0,0", "--robot", "serial:/dev/null"],
+    "no shape in the simulator": ["trace", "--start", "0.26,0"],
+    "place off the table": ["trace", "--shape", "square", "--place", "0.07,0,0"],
+    "place not three numbers": ["model", "--mjcf", "m.xml", "--place", "1,2"],
 }
 
 

@@ -270,8 +270,8 @@ def test_a_trace_with_the_net_ft_sensor_gives_the_in_process_contour(tmp_path):
     from forcetrace.store import Library
 
     env = {**os.environ, "PYTHONPATH": SRC}
-    common = ["--shape", "triangle", "--profile", "paper", "--seed", "4"]
-    emulator = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", *common,
+    common = ["--profile", "paper", "--seed", "4"]
+    emulator = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", "--shape", "triangle", *common,
                                  "--sensor-protocol", "netft", "--json"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     try:
@@ -284,7 +284,7 @@ def test_a_trace_with_the_net_ft_sensor_gives_the_in_process_contour(tmp_path):
         if emulator.poll() is None:
             emulator.kill()
             emulator.wait()
-    direct = _cli("trace", *common, "--db", str(tmp_path / "d.db"), env=env)
+    direct = _cli("trace", "--shape", "triangle", *common, "--db", str(tmp_path / "d.db"), env=env)
     assert served["closed"] and direct["closed"] and served["jams"] == direct["jams"] == 0
     with Library.open(tmp_path / "s.db", readonly=True) as a, Library.open(tmp_path / "d.db", readonly=True) as b:
         p_served, p_direct = a.contour(served["trace_id"]).p_base_m, b.contour(direct["trace_id"]).p_base_m
@@ -293,8 +293,8 @@ def test_a_trace_with_the_net_ft_sensor_gives_the_in_process_contour(tmp_path):
 
 
 @pytest.mark.parametrize("args, mentions", [
-    (["trace", "--shape", "square", "--robot", "serial:/dev/null", "--sensor", "netft://h?gain=2"], "options are"),
-    (["trace", "--shape", "square", "--robot", "serial:/dev/null", "--sensor", "netft://h?cpf=1000"], "cpt"),
+    (["trace", "--robot", "serial:/dev/null", "--sensor", "netft://h?gain=2"], "options are"),
+    (["trace", "--robot", "serial:/dev/null", "--sensor", "netft://h?cpf=1000"], "cpt"),
     (["trace", "--shape", "square", "--sensor", "netft://127.0.0.1"], "both be sim"),
     (["emulate", "--shape", "square", "--netft-port", "49152"], "--sensor-protocol netft"),
     (["emulate", "--shape", "square", "--sensor-protocol", "netft", "--netft-port", "70000"], "1 to 65535"),

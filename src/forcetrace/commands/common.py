@@ -155,18 +155,28 @@ def check_object_options(args: argparse.Namespace) -> None:
         raise UsageError("--truth-place goes with --truth NAME|FILE")
 
 
-def resolve_truth(args: argparse.Namespace, shape, table_origin_m):
-    """The outline to measure against: --truth (placed by --truth-place), else in the simulator
-    the simulated `shape` as placed, else None (`forcetrace.evaluation.Truth`)."""
-    from forcetrace.evaluation import Truth
+def truth_shape(args: argparse.Namespace, shape):
+    """The (placed) outline to measure against: --truth placed by --truth-place, else in the
+    simulator the simulated `shape` as placed, else None. Loaded before anything opens or moves.
+
+    Raises:
+        ShapeError: an unknown or invalid --truth, or a --truth-place off the table.
+    """
     from forcetrace.shapes import NO_PLACEMENT, load_shape, place
 
     if args.truth is not None and args.truth.lower() == "none":
         return None
     if args.truth is not None:
-        known = place(load_shape(args.truth), args.truth_place or NO_PLACEMENT)
-        return Truth.of_shape(known, table_origin_m)
-    return None if shape is None else Truth.of_shape(shape, table_origin_m)
+        return place(load_shape(args.truth), args.truth_place or NO_PLACEMENT)
+    return shape
+
+
+def resolve_truth(known, table_origin_m):
+    """`forcetrace.evaluation.Truth` of the placed Shape `known` on the table at table_origin_m
+    [m] (base frame), or None."""
+    from forcetrace.evaluation import Truth
+
+    return None if known is None else Truth.of_shape(known, table_origin_m)
 
 
 def add_db_option(parser: argparse.ArgumentParser) -> None:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
                                         add_truth_options, add_workstation_options,
                                         check_object_options, is_serial, load_placed_shape,
-                                        open_workstation, resolve_truth)
+                                        open_workstation, resolve_truth, truth_shape)
 
 DEFAULT_SHAPE = "square"
 """The simulated object when --shape is not given."""
@@ -60,10 +60,11 @@ def run(args: argparse.Namespace) -> int:
         args.shape = DEFAULT_SHAPE
     check_object_options(args)
     shape = None if args.shape is None else load_placed_shape(args.shape, args.place, profile=args.profile)
+    known = truth_shape(args, shape)
     with ExitStack() as stack:
         ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed))
         viewer = stack.enter_context(_viewer(ws)) if args.view else None
-        truth = resolve_truth(args, shape, ws.table_origin_m)
+        truth = resolve_truth(known, ws.table_origin_m)
         return run_shell(ShellContext(ws=SteppedWorkstation(GuardedWorkstation(ws)), shape=shape,
                                       profile=args.profile, seed=args.seed, db=args.db,
                                       viewer=viewer, truth=truth,

@@ -40,7 +40,7 @@ from forcetrace.commands.common import (StdoutWatch, add_db_option, add_place_op
                                         add_workstation_options, check_object_options,
                                         load_placed_shape, open_workstation, output_file,
                                         positive_int, print_summary, refuse_overwrites,
-                                        resolve_truth, wrote, xy_pair)
+                                        resolve_truth, truth_shape, wrote, xy_pair)
 from forcetrace.commands.render import add_camera_options
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import UsageError
@@ -118,10 +118,13 @@ def run(args: argparse.Namespace) -> int:
     check_object_options(args)
     if args.toward is not None and args.start is None:
         raise UsageError("--toward goes with --start X,Y")
+    if args.toward is not None and args.toward == (0.0, 0.0):
+        raise UsageError("--toward must be a non-zero direction DX,DY")
     refuse_overwrites({"--plot": args.plot, "--video": args.video}, db=args.db,
                       inputs={"--shape": args.shape, "--truth": args.truth})
     shape = None if args.shape is None else load_placed_shape(
         args.shape, args.place, profile=args.profile, probe=args.probe, layer=args.layer)
+    known = truth_shape(args, shape)
     config = PAPER_CONFIG
     stdout = StdoutWatch()
     with ExitStack() as stack:
@@ -132,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
         ws, injected = _with_faults(stack, ws, args)
         if shape is not None:  # a simulated part lower than the probe: exit 2 before it moves
             check_tall_enough(shape.height_m, ws.probe_radius_m, config=config)
-        truth = resolve_truth(args, shape, ws.table_origin_m)
+        truth = resolve_truth(known, ws.table_origin_m)
         approach = None if args.start is None else approach_from(
             args.start, args.toward, table_origin_m=ws.table_origin_m)
         runner, used = _runner(args, library, ws)
