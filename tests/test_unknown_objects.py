@@ -32,8 +32,10 @@ from forcetrace.trace import PAPER_CONFIG
 SRC = Path(__file__).resolve().parents[1] / "src"
 ORIGIN = np.array([0.30, 0.0])
 SAFE = np.asarray(PAPER_CONFIG.safe_p_base_m)
-MOVERS = ("forcetrace.trace", "forcetrace.trace_recovery", "forcetrace.runner", "forcetrace.session",
-          "forcetrace.search", "forcetrace.approach", "forcetrace.improved.tracer",
+MOVERS = ("forcetrace.trace", "forcetrace.tracing.loop", "forcetrace.tracing.paper",
+          "forcetrace.tracing.strategies", "forcetrace.tracing.recovery", "forcetrace.runner",
+          "forcetrace.session", "forcetrace.search", "forcetrace.approach", "forcetrace.improved.tracer",
+          "forcetrace.improved.strategies",
           "forcetrace.shell.motion", "forcetrace.shell.stepped", "forcetrace.shell.commands",
           "forcetrace.shell.context", "forcetrace.safety", "forcetrace.hardware.serial_workstation")
 """Everything that moves the arm, or decides where it goes."""

@@ -123,7 +123,8 @@ class _RunFailed(ForcetraceError):
 def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str]:
     """The adapter: `forcetrace trace`'s run without the part library; (summary, digest)."""
     from forcetrace.commands.common import load_placed_shape
-    from forcetrace.runner import prepare_approach, run_trace
+    from forcetrace.evaluation import Truth, score_outcome
+    from forcetrace.runner import nothing_found, run_trace, search_start
     from forcetrace.shapes import parse_placement
     from forcetrace.sim import Workstation
     from forcetrace.sim.faults import parse_faults, with_faults
@@ -136,13 +137,17 @@ def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str
                                                                 seed=spec.seed))
         faults = parse_faults(spec.faults) if spec.faults else ()
         ws, injected = stack.enter_context(with_faults(ws, faults, seed=spec.seed))
-        outline_base = shape.placed(ws.table_origin_m)
         runner = run_trace if spec.algorithm == "paper" else _improved_runner(ws, calibration)
-        approach = prepare_approach(outline_base, ws.probe_radius_m, config=config,
-                                    geometry=ws.nominal_geometry)
-        outcome = runner(ws.arm, ws.sensor, ws.clock, outline_base=outline_base,
-                         probe_radius_m=ws.probe_radius_m, approach=approach, config=config,
-                         geometry=ws.nominal_geometry)
+        search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
+                              probe_radius_m=ws.probe_radius_m, config=config,
+                              geometry=ws.nominal_geometry)  # as `trace` without --start
+        if search.approach is None:
+            outcome = nothing_found(search, config=config)
+        else:
+            outcome = runner(ws.arm, ws.sensor, ws.clock, probe_radius_m=ws.probe_radius_m,
+                             approach=search.approach, config=config, geometry=ws.nominal_geometry)
+        outcome.metrics["start"] = {"from": "search", **search.as_dict()}
+        score_outcome(outcome, Truth.of_shape(shape, ws.table_origin_m), probe_radius_m=ws.probe_radius_m)
     if faults:
         outcome.metrics["faults_injected"] = dict(sorted(injected.items()))
     contour = outcome.result.contour
