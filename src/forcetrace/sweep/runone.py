@@ -34,7 +34,7 @@ RESULT_COLUMNS = (
     "unrecovered_losses", "recoveries", "band_corrections", "jams", "stopped_safely",
     "faults_detected", "faults_injected", "compensated", "raw_rms_error_mm", "raw_max_error_mm",
     "probes", "outline_rms_error_mm", "outline_max_error_mm", "compliance", "probe_radius_m",
-    "table_origin_m", "other", "sim_time_s", "wall_time_s", "cpu_time_s", "worker",
+    "table_origin_m", "truth", "start", "other", "sim_time_s", "wall_time_s", "cpu_time_s", "worker",
 )
 """Columns of the result. Lists and dicts are JSON text; NaN is None (null); figures that
 `forcetrace trace --json` prints and this list does not name go, as JSON, into ``other``."""

@@ -25,7 +25,8 @@ INT_COLUMNS = frozenset({"seed", "exit", "points", "moves", "contact_losses", "u
 BOOL_COLUMNS = frozenset({"closed", "stopped_safely", "compensated"})
 TEXT_COLUMNS = frozenset({"run", "shape", "place", "profile", "algorithm", "reference", "faults",
                           "status", "error", "contour_sha256", "message", "faults_detected",
-                          "faults_injected", "compliance", "table_origin_m", "other", "worker"})
+                          "faults_injected", "compliance", "table_origin_m", "truth", "start",
+                          "other", "worker"})
 FLOAT_COLUMNS = frozenset(COLUMNS) - INT_COLUMNS - BOOL_COLUMNS - TEXT_COLUMNS
 SUFFIXES = (".csv", ".parquet")
 
