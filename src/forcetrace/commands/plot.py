@@ -73,8 +73,7 @@ def stored_figure(library, trace_id: int, kind: str):
              if event.kind == PEAK_EVENT and (f_n := parse_peak_detail(event.detail)) is not None]
     band = band_oz(record.parameters)
     title = f"trace {trace_id}: {record.shape}, {record.profile} profile, {record.status}"
-    outline = record.outline_base()
-    truth = None if outline.is_empty else outline  # imported or unknown parts have no outline
+    truth = record.outline_base()  # None: imported or unknown parts have no outline
     return trace_figure(kind, contour, truth, record.probe_radius_m,
                         f_contact_min_oz=band["f_contact_min"], f_jam_oz=band["f_jam"],
                         peaks_n=peaks, lockup_oz=lockup_oz(record.profile),
