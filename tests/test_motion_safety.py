@@ -25,7 +25,7 @@ from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.shapes import load_shape
 from forcetrace.sim import Workstation
 from forcetrace.trace import PAPER_CONFIG
-from forcetrace.truth import probe_centre_path
+from forcetrace.evaluation import probe_centre_path
 from forcetrace.units import ozf_to_newtons
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -155,8 +155,8 @@ def test_a_rise_the_probes_own_step_explains_is_contact_not_a_slip(step, trips):
 # --- commands: stiff probe, signals, the shell ------------------------------------------------------
 
 def test_a_stiff_probe_jam_exits_1_with_the_force_it_reached_and_stopped_safely(tmp_path):
-    result = forcetrace("trace", "--shape", "square", "--probe", "stiff", "--json", "--db",
-                        tmp_path / "lib.db")
+    result = forcetrace("trace", "--shape", "square", "--probe", "stiff", "--start", "0.264,0",
+                        "--toward", "1,0", "--json", "--db", tmp_path / "lib.db")
     assert result.returncode == 1, result.stderr
     line = strict(result.stdout.strip().splitlines()[-1])
     assert line["status"] == "failed" and line["jams"] >= 1

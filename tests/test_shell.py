@@ -123,7 +123,7 @@ def test_trace_aborted_with_ctrl_x_is_kept_and_retraced(tmp_path):
     db = tmp_path / "lib.db"
     child = spawn_shell("--db", str(db), then="echo exit=$?; stty -a")
     run(child, "r", r"error: .*no such part library")  # nothing stored yet: one line
-    run(child, "m 0.26 0 0.06", r"moved to")  # MOVE near the object, then TRACE (the paper)
+    run(child, "m 0.264 0 0.06", r"moved to")  # MOVE near the object, then TRACE (the paper)
     child.sendline("t")
     child.expect_exact(commands.TRACE_DIRECTION_PROMPT)
     child.sendline("")  # return: towards the table centre

@@ -13,9 +13,10 @@ area, clear of any object. Along a lane the probe advances by the paper's approa
 is the object. Lanes 10 mm apart with a 3 mm ball hit every part at least 5 mm across
 (`forcetrace.shapes.MIN_EXTENT_M`): 10 mm <= 5 mm + 2 x 3 mm.
 
-On contact the probe backs off along -F and lifts to SAFE's height; the trace then starts
-`start_back_m` back along the lane from the contact, approaching along the lane, and the
-paper's algorithm takes over. With no contact in any lane the arm goes to SAFE and the search
+On contact the probe backs off along -F and lifts to SAFE's height; the trace then starts a
+whole number of approach steps (about `start_back_m`) back along the lane from the contact,
+approaching along the lane, so its steps land where the search's did, and the paper's
+algorithm takes over. With no contact in any lane the arm goes to SAFE and the search
 says "no object found on the force table".
 """
 
@@ -47,7 +48,8 @@ class SearchPattern:
             (objects lie within it: `forcetrace.shapes.WORKSPACE_HALF_M`).
         lane_spacing_m: Distance between neighbouring lanes [m].
         clearance_m: Lanes begin and end this far beyond the area plus the probe radius [m].
-        start_back_m: The trace's start lies this far back along the lane from the contact [m].
+        start_back_m: The trace's start lies about this far back along the lane from the contact
+            [m], rounded to a whole number of approach steps (4.8 mm with the paper's 0.6 mm).
     """
 
     half_width_m: float = 0.08
@@ -227,7 +229,8 @@ def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m:
             if contact is not None:
                 search.back_off_and_lift()
                 unit = (end - start) / np.linalg.norm(end - start)
-                approach = Approach(start_xy_m=contact - pattern.start_back_m * unit, direction_xy=unit)
+                approach = Approach(start_xy_m=contact - _back_m(pattern, config) * unit,
+                                    direction_xy=unit)
                 return SearchResult(approach, contact, count, search.moves, clock.now() - t0,
                                     search.max_force_n, f"object touched at ({1e3 * contact[0]:.1f}, "
                                     f"{1e3 * contact[1]:.1f}) mm in lane {count}")
@@ -240,6 +243,15 @@ def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m:
         where = "the arm is at SAFE" if _park(search, arm) else "the arm was reset where it stopped"
         return SearchResult(None, None, count, search.moves, clock.now() - t0, search.max_force_n,
                             f"{reason}; {where}", aborted=True)
+
+
+def _back_m(pattern: SearchPattern, config: TraceConfig) -> float:
+    """How far back along the lane the trace starts [m]: start_back_m rounded to a whole number
+    of approach steps, so the trace's approach steps land where the search's did and its first
+    touch repeats the search's (a start between them can meet the part mid-step and overshoot
+    the force watchdog)."""
+    steps = max(1, round(pattern.start_back_m / config.approach_step_m))
+    return steps * config.approach_step_m
 
 
 def _park(search: _Search, arm: Arm) -> bool:
