@@ -38,16 +38,17 @@ LOOP_DRIVER = """
 import json, sys, time
 from forcetrace.shapes import load_shape
 from forcetrace.sim import Workstation
-from forcetrace.runner import prepare_approach, run_trace
+from forcetrace.evaluation import Truth, score_outcome
+from forcetrace.runner import run_trace, search_start
 shape = load_shape("square")
 with Workstation.from_profile("paper", shape=shape, seed=0) as ws:
-    outline = shape.placed(ws.table_origin_m)
-    approach = prepare_approach(outline, ws.probe_radius_m, geometry=ws.nominal_geometry)
+    approach = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
+                            probe_radius_m=ws.probe_radius_m, geometry=ws.nominal_geometry).approach
     wall, cpu = time.perf_counter(), time.process_time()
-    outcome = run_trace(ws.arm, ws.sensor, ws.clock, outline_base=outline,
-                        probe_radius_m=ws.probe_radius_m, approach=approach,
-                        geometry=ws.nominal_geometry)
+    outcome = run_trace(ws.arm, ws.sensor, ws.clock, probe_radius_m=ws.probe_radius_m,
+                        approach=approach, geometry=ws.nominal_geometry)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    score_outcome(outcome, Truth.of_shape(shape, ws.table_origin_m), probe_radius_m=ws.probe_radius_m)
 print(json.dumps({"loop_s": wall, "loop_cpu_s": cpu, "perimeter_mm": outcome.metrics["true_perimeter_mm"],
                   "rms_error_mm": outcome.metrics["rms_error_mm"], "points": len(outcome.result.contour)}))
 """
