@@ -62,8 +62,8 @@ def trace_with_truth(profile: str, seed: int, spec: str, calibration, improved=N
 def split_errors(outcome, truth) -> dict:
     """Bias and scatter [mm] of the error parts along the contact normal (see module doc)."""
     result = outcome.result
-    p = result.contour.p_base_m[:, :2]
-    c = result.compensated.p_base_m[:, :2]
+    p = result.as_recorded.p_base_m[:, :2]
+    c = result.contour.p_base_m[:, :2]
     f = result.contour.f_base_n[:, :2]
     t = np.array([x[0][:2] for x in truth])
     r = np.array([x[1][:2] for x in truth])

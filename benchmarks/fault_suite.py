@@ -3,6 +3,7 @@
 
     PYTHONPATH=src python benchmarks/fault_suite.py [--profile ideal] [--shapes square,circle]
                                                     [--faults dropout,spike] [--seed S] [--jobs J]
+                                                    [--algorithm NAME|PATH.py:FACTORY]
                                                     [--json out/faults.json]
 
 Each run is `forcetrace trace --faults KIND` on the MuJoCo workstation, recorded into a fresh
@@ -29,7 +30,7 @@ COLUMNS = ("fault", "runs", "injected", "detected", "missed", "extra", "recovere
            "failed", "jams", "points lost", "rms mm")
 
 
-def run_one(job: tuple[str, str, str, int]) -> dict:
+def run_one(job: tuple[str, str, str, int, str]) -> dict:
     """One trace of `shape` with fault `kind` injected; returns its row."""
     from forcetrace.shapes import load_shape
     from functools import partial
@@ -41,7 +42,7 @@ def run_one(job: tuple[str, str, str, int]) -> dict:
     from forcetrace.store import Library
     from forcetrace.trace import PAPER_CONFIG
 
-    shape_name, kind, profile, seed = job
+    shape_name, kind, profile, seed, algorithm = job
     kinds = () if kind == "none" else FAULT_KINDS if kind == "all" else (kind,)
     shape = load_shape(shape_name)
     with tempfile.TemporaryDirectory() as tmp, Library.open(Path(tmp) / "lib.db") as library:
@@ -50,7 +51,7 @@ def run_one(job: tuple[str, str, str, int]) -> dict:
             truth = Truth.of_shape(shape, ws.table_origin_m)
             outcome = trace_and_store(ws, library, approach=None, shape=shape.name,
                                       outline_table_m=truth.vertices_table_m(),
-                                      config=PAPER_CONFIG, profile=profile, algorithm="paper",
+                                      config=PAPER_CONFIG, profile=profile, algorithm=algorithm,
                                       probe=None, seed=seed,
                                       measure=partial(score_outcome, truth=truth,
                                                       probe_radius_m=ws.probe_radius_m))
@@ -110,8 +111,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", type=Path, help="also write every run's row here")
     parser.add_argument("--quiet", action="store_true", help="no progress line on the terminal")
+    parser.add_argument("--algorithm", default="paper", help="paper, improved (uncalibrated), "
+                        "PATH.py:FACTORY or MODULE:FACTORY")
     args = parser.parse_args(argv)
-    jobs = [(shape, kind, args.profile, args.seed) for kind in args.faults.split(",")
+    jobs = [(shape, kind, args.profile, args.seed, args.algorithm) for kind in args.faults.split(",")
             for shape in args.shapes.split(",")]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = mapped(pool, run_one, jobs, label="fault suite", quiet=args.quiet)

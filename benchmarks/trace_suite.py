@@ -3,8 +3,10 @@
 
     python benchmarks/trace_suite.py [--profiles ideal,paper] [--shapes square,circle]
                                      [--hidden N] [--seed S] [--jobs J] [--json out/suite.json]
+                                     [--algorithm paper|improved|PATH.py:FACTORY|MODULE:FACTORY]
 
-Each row is one TRACE on the MuJoCo workstation, started where the table search
+Each row is one TRACE (with --algorithm, default the paper's; a plug-in runs exactly like the
+built-in ones, uncalibrated) on the MuJoCo workstation, started where the table search
 (`forcetrace.search`) touches the part, followed by a RETRACE of its joint angles; figures are
 the runner's, scored by `forcetrace.evaluation` against the simulated part (lengths in mm,
 forces in oz, times in s; the search's own time is not in sim_time_s).
@@ -43,25 +45,28 @@ COLUMNS = [
 ]
 
 
-def run_one(job: tuple[str, str, int, int | None]) -> dict:
-    """Trace one shape under one profile; returns the metrics row."""
-    from forcetrace.retrace import retrace
+def run_one(job: tuple[str, str, int, int | None, str]) -> dict:
+    """Trace one shape under one profile with one algorithm; returns the metrics row."""
+    from forcetrace.algorithms import resolve
     from forcetrace.evaluation import Truth, score_outcome
-    from forcetrace.runner import run_trace, search_start
+    from forcetrace.retrace import retrace
+    from forcetrace.run import run
+    from forcetrace.runner import search_start
+    from forcetrace.tracing.strategies import AlgorithmSetup
     from forcetrace.session import retrace_waypoints
     from forcetrace.trace import PAPER_CONFIG
     from forcetrace.shapes import load_shape, random_shape
     from forcetrace.sim import Workstation
 
-    spec, profile, seed, hidden_seed = job
+    spec, profile, seed, hidden_seed, algorithm_spec = job
     shape = random_shape(np.random.default_rng(hidden_seed)) if hidden_seed is not None else load_shape(spec)
     with Workstation.from_profile(profile, shape=shape, seed=seed) as ws:
         search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
                               probe_radius_m=ws.probe_radius_m, geometry=ws.nominal_geometry)
         if search.approach is None:
             raise RuntimeError(f"{spec}: {search.message}")
-        outcome = run_trace(ws.arm, ws.sensor, ws.clock, probe_radius_m=ws.probe_radius_m,
-                            approach=search.approach, geometry=ws.nominal_geometry)
+        algorithm = resolve(algorithm_spec).build(AlgorithmSetup(geometry=ws.nominal_geometry))
+        outcome = run(ws, algorithm, search.approach)
         score_outcome(outcome, Truth.of_shape(shape, ws.table_origin_m), probe_radius_m=ws.probe_radius_m)
         paths = retrace_waypoints(outcome.result.contour, PAPER_CONFIG.safe_p_base_m,
                                   ws.nominal_geometry, ws.arm.joints())
@@ -93,9 +98,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", default="out/trace_suite.json")
     parser.add_argument("--quiet", action="store_true", help="no progress line on the terminal")
+    parser.add_argument("--algorithm", default="paper", help="paper, improved, PATH.py:FACTORY or MODULE:FACTORY")
     args = parser.parse_args(argv)
-    jobs = [(s, p, args.seed, None) for p in args.profiles.split(",") for s in args.shapes.split(",")]
-    jobs += [(None, p, args.seed, 1000 + k) for p in args.profiles.split(",") for k in range(args.hidden)]
+    from forcetrace.algorithms import resolve
+    from forcetrace.errors import UsageError
+
+    try:
+        resolve(args.algorithm)  # a bad plug-in: one line, before any worker starts
+    except UsageError as error:
+        parser.exit(2, f"trace_suite: error: {error}\n")
+    a = args.algorithm
+    jobs = [(s, p, args.seed, None, a) for p in args.profiles.split(",") for s in args.shapes.split(",")]
+    jobs += [(None, p, args.seed, 1000 + k, a) for p in args.profiles.split(",") for k in range(args.hidden)]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = mapped(pool, run_one, jobs, label="trace suite", quiet=args.quiet)
     print(markdown_table(rows))

@@ -332,31 +332,31 @@ def test_nan_metrics_are_stored_and_printed_as_null(tmp_path):
 
 def test_faults_injected_and_calibration_id_are_stored_with_the_trace(tmp_path):
     from collections import Counter
+    from dataclasses import replace
 
-    from forcetrace.contour import Contour
-    from forcetrace.runner import TraceOutcome
+    from fakes import FakeWorkstation
     from forcetrace.session import trace_and_store
     from forcetrace.shapes import load_shape
-    from forcetrace.trace import PAPER_CONFIG, TraceResult
+    from forcetrace.tracing.paper import paper_algorithm
+    from forcetrace.tracing.strategies import NoFinisher
 
     shape = load_shape("square")
     log: Counter = Counter()
 
-    class Ws:  # only what trace_and_store reads; the runner below never moves it
-        arm = sensor = clock = None
-        table_origin_m, probe_radius_m = np.array([0.30, 0.0]), 0.003
-        from forcetrace.kinematics import DEFAULT_GEOMETRY as nominal_geometry
+    class Injecting(NoFinisher):  # what the fault injection did during the run, and a NaN figure
+        def finish(self, result):
+            log["spike"] += 2
+            result.extras["x"] = math.nan
 
-    def runner(*args, **kwargs):
-        log["spike"] += 2  # what the fault injection did during the run
-        return TraceOutcome(TraceResult(Contour(status=TraceStatus.FAILED)), {"x": math.nan}, 0.0)
+    ws = FakeWorkstation(shape.placed((0.3, 0)))
+    from forcetrace.tracing.config import PAPER_CONFIG
 
+    algorithm = replace(paper_algorithm(config=replace(PAPER_CONFIG, max_points=3)), finisher=Injecting())
     with Library.open(tmp_path / "lib.db") as library:
-        outcome = trace_and_store(Ws(), library, approach=operator_start(shape.placed((0.3, 0))),
+        outcome = trace_and_store(ws, library, approach=operator_start(shape.placed((0.3, 0))),
                                   shape=shape.name, outline_table_m=shape.vertices_m.tolist(),
-                                  config=PAPER_CONFIG, profile="ideal", algorithm="paper",
-                                  probe=None, seed=0, runner=runner, faults_injected=log,
-                                  calibration_id=7)
+                                  algorithm=algorithm, profile="ideal", probe=None, seed=0,
+                                  faults_injected=log, calibration_id=7)
         record = library.trace(outcome.trace_id)
     assert record.faults_injected == {"spike": 2} and record.calibration_id == 7
     assert record.metrics["x"] is None and record.metrics["start"]["from"] == "operator"

@@ -4,6 +4,7 @@ algorithm's kinematics (tests/fakes.py workstation, milliseconds)."""
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from shapely import affinity
 from shapely.geometry import box
 
@@ -81,3 +82,33 @@ def test_recoveries_and_the_park_use_the_algorithms_kinematics():
     assert all(np.max(np.abs(q - n)) > 1e-4 for q, n in zip(recovery, nominal))  # ... not nominal
     # the park ends lifted to SAFE's height where the kinematics measures the probe
     assert np.isclose(kinematics.measure(ws.arm.joints())[2], algorithm.config.safe_p_base_m[2], atol=1e-9)
+
+
+def test_an_improved_trace_is_one_trace_whose_stored_points_are_the_scored_ones(tmp_path):
+    from functools import partial
+
+    from shapely.geometry import Point
+
+    from fakes import operator_start
+    from forcetrace.evaluation import Truth, score_outcome
+    from forcetrace.evaluation import contour_metrics
+    from forcetrace.improved.strategies import improved_algorithm
+    from forcetrace.session import trace_and_store
+    from forcetrace.store import Library
+
+    outline = Point(0.30, 0.0).buffer(0.02, quad_segs=64)
+    ws = FakeWorkstation(outline, k_n_per_m=5000.0)
+    truth = Truth("disc", outline, (0.0, 0.0))
+    with Library.open(tmp_path / "lib.db") as library:
+        outcome = trace_and_store(ws, library, approach=operator_start(outline), algorithm=improved_algorithm(),
+                                  profile="fake", probe=None, seed=0, shape="disc",
+                                  measure=partial(score_outcome, truth=truth, probe_radius_m=0.003))
+        stored = library.contour(outcome.trace_id)
+        record = library.trace(outcome.trace_id)
+    result = outcome.result
+    assert result.recorded is not None and record.algorithm == "improved"
+    assert np.array_equal(stored.p_base_m, result.contour.p_base_m)  # the compensated points ...
+    assert np.array_equal(stored.q_rad, result.recorded.q_rad)  # ... with the joints as recorded
+    rms = contour_metrics(stored, outline_base=outline, probe_radius_m=0.003).rms_error_mm
+    assert rms == pytest.approx(outcome.metrics["rms_error_mm"], abs=1e-12)
+    assert outcome.metrics["raw_rms_error_mm"] > 5 * rms  # the recorded points shrink by F / k

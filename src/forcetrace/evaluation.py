@@ -201,29 +201,30 @@ def truth_metrics(contour: Contour, truth: Truth | None, *, probe_radius_m: floa
 def score_outcome(outcome: Any, truth: Truth | None, *, probe_radius_m: float) -> None:
     """Add the truth figures to a finished run's metrics (in place), and ``truth``.
 
-    `outcome` is a `forcetrace.runner.TraceOutcome`. For the improved tracer (its result has a
-    ``compensated`` contour) the main figures are those of the compensated points, plus
-    IMPROVED_TRUTH_FIELDS. Without a truth all of them are None and ``truth`` is None.
+    `outcome` is a `forcetrace.run.TraceOutcome`. The main figures are those of the result's
+    ``contour`` (the algorithm's finished points: for the improved algorithm the compensated
+    ones). When the algorithm's finisher changed the recorded points (``result.recorded``),
+    IMPROVED_TRUTH_FIELDS are added too (``raw_*`` of the points as recorded, ``outline_*`` of
+    the object outline). Without a truth all of them are None and ``truth`` is None.
     """
     result = outcome.result
-    compensated = getattr(result, "compensated", None)
-    main = compensated if compensated is not None else result.contour
-    outcome.metrics.update(truth_metrics(main, truth, probe_radius_m=probe_radius_m, moves=result.moves))
-    if hasattr(result, "compensated"):
+    outcome.metrics.update(truth_metrics(result.contour, truth, probe_radius_m=probe_radius_m,
+                                         moves=result.moves))
+    if result.recorded is not None:
         outcome.metrics.update(_improved_figures(result, truth, probe_radius_m))
     outcome.metrics["truth"] = None if truth is None else truth.name
 
 
 def _improved_figures(result: Any, truth: Truth | None, probe_radius_m: float) -> dict[str, float | None]:
     figures: dict[str, float | None] = dict.fromkeys(IMPROVED_TRUTH_FIELDS)
-    if truth is None or result.compensated is None:
+    if truth is None or result.recorded is None:
         return figures
-    raw = truth_metrics(result.contour, truth, probe_radius_m=probe_radius_m, moves=result.moves)
+    raw = truth_metrics(result.recorded, truth, probe_radius_m=probe_radius_m, moves=result.moves)
     figures.update(raw_rms_error_mm=raw["rms_error_mm"], raw_max_error_mm=raw["max_error_mm"])
     from forcetrace.errors import ForcetraceError
     from forcetrace.improved.compensation import object_outline
 
-    xy = result.compensated.p_base_m[:, :2]
+    xy = result.contour.p_base_m[:, :2]
     try:
         errors = outline_errors_m(object_outline(xy, probe_radius_m), truth.outline_base) if len(xy) >= 3 else None
     except ForcetraceError:

@@ -16,19 +16,24 @@ from forcetrace.kinematics import ArmGeometry, forward, inverse
 from forcetrace.motion import joint_path, line_path
 from forcetrace.parking import BACK_OFF_M, backed_off, park_path
 from forcetrace.peaks import PEAK_EVENT, PeakLog, peak_detail
-from forcetrace.runner import TraceOutcome, nothing_found, run_trace, search_start
-from forcetrace.trace import TraceConfig
+from forcetrace.algorithms import resolve
+from forcetrace.run import Sinks, TraceOutcome, run
+from forcetrace.runner import nothing_found, search_start
+from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
+from forcetrace.tracing.strategies import Algorithm, AlgorithmSetup
+from forcetrace.hardware.interfaces import ForceSensor
+from forcetrace.workstation import Devices, Workstation
 
 UNKNOWN_SHAPE = "unknown"
 """The shape name stored for a part nobody named (a real table, no --truth)."""
 
 
-def trace_and_store(ws: Any, library: Any, *, approach: Approach | None, config: TraceConfig,
-                    profile: str, algorithm: str, probe: str | None, seed: int,
+def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
+                    algorithm: Algorithm | str = "paper", config: TraceConfig | None = None,
+                    profile: str, probe: str | None, seed: int,
                     shape: str | None = None, outline_table_m: list[list[float]] | None = None,
                     on_point: Callable[[ContourPoint], None] | None = None,
                     should_abort: Callable[[], bool] | None = None,
-                    runner: Callable[..., TraceOutcome] = run_trace,
                     measure: Callable[[TraceOutcome], None] | None = None,
                     faults_injected: Mapping[str, int] | None = None,
                     calibration_id: int | None = None) -> TraceOutcome:
@@ -48,15 +53,16 @@ def trace_and_store(ws: Any, library: Any, *, approach: Approach | None, config:
         approach: Where the approach starts and its direction (base frame), or None to search
             the force table first. Nothing found: the trace is stored as failed with 0 points
             and "no object found on the force table", the arm at SAFE.
-        config: Tracer parameters.
-        profile, algorithm, probe, seed: Stored as the trace's metadata.
+        algorithm: The algorithm for this trace (a fresh one, `forcetrace.algorithms`), or a
+            registered name built for the workstation's nominal geometry and `config`. Its
+            name is stored as the trace's algorithm.
+        config: The search's (and a named algorithm's) parameters; default the algorithm's.
+        profile, probe, seed: Stored as the trace's metadata.
         shape: The name stored with the trace (default UNKNOWN_SHAPE).
         outline_table_m: The known outline stored with the trace (vertices [m], table frame),
             or None: the library then stores no truth.
         on_point: Also called with each point after it is committed (e.g. progress).
         should_abort: Polled by the tracer; True ends the trace as aborted (kept in the library).
-        runner: Runs the trace, with `forcetrace.runner.run_trace`'s signature (the paper
-            baseline by default; e.g. `forcetrace.improved.run.improved_runner`).
         measure: Adds accuracy figures to the outcome's metrics before they are stored (e.g.
             `forcetrace.evaluation.score_outcome` bound to a truth), or None.
         faults_injected: The live count of injected faults {kind: count} (stored with the
@@ -67,11 +73,19 @@ def trace_and_store(ws: Any, library: Any, *, approach: Approach | None, config:
         The outcome with ``trace_id`` set and ``metrics["start"]`` saying where the trace began
         (``"operator"`` or ``"search"``, with the search's figures); the trace is finished with
         the tracer's status, or as aborted if anything (an exception, Ctrl-C) interrupts it.
+        One trace id per trace: every point is committed as recorded, and when the algorithm
+        finished them (the improved algorithm's compensated points) the trace's Cartesian
+        points become the finished ones as it is closed, joint angles kept (RETRACE replays
+        those); export, plot and inspection then show the contour whose figures are printed.
     """
+    if isinstance(algorithm, str):
+        config = config or PAPER_CONFIG
+        algorithm = resolve(algorithm).build(AlgorithmSetup(geometry=ws.nominal_geometry, config=config))
+    config = config or algorithm.config
     trace_id = library.begin_trace(
         shape=shape or UNKNOWN_SHAPE, outline_table_m=outline_table_m,
         table_origin_m=tuple(float(v) for v in ws.table_origin_m[:2]),
-        probe_radius_m=ws.probe_radius_m, profile=profile, algorithm=algorithm,
+        probe_radius_m=ws.probe_radius_m, profile=profile, algorithm=algorithm.name,
         parameters={**asdict(config), "probe": probe}, seed=seed,
         faults_injected=None if faults_injected is None else dict(faults_injected),
         calibration_id=calibration_id)
@@ -79,9 +93,9 @@ def trace_and_store(ws: Any, library: Any, *, approach: Approach | None, config:
     peaks = PeakLog(ws.sensor, threshold_n=config.f_jam_n, on_peak=lambda t_s, f_n: library.add_event(
         trace_id, PEAK_EVENT, t_s=t_s, detail=peak_detail(f_n)))
     try:
-        outcome, start = _locate_and_trace(ws, library, trace_id, approach, sensor=peaks,
+        outcome, start = _locate_and_trace(ws, library, trace_id, approach, algorithm, sensor=peaks,
                                            config=config, on_point=on_point,
-                                           should_abort=should_abort, runner=runner)
+                                           should_abort=should_abort)
         outcome.metrics["start"] = start
         if measure is not None:
             measure(outcome)
@@ -90,20 +104,18 @@ def trace_and_store(ws: Any, library: Any, *, approach: Approach | None, config:
                              faults_injected=injected())
         raise
     peaks.flush()
+    finished = outcome.result.contour if outcome.result.recorded is not None else None
     library.finish_trace(trace_id, outcome.result.contour.status, outcome.metrics,
-                         faults_injected=injected())
+                         faults_injected=injected(),
+                         positions_m=None if finished is None else finished.p_base_m)
     outcome.trace_id = trace_id
-    compensated = getattr(outcome.result, "compensated", None)
-    if compensated is not None:
-        outcome.metrics["compensated_trace_id"] = _store_derived(
-            library, trace_id, compensated, outcome.metrics, algorithm=f"{algorithm}-compensated")
     return outcome
 
 
-def _locate_and_trace(ws: Any, library: Any, trace_id: int, approach: Approach | None, *,
-                      sensor: Any, config: TraceConfig, on_point: Callable[[ContourPoint], None] | None,
-                      should_abort: Callable[[], bool] | None,
-                      runner: Callable[..., TraceOutcome]) -> tuple[TraceOutcome, dict[str, Any]]:
+def _locate_and_trace(ws: Workstation, library: Any, trace_id: int, approach: Approach | None,
+                      algorithm: Algorithm, *, sensor: ForceSensor, config: TraceConfig,
+                      on_point: Callable[[ContourPoint], None] | None,
+                      should_abort: Callable[[], bool] | None) -> tuple[TraceOutcome, dict[str, Any]]:
     """The search (if there is no approach), then the trace reading `sensor` (the workstation's,
     through the peak log); and the ``start`` record."""
     start: dict[str, Any] = {"from": "operator"}
@@ -118,33 +130,13 @@ def _locate_and_trace(ws: Any, library: Any, trace_id: int, approach: Approach |
         approach = search.approach
     start.update(start_xy_m=[float(v) for v in approach.start_xy_m],
                  toward=[float(v) for v in approach.direction_xy])
-    outcome = runner(
-        ws.arm, sensor, ws.clock, probe_radius_m=ws.probe_radius_m, approach=approach,
-        config=config, geometry=ws.nominal_geometry,
-        on_point=_committing(library, trace_id, on_point),
-        on_event=lambda kind, t_s, detail: library.add_event(trace_id, kind, t_s=t_s, detail=detail),
-        should_abort=should_abort)
-    return outcome, start
-
-
-def _store_derived(library, source_id: int, contour: Contour, metrics: dict, *, algorithm: str) -> int:
-    """Store a contour computed from a recorded one (e.g. compliance-compensated points) as a
-    trace of its own, with the source's metadata and ``derived_from``; returns its id.
-
-    Its points keep the recorded joint angles (RETRACE replays those) and carry the corrected
-    Cartesian points, so `parts export` and `plot` show the compensated contour.
-    """
-    source = library.trace(source_id)
-    derived_id = library.begin_trace(
-        shape=source.shape, outline_table_m=source.outline_table_m,
-        table_origin_m=source.table_origin_m, probe_radius_m=source.probe_radius_m,
-        profile=source.profile, algorithm=algorithm,
-        parameters={**source.parameters, "derived_from": source_id}, seed=source.seed,
-        part=source.part)
-    for point in contour.points:
-        library.add_point(derived_id, point)
-    library.finish_trace(derived_id, contour.status, metrics)
-    return derived_id
+    sinks = Sinks(on_point=_committing(library, trace_id, on_point),
+                  on_event=lambda kind, t_s, detail: library.add_event(trace_id, kind, t_s=t_s, detail=detail),
+                  should_abort=should_abort)
+    through_peaks = Devices(ws.arm, sensor, ws.clock, probe_radius_m=ws.probe_radius_m,
+                            nominal_geometry=ws.nominal_geometry, table_origin_m=ws.table_origin_m,
+                            scene=ws.scene)
+    return run(through_peaks, algorithm, approach, sinks), start
 
 
 def _committing(library, trace_id: int, then: Callable[[ContourPoint], None] | None):

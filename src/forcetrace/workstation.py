@@ -11,12 +11,13 @@ and never probes for attributes: the MuJoCo scene, where there is one, is ``scen
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import ArmGeometry
+from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
 
 
 class Scene(Protocol):
@@ -82,3 +83,25 @@ class Workstation(Protocol):
     @property
     def scene(self) -> Scene | None:
         """The MuJoCo scene, or None off the simulator."""
+
+
+@dataclass(frozen=True)
+class Devices:
+    """A `Workstation` made of given devices, without a scene: for code that holds an arm, a
+    sensor and a clock (tests, the shims `runner.run_trace` and `improved.run.run_improved`).
+
+    Attributes:
+        arm, sensor, clock: The devices.
+        probe_radius_m: Probe tip radius [m].
+        nominal_geometry: The nominal geometry.
+        table_origin_m: Force-table origin, (2,) [m] in the base frame.
+        scene: Always None.
+    """
+
+    arm: Arm
+    sensor: ForceSensor
+    clock: Clock
+    probe_radius_m: float
+    nominal_geometry: ArmGeometry = DEFAULT_GEOMETRY
+    table_origin_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    scene: Scene | None = None

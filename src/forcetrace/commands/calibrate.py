@@ -2,6 +2,7 @@
 
     forcetrace calibrate --shape REF [--place DX,DY,DEG] [--profile ideal|paper] [--seed N] [--db FILE] [--json]
                          [--robot sim|serial:PORT] [--sensor sim|serial:PORT|netft://HOST[:PORT]]
+                         [--algorithm improved|NAME|PATH.py:FACTORY|MODULE:FACTORY]
 
 Finds the reference shape REF by the table search (the known outline, placed by --place, only
 scores the fit) and traces it with the improved tracer at two contact forces, fits link lengths,
@@ -11,6 +12,11 @@ stores the calibration in the part library --db under the arm's key (in the simu
 "sim:PROFILE:SEED": the same seed gives the same arm; over serial the --robot value). A later `trace --algorithm improved` with
 the same --db, profile and seed uses the newest one. Prints the fitted parameters and residual;
 with --json one JSON object on the last stdout line.
+
+--algorithm (default improved) chooses the reference trace's algorithm. Another one (the paper's,
+a plug-in) traces the reference once and the fit is the geometry only, from its joint angles and
+whatever deflection its finisher removed (none for the paper's: the fit then absorbs the
+compliance shrink into the geometry).
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import sys
 
 from forcetrace.interrupts import Interrupts
 from forcetrace.strictjson import dumps
-from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
+from forcetrace.commands.common import (add_algorithm_option, add_db_option, add_place_option, add_profile_options,
                                         add_workstation_options, load_placed_shape, open_workstation,
                                         print_summary)
 from forcetrace.progress import TraceProgress, add_quiet_option
@@ -34,6 +40,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_profile_options(parser)
     add_db_option(parser)
     add_workstation_options(parser)
+    add_algorithm_option(parser, default="improved")
     parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     add_quiet_option(parser)
     parser.set_defaults(run=run)
@@ -57,7 +64,8 @@ def _aborted(args: argparse.Namespace, ws, interrupts: Interrupts) -> int:
 def run(args: argparse.Namespace) -> int:
     """Trace the reference, fit, store, report."""
     from forcetrace.improved.calibration import CalibrationError
-    from forcetrace.improved.run import arm_key_for, calibrate_on
+    from forcetrace.improved.run import arm_key_for, calibrate_geometry_on, calibrate_on
+    from forcetrace.tracing.strategies import AlgorithmSetup
     from forcetrace.store import Library
 
     from forcetrace.improved.calibration import CalibrationError
@@ -69,8 +77,13 @@ def run(args: argparse.Namespace) -> int:
                                                           seed=args.seed) as ws:
             try:
                 with TraceProgress(f"calibrate on {shape.name}", quiet=args.quiet) as progress:
-                    fit, outcome = calibrate_on(ws, shape, on_point=progress.on_point,
-                                                should_abort=interrupts.should_abort)
+                    if args.algorithm.spec == "improved":
+                        fit, outcome = calibrate_on(ws, shape, on_point=progress.on_point,
+                                                    should_abort=interrupts.should_abort)
+                    else:
+                        algorithm = args.algorithm.build(AlgorithmSetup(geometry=ws.nominal_geometry))
+                        fit, outcome = calibrate_geometry_on(ws, shape, algorithm, on_point=progress.on_point,
+                                                             should_abort=interrupts.should_abort)
             except CalibrationError as error:
                 if interrupts.received is None:  # ran, but the reference gave no fit: exit 1
                     return _failed(args, key, shape.name, str(error))

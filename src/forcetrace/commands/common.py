@@ -5,6 +5,12 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+from forcetrace.errors import UsageError
+
+if TYPE_CHECKING:
+    from forcetrace.algorithms import AlgorithmChoice
 
 DEFAULT_DB = "forcetrace.db"
 
@@ -341,3 +347,22 @@ def silence_stdout() -> None:
     os.dup2(devnull, 1)
     os.close(devnull)
     sys.stdout = open(1, "w", closefd=False)
+
+
+def algorithm_spec(text: str) -> AlgorithmChoice:
+    """argparse type: --algorithm NAME | PATH.py:FACTORY | MODULE:FACTORY (`forcetrace.algorithms`),
+    resolved (and a plug-in imported) when the command line is read; one-line error otherwise."""
+    from forcetrace.algorithms import resolve
+
+    try:
+        return resolve(text)
+    except UsageError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("--algorithm ")) from None
+
+
+def add_algorithm_option(parser: argparse.ArgumentParser, *, default: str = "paper") -> None:
+    """Add --algorithm SPEC (a registered name or a plug-in, see `forcetrace.algorithms`)."""
+    parser.add_argument("--algorithm", type=algorithm_spec, default=default, metavar="SPEC",
+                        help=f"tracing algorithm: paper, improved, an installed plug-in, "
+                        f"PATH.py:FACTORY or MODULE:FACTORY (default {default})")
+

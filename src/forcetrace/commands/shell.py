@@ -2,7 +2,7 @@
 
     forcetrace shell [--robot sim|serial:PORT] [--sensor sim|serial:PORT] [--shape S]
                      [--place DX,DY,DEG] [--truth NAME|FILE|none [--truth-place DX,DY,DEG]]
-                     [--profile P] [--seed N] [--db FILE] [--view]
+                     [--profile P] [--seed N] [--db FILE] [--view] [--algorithm SPEC]
 
 On the simulated workstation by default (the object is --shape on the force table, default
 square); with --robot serial:PORT --sensor serial:PORT it drives the controllers over their
@@ -16,7 +16,7 @@ import argparse
 from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
-from forcetrace.commands.common import (add_db_option, add_place_option, add_profile_options,
+from forcetrace.commands.common import (add_algorithm_option, add_db_option, add_place_option, add_profile_options,
                                         add_truth_options, add_workstation_options,
                                         check_object_options, is_serial, load_placed_shape,
                                         open_workstation, resolve_truth, truth_shape)
@@ -41,6 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_truth_options(parser)
     add_profile_options(parser)
     add_db_option(parser)
+    add_algorithm_option(parser)
     parser.add_argument("--view", action="store_true",
                         help="show the workstation in MuJoCo's viewer (needs a display)")
     parser.set_defaults(run=run)
@@ -55,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from functools import partial
 
     from forcetrace.evaluation import score_outcome
+    from forcetrace.improved.run import arm_key_for
 
     if args.shape is None and not is_serial(args):
         args.shape = DEFAULT_SHAPE
@@ -67,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
         truth = resolve_truth(known, ws.table_origin_m)
         return run_shell(ShellContext(ws=SteppedWorkstation(GuardedWorkstation(ws)), shape=shape,
                                       profile=args.profile, seed=args.seed, db=args.db,
-                                      viewer=viewer, truth=truth,
+                                      viewer=viewer, truth=truth, algorithm=args.algorithm.spec,
+                                      arm_key=arm_key_for(args.robot, args.profile, args.seed),
                                       measure=partial(score_outcome, truth=truth,
                                                       probe_radius_m=ws.probe_radius_m)))
 

@@ -2,7 +2,7 @@
 
     forcetrace trace [--shape NAME|FILE [--place DX,DY,DEG]] [--start X,Y [--toward DX,DY]]
                      [--truth NAME|FILE|none [--truth-place DX,DY,DEG]]
-                     [--profile ideal|paper] [--seed N] [--algorithm paper|improved]
+                     [--profile ideal|paper] [--seed N] [--algorithm NAME|PATH.py:FACTORY|MODULE:FACTORY]
                      [--probe compliant|stiff] [--robot sim|serial:PORT --sensor serial:PORT]
                      [--db FILE] [--plot FILE.png] [--video FILE.gif|mp4] [--view] [--json]
                      [--faults dropout,spike,stuck,lockup,slip,serial-noise] [--progress]
@@ -35,7 +35,7 @@ from collections.abc import Callable
 from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
-from forcetrace.commands.common import (StdoutWatch, add_db_option, add_place_option,
+from forcetrace.commands.common import (StdoutWatch, add_algorithm_option, add_db_option, add_place_option,
                                         add_profile_options, add_truth_options,
                                         add_workstation_options, check_object_options,
                                         load_placed_shape, open_workstation, output_file,
@@ -49,10 +49,7 @@ from forcetrace.progress import TraceProgress, add_quiet_option
 from forcetrace.strictjson import dumps
 
 if TYPE_CHECKING:
-    from forcetrace.runner import TraceOutcome
-
-ALGORITHMS = ("paper", "improved")
-
+    from forcetrace.run import TraceOutcome
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `trace` subcommand."""
@@ -70,7 +67,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="approach direction with --start (default: towards the table origin)")
     add_truth_options(parser)
     add_profile_options(parser)
-    parser.add_argument("--algorithm", default="paper", choices=ALGORITHMS, help="tracing algorithm")
+    add_algorithm_option(parser)
     parser.add_argument("--probe", choices=("compliant", "stiff"), default=None,
                         help="probe type (default: the profile's)")
     add_workstation_options(parser)
@@ -112,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.evaluation import score_outcome
     from forcetrace.runner import check_tall_enough
     from forcetrace.session import trace_and_store
+    from forcetrace.algorithms import build_for_arm
+    from forcetrace.improved.run import arm_key_for
     from forcetrace.store import Library
     from forcetrace.trace import PAPER_CONFIG
 
@@ -138,25 +137,26 @@ def run(args: argparse.Namespace) -> int:
         truth = resolve_truth(known, ws.table_origin_m)
         approach = None if args.start is None else approach_from(
             args.start, args.toward, table_origin_m=ws.table_origin_m)
-        runner, used = _runner(args, library, ws)
+        algorithm, calibration_id = build_for_arm(
+            args.algorithm, library, arm_key=arm_key_for(args.robot, args.profile, args.seed),
+            geometry=ws.nominal_geometry, config=config)
         watchers, video = _watchers(stack, ws, args)
         label = shape.name if shape is not None else "the part on the table"
         progress = stack.enter_context(TraceProgress(f"trace {label}", quiet=args.quiet))
         outcome = trace_and_store(
-            ws, library, approach=approach, config=config, profile=args.profile,
-            algorithm=args.algorithm, probe=args.probe, seed=args.seed,
+            ws, library, approach=approach, algorithm=algorithm, config=config, profile=args.profile,
+            probe=args.probe, seed=args.seed,
             shape=shape.name if shape is not None else (truth.name if truth else None),
             outline_table_m=truth.vertices_table_m() if truth else None,
             on_point=_sinks(watchers, _progress(args, stdout), progress.on_point),
             should_abort=lambda: interrupts.should_abort() or stdout.is_closed(),
-            runner=runner,
             measure=partial(score_outcome, truth=truth, probe_radius_m=ws.probe_radius_m),
             faults_injected=injected if args.faults else None,
-            calibration_id=used.get("calibration_id"))
+            calibration_id=calibration_id)
         _check_stop(outcome, ws, config, interrupts)
     if video is not None and video.written is not None:
         wrote(video.written, f"video of trace {outcome.trace_id}, {video.frames} frames")
-    outcome.metrics.update(used)
+    outcome.metrics["calibration_id"] = calibration_id
     if args.faults:
         outcome.metrics["faults_injected"] = dict(sorted(injected.items()))
     _report(args, outcome, ws)
@@ -175,20 +175,6 @@ def _check_stop(outcome: TraceOutcome, ws, config, interrupts: Interrupts) -> No
         ws.arm, ws.sensor, ws.nominal_geometry, lift_z_m=config.safe_p_base_m[2])
     if interrupts.received is not None:
         outcome.metrics["interrupted_by"] = interrupts.name
-
-
-def _runner(args, library, ws):
-    """The run function of --algorithm and what it used: the paper's `run_trace`, or the
-    improved tracer with the newest calibration in the library for this arm (``calibration_id``
-    in the JSON; None if the arm has none)."""
-    if args.algorithm == "paper":
-        from forcetrace.runner import run_trace
-
-        return run_trace, {}
-    from forcetrace.improved.run import arm_key_for, library_runner
-
-    key = arm_key_for(args.robot, args.profile, args.seed)
-    return library_runner(library, key=key, nominal=ws.nominal_geometry)
 
 
 def _with_faults(stack: ExitStack, ws, args):

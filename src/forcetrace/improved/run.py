@@ -1,4 +1,5 @@
-"""One improved TRACE end to end, with the baseline's run figures (`forcetrace.runner`).
+"""The improved algorithm for callers that hold an arm, a sensor and a clock (`run_improved`,
+through `forcetrace.run.run`), and its calibration on a known artefact (`calibrate_on`).
 
 Accuracy is added afterwards by `forcetrace.evaluation.score_outcome`: there the main figures
 (``rms_error_mm`` ...) are those of the COMPENSATED probe-centre points, ``raw_*`` those of the
@@ -9,53 +10,48 @@ outline here (calibration on a known artefact), through `forcetrace.evaluation`.
 
 from __future__ import annotations
 
-import time
+from collections.abc import Callable
 from dataclasses import replace
 from functools import partial
 from typing import Any
 
 import numpy as np
 
+from forcetrace.approach import Approach
+from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
+from forcetrace.improved.calibration import Calibration
 from forcetrace.improved.compensation import Compliance
 from forcetrace.improved.config import IMPROVED_CONFIG, ImprovedConfig
-from forcetrace.improved.tracer import ImprovedResult, trace_improved
+from forcetrace.improved.strategies import CompensationFinisher, improved_algorithm
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
-from forcetrace.runner import Approach, TraceOutcome, guard_arm, run_figures
-from forcetrace.trace import PAPER_CONFIG, TraceConfig
+from forcetrace.run import Sinks, TraceOutcome, run
+from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
+from forcetrace.tracing.io import EventSink, PointSink
+from forcetrace.tracing.strategies import Algorithm
 from forcetrace.units import ozf_to_newtons
+from forcetrace.workstation import Devices, Workstation
 
 
-def improved_metrics(result: ImprovedResult, *, config: TraceConfig, wall_time_s: float) -> dict[str, Any]:
-    """The runner's run figures, plus whether the points were compensated, probes, compliance."""
-    m = run_figures(result, config=config, wall_time_s=wall_time_s)
-    m.update(compensated=result.compensated is not None, probes=result.events["probe"],
-             compliance=result.compliance.as_dict() if result.compliance else None)
-    return m
-
-
-def run_improved(arm, sensor, clock, *, probe_radius_m: float, approach: Approach,
-                 config: TraceConfig = PAPER_CONFIG, geometry: ArmGeometry = DEFAULT_GEOMETRY,
-                 calibration: ArmGeometry | None = None, compliance: Compliance | None = None,
-                 improved: ImprovedConfig = IMPROVED_CONFIG, on_point=None, on_event=None,
-                 should_abort=None) -> TraceOutcome:
-    """Trace with the improved algorithm (the signature of `runner.run_trace`, plus
-    ``calibration``, ``compliance`` (a calibrated tip compliance, see `trace_improved`) and
-    ``improved``); the arm goes through the same safety envelope."""
-    arm = guard_arm(arm, probe_radius_m=probe_radius_m, geometry=geometry)
-    t0 = time.perf_counter()
-    result = trace_improved(arm, sensor, clock, start_xy_m=approach.start_xy_m,
-                            approach_dir_xy=approach.direction_xy, config=config, geometry=geometry,
-                            improved=improved, calibration=calibration, compliance=compliance,
-                            on_point=on_point,
-                            on_event=on_event, should_abort=should_abort)
-    wall = time.perf_counter() - t0
-    return TraceOutcome(result=result, metrics=improved_metrics(result, config=config, wall_time_s=wall),
-                        wall_time_s=wall)
+def run_improved(arm: Arm, sensor: ForceSensor, clock: Clock, *, probe_radius_m: float,
+                 approach: Approach, config: TraceConfig = PAPER_CONFIG,
+                 geometry: ArmGeometry = DEFAULT_GEOMETRY, calibration: ArmGeometry | None = None,
+                 compliance: Compliance | None = None, improved: ImprovedConfig = IMPROVED_CONFIG,
+                 on_point: PointSink | None = None, on_event: EventSink | None = None,
+                 should_abort: Callable[[], bool] | None = None) -> TraceOutcome:
+    """The improved algorithm through `forcetrace.run.run` on these devices (the signature of
+    `runner.run_trace`, plus ``calibration``, ``compliance`` (a calibrated tip compliance) and
+    ``improved``). ``result.contour`` is the compensated contour, ``result.recorded`` the
+    points as recorded."""
+    algorithm = improved_algorithm(geometry=geometry, calibration=calibration, compliance=compliance,
+                                   config=config, improved=improved)
+    devices = Devices(arm, sensor, clock, probe_radius_m=probe_radius_m, nominal_geometry=geometry)
+    return run(devices, algorithm, approach, Sinks(on_point, on_event, should_abort))
 
 
 def improved_runner(calibration: ArmGeometry | None, improved: ImprovedConfig = IMPROVED_CONFIG,
-                    compliance: Compliance | None = None):
-    """`run_improved` with the calibration bound: a drop-in for `runner.run_trace`."""
+                    compliance: Compliance | None = None) -> Callable[..., TraceOutcome]:
+    """`run_improved` with the calibration bound, `runner.run_trace`'s signature (for callers
+    that hold devices; the commands build algorithms with `forcetrace.algorithms`)."""
     return partial(run_improved, calibration=calibration, compliance=compliance, improved=improved)
 
 
@@ -69,7 +65,7 @@ CALIBRATION_FORCES_OZ = (8.0, 13.0)
 them while the kinematics does not and the fit separates compliance from radial scale."""
 
 
-def calibrate_on(ws, shape, *, approach: Approach | None = None, config: TraceConfig = PAPER_CONFIG,
+def calibrate_on(ws: Workstation, shape: Any, *, approach: Approach | None = None, config: TraceConfig = PAPER_CONFIG,
                  improved: ImprovedConfig = IMPROVED_CONFIG,
                  forces_oz: tuple[float, ...] = CALIBRATION_FORCES_OZ, on_point=None, on_event=None,
                  should_abort=None):
@@ -109,30 +105,30 @@ def calibrate_on(ws, shape, *, approach: Approach | None = None, config: TraceCo
             raise CalibrationError(f"the reference {shape.name} was not found: {search.message}")
         approach = search.approach
     truth = Truth.of_shape(shape, ws.table_origin_m)
-    outcomes = []
+    outcomes, compliances = [], []
     for force_oz in forces_oz:
         level = replace(improved, f_desired_n=float(ozf_to_newtons(force_oz)))
-        outcome = run_improved(ws.arm, ws.sensor, ws.clock, probe_radius_m=ws.probe_radius_m,
-                               approach=approach, config=config, geometry=ws.nominal_geometry,
-                               improved=level, on_point=on_point, on_event=on_event,
-                               should_abort=should_abort)
+        algorithm = improved_algorithm(geometry=ws.nominal_geometry, config=config, improved=level)
+        outcome = run(ws, algorithm, approach, Sinks(on_point, on_event, should_abort))
         score_outcome(outcome, truth, probe_radius_m=ws.probe_radius_m)
-        if not outcome.metrics["closed"] or outcome.result.compliance is None:
+        compliance = probed_compliance(algorithm)
+        if not outcome.metrics["closed"] or compliance is None or outcome.result.recorded is None:
             raise CalibrationError(f"the reference trace of {shape.name} at {force_oz:g} oz did not "
                                    f"close: {outcome.result.message}")
         outcomes.append(outcome)
-    first = outcomes[0].result
-    q = np.vstack([o.result.contour.q_rad for o in outcomes])
-    kwargs = dict(outline_base=truth.outline_base, probe_radius_m=ws.probe_radius_m,
-                  nominal=ws.nominal_geometry)
+        compliances.append(compliance)
+    first, recorded = outcomes[0].result, [o.result.as_recorded for o in outcomes]
+    q = np.vstack([contour.q_rad for contour in recorded])
+    kwargs: dict[str, Any] = dict(outline_base=truth.outline_base, probe_radius_m=ws.probe_radius_m,
+                                  nominal=ws.nominal_geometry)
     if len(outcomes) == 1:
-        deflection = first.contour.p_base_m[:, :2] - first.compensated.p_base_m[:, :2]
+        deflection = recorded[0].p_base_m[:, :2] - first.contour.p_base_m[:, :2]
         fit = calibrate(q, deflection, **kwargs)
     else:
-        f = np.vstack([o.result.contour.f_base_n[:, :2] for o in outcomes])
-        fit = calibrate_with_compliance(q, f, prior=first.compliance, **kwargs)
+        f = np.vstack([contour.f_base_n[:, :2] for contour in recorded])
+        fit = calibrate_with_compliance(q, f, prior=compliances[0], **kwargs)
     fit.extra.update(reference_shape=shape.name, forces_oz=list(forces_oz),
-                     probe_compliance=first.compliance.as_dict(),
+                     probe_compliance=compliances[0].as_dict(),
                      reference_sim_time_s=float(sum(o.result.sim_time_s for o in outcomes)))
     return fit, outcomes[0]
 
@@ -141,6 +137,55 @@ def arm_key_for(robot: str, profile: str, seed: int) -> str:
     """The arm's key in the part library: f"sim:{profile}:{seed}" for the simulator (profile and
     seed fix its parametric errors), else the robot port ("serial:/dev/ttyUSB0")."""
     return arm_key(profile, seed) if robot == "sim" else robot
+
+
+def calibrate_geometry_on(ws: Workstation, shape: Any, algorithm: Algorithm, *,
+                          approach: Approach | None = None, on_point: PointSink | None = None,
+                          should_abort: Callable[[], bool] | None = None
+                          ) -> tuple[Calibration, TraceOutcome]:
+    """Trace the reference `shape` once with any `algorithm` (e.g. a plug-in) and fit the
+    geometry only (`calibrate`), from its joint angles and the deflection its finisher removed
+    (recorded minus finished points; none for an algorithm that does not compensate, which
+    then leaves the compliance shrink to the fit).
+
+    Raises:
+        CalibrationError: the reference was not found or its trace did not close.
+    """
+    from forcetrace.evaluation import Truth, score_outcome
+    from forcetrace.improved.calibration import CalibrationError, calibrate
+
+    approach = approach or _found(ws, shape, algorithm.config)
+    truth = Truth.of_shape(shape, ws.table_origin_m)
+    outcome = run(ws, algorithm, approach, Sinks(on_point, None, should_abort))
+    score_outcome(outcome, truth, probe_radius_m=ws.probe_radius_m)
+    if not outcome.metrics["closed"]:
+        raise CalibrationError(f"the reference trace of {shape.name} with {algorithm.name} did not "
+                               f"close: {outcome.result.message}")
+    recorded = outcome.result.as_recorded
+    deflection = recorded.p_base_m[:, :2] - outcome.result.contour.p_base_m[:, :2]
+    fit = calibrate(recorded.q_rad, deflection, outline_base=truth.outline_base,
+                    probe_radius_m=ws.probe_radius_m, nominal=ws.nominal_geometry)
+    fit.extra.update(reference_shape=shape.name, algorithm=algorithm.name)
+    return fit, outcome
+
+
+def _found(ws: Workstation, shape: Any, config: TraceConfig) -> Approach:
+    """The table search's start on the reference (CalibrationError if it finds nothing)."""
+    from forcetrace.improved.calibration import CalibrationError
+    from forcetrace.runner import search_start
+
+    search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
+                          probe_radius_m=ws.probe_radius_m, config=config, geometry=ws.nominal_geometry)
+    if search.approach is None:
+        raise CalibrationError(f"the reference {shape.name} was not found: {search.message}")
+    return search.approach
+
+
+def probed_compliance(algorithm: Algorithm) -> Compliance | None:
+    """The compliance an improved algorithm's stiffness probes estimated (None: none, or not
+    the improved algorithm)."""
+    finisher = algorithm.finisher
+    return finisher.state.compliance if isinstance(finisher, CompensationFinisher) else None
 
 
 def library_runner(library, *, key: str, nominal: ArmGeometry,

@@ -374,9 +374,11 @@ class CompensationFinisher:
         """Compensate every recorded point with the final compliance estimate (the contour's
         status kept); the estimate goes into ``result.extras["compliance"]``."""
         recorded, compliance = result.contour, self.state.compliance
-        result.extras["compliance"] = compliance.as_dict() if compliance is not None else None
+        result.extras.update(compliance=compliance.as_dict() if compliance is not None else None,
+                             probes=result.events["probe"], compensated=False)
         if compliance is None or not len(recorded):
             return
+        result.extras["compensated"] = True
         theta1 = np.arctan2(recorded.p_base_m[:, 1], recorded.p_base_m[:, 0])
         xy = compensate(recorded.p_base_m[:, :2], recorded.f_base_n[:, :2], theta1, compliance)
         points = [ContourPoint(q_rad=p.q_rad, p_base_m=np.array([*xy[i], p.p_base_m[2]]),

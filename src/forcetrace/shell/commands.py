@@ -199,13 +199,19 @@ def _approach_from_here(ctx: ShellContext, text: str):
 
 
 def _run_trace(ctx: ShellContext, library, approach):
-    """SAFE in short steps (the tracer's own first move to SAFE is then no move), then trace."""
+    """SAFE in short steps (the tracer's own first move to SAFE is then no move), then trace
+    with the session's algorithm (built now, with the arm's newest calibration)."""
+    from forcetrace.algorithms import build_for_arm, resolve
+
+    algorithm, calibration_id = build_for_arm(resolve(ctx.algorithm), library, arm_key=ctx.arm_key,
+                                              geometry=ctx.geometry, config=ctx.config)
     motion.go_safe(ctx)
     try:
         with ctx.abort, TraceProgress() as progress:
             outcome = trace_and_store(
-                ctx.ws, library, approach=approach, config=ctx.config, profile=ctx.profile,
-                algorithm="paper", probe=ctx.probe, seed=ctx.seed, shape=ctx.object_name,
+                ctx.ws, library, approach=approach, algorithm=algorithm, config=ctx.config,
+                profile=ctx.profile, calibration_id=calibration_id,
+                probe=ctx.probe, seed=ctx.seed, shape=ctx.object_name,
                 outline_table_m=ctx.truth.vertices_table_m() if ctx.truth else None,
                 on_point=_point_sinks(ctx, progress), should_abort=ctx.abort.pressed,
                 measure=ctx.measure)

@@ -39,6 +39,9 @@ class ShellContext:
             None: TRACE then reports no accuracy.
         measure: Adds the accuracy figures to a trace's outcome (`evaluation.score_outcome`
             bound to ``truth``), or None.
+        algorithm: TRACE's algorithm (shell --algorithm): a name or a plug-in spec
+            (`forcetrace.algorithms`), built afresh for each TRACE with the arm's calibration.
+        arm_key: The arm's key in the part library (its calibrations).
     """
 
     ws: Workstation
@@ -52,6 +55,8 @@ class ShellContext:
     viewer: Any | None = None
     truth: Any | None = None
     measure: Callable[[Any], None] | None = None
+    algorithm: str = "paper"
+    arm_key: str = ""
 
     @property
     def geometry(self) -> ArmGeometry:

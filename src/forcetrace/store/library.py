@@ -304,7 +304,8 @@ class Library:
                 "VALUES (?, ?, ?, ?, ?)", (trace_id, kind, float(t_s), detail, utc_now()))
 
     def finish_trace(self, trace_id: int, status: TraceStatus, metrics: dict, *,
-                     faults_injected: dict[str, int] | None = None) -> None:
+                     faults_injected: dict[str, int] | None = None,
+                     positions_m: np.ndarray | None = None) -> None:
         """Close a running trace with its final status and metrics (finish time now, UTC).
 
         Args:
@@ -313,16 +314,36 @@ class Library:
             metrics: JSON-ready figures (NaN and infinities are stored as null).
             faults_injected: What the fault injection actually did {kind: count}; replaces
                 what `begin_trace` stored when given.
+            positions_m: The algorithm's finished Cartesian points, (n, 3) [m] in the base
+                frame, one per recorded point in order (e.g. the improved algorithm's
+                compensated probe centres): they replace the recorded x, y, z in the same
+                transaction; joint angles, forces and times stay as recorded.
+
+        Raises:
+            StoreError: positions_m does not have one row per recorded point.
         """
         status = _final_status(status)
         with self._write(f"finish trace {trace_id}") as connection:
             self._require_running(connection, trace_id)
+            if positions_m is not None:
+                self._replace_positions(connection, trace_id, np.asarray(positions_m, dtype=float))
             connection.execute(
                 "UPDATE traces SET status = ?, metrics = ?, finished_utc = ? WHERE id = ?",
                 (str(status), dumps(metrics), utc_now(), trace_id))
             if faults_injected is not None:
                 connection.execute("UPDATE traces SET faults_injected = ? WHERE id = ?",
                                    (dumps(faults_injected), trace_id))
+
+    def _replace_positions(self, connection: sqlite3.Connection, trace_id: int,
+                           positions_m: np.ndarray) -> None:
+        count = connection.execute("SELECT count(*) FROM points WHERE trace_id = ?",
+                                   (trace_id,)).fetchone()[0]
+        if positions_m.shape != (count, 3):
+            raise StoreError(f"trace {trace_id} has {count} points; give {count} finished positions "
+                             f"(n, 3), not {positions_m.shape}")
+        connection.executemany("UPDATE points SET x_m = ?, y_m = ?, z_m = ? WHERE trace_id = ? AND idx = ?",
+                               [(float(x), float(y), float(z), trace_id, i)
+                                for i, (x, y, z) in enumerate(positions_m)])
 
     def delete_trace(self, trace_id: int) -> None:
         """Delete a trace with its points and events.

@@ -119,12 +119,13 @@ class Bisection:
     """Halve the angle between the lost step and the force until contact returns (Figure 10)."""
 
     def regain(self, tracer: Tracer, loss: Loss) -> np.ndarray:
-        """Up to max_halvings bisected steps of the lost step's length, then re-approach."""
+        """Up to max_halvings bisected steps of dr (config.step_m, or the lost step's length if
+        that was shorter: a longer step must not be bisected into the object), then re-approach."""
         c = tracer.config
-        direction = loss.direction_xy
+        direction, step_m = loss.direction_xy, min(loss.step_m, c.step_m)
         for attempt in range(1, c.max_halvings + 1):
             direction = bisect_towards(direction, loss.toward_xy)
-            tracer.move_xy(loss.origin_xy_m + loss.step_m * direction)
+            tracer.move_xy(loss.origin_xy_m + step_m * direction)
             f_new = tracer.read()
             if magnitude_xy(f_new) > c.f_contact_min_n:
                 tracer.event("recovery", f"after {attempt} bisection(s)")

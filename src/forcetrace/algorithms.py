@@ -1,0 +1,181 @@
+"""Tracing algorithms by name, and user algorithms as plug-ins.
+
+``--algorithm SPEC`` (trace, calibrate, the shell, the benchmarks) takes:
+
+    NAME              a registered algorithm: `ALGORITHMS` ("paper", "improved"), or one an
+                      installed package registers in the entry-point group
+                      ``forcetrace.algorithms`` (``name = "package.module:factory"``);
+    PATH.py:FACTORY   a factory in a Python file (e.g. examples/custom_step.py:make_algorithm);
+    MODULE:FACTORY    a factory in an importable module.
+
+A factory takes an `AlgorithmSetup` (nominal geometry, the loop's config, the arm's stored
+calibration or None) and returns a fresh `Algorithm` (`forcetrace.tracing.strategies`) for one
+trace. Plug-ins run in the same loop as the built-in algorithms, so the safety envelope, the
+force watchdog and the recording cannot be switched off by one. A file that is not there, an
+import that fails, a missing factory or one that returns something else is a one-line
+`UsageError` (exit 2), raised before anything moves.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata
+import importlib.util
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+from pathlib import Path
+from types import ModuleType
+from typing import Any, Protocol
+
+from forcetrace.errors import UsageError
+from forcetrace.improved.calibration import compliance_from_parameters, geometry_from_parameters
+from forcetrace.improved.strategies import improved_algorithm
+from forcetrace.kinematics import ArmGeometry
+from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
+from forcetrace.tracing.paper import paper_algorithm
+from forcetrace.tracing.strategies import (Algorithm, AlgorithmSetup, Finisher, ForceHold,
+                                           Kinematics, LossRecovery, Stepper)
+
+AlgorithmFactory = Callable[[AlgorithmSetup], Algorithm]
+"""Builds an algorithm for one trace."""
+
+ENTRY_POINT_GROUP = "forcetrace.algorithms"
+"""Entry-point group in which installed packages register algorithm factories."""
+
+
+def paper(setup: AlgorithmSetup) -> Algorithm:
+    """The paper's algorithm (`forcetrace.tracing.paper`), nominal kinematics."""
+    return paper_algorithm(geometry=setup.geometry, config=setup.config)
+
+
+def improved(setup: AlgorithmSetup) -> Algorithm:
+    """The improved algorithm (`forcetrace.improved`), with the arm's calibration if it has one."""
+    if setup.calibration is None:
+        return improved_algorithm(geometry=setup.geometry, config=setup.config)
+    algorithm = improved_algorithm(
+        geometry=setup.geometry, config=setup.config,
+        calibration=geometry_from_parameters(dict(setup.calibration), setup.geometry),
+        compliance=compliance_from_parameters(dict(setup.calibration)))
+    return replace(algorithm, uses_calibration=True)
+
+
+ALGORITHMS: Mapping[str, AlgorithmFactory] = {"paper": paper, "improved": improved}
+"""The built-in algorithms by name."""
+
+STRATEGIES = (("kinematics", Kinematics), ("hold", ForceHold), ("stepper", Stepper),
+              ("loss", LossRecovery), ("finisher", Finisher))
+
+
+@dataclass(frozen=True)
+class AlgorithmChoice:
+    """A resolved ``--algorithm SPEC``: its spec, and the factory it names."""
+
+    spec: str
+    factory: AlgorithmFactory
+
+    def build(self, setup: AlgorithmSetup) -> Algorithm:
+        """A fresh algorithm for one trace, checked to be one.
+
+        Raises:
+            UsageError: the factory failed or returned something that is not an Algorithm
+                with the five strategies.
+        """
+        try:
+            algorithm = self.factory(setup)
+        except Exception as error:  # a plug-in's bug: one line, before anything moves
+            raise UsageError(f"--algorithm {self.spec}: the factory failed: {_one_line(error)}") from None
+        if not isinstance(algorithm, Algorithm):
+            raise UsageError(f"--algorithm {self.spec}: the factory returned {type(algorithm).__name__}, "
+                             "not a forcetrace.tracing.strategies.Algorithm")
+        for field, protocol in STRATEGIES:
+            if not isinstance(getattr(algorithm, field), protocol):
+                raise UsageError(f"--algorithm {self.spec}: its {field} is not a {protocol.__name__} "
+                                 "(see forcetrace.tracing.strategies)")
+        return algorithm
+
+
+def resolve(spec: str) -> AlgorithmChoice:
+    """The algorithm ``--algorithm SPEC`` names (see module doc).
+
+    Raises:
+        UsageError: unknown name, missing file, failed import, no such factory.
+    """
+    if spec in ALGORITHMS:
+        return AlgorithmChoice(spec, ALGORITHMS[spec])
+    installed = _entry_points()
+    if spec in installed:
+        return AlgorithmChoice(spec, _factory(spec, installed[spec]))
+    if ":" in spec:
+        return AlgorithmChoice(spec, _factory(spec, spec))
+    names = ", ".join(sorted({*ALGORITHMS, *installed}))
+    raise UsageError(f"--algorithm {spec!r}: unknown; give one of {names}, PATH.py:FACTORY or "
+                     "MODULE:FACTORY")
+
+
+def _entry_points() -> dict[str, str]:
+    """Installed plug-ins: {name: "module:factory"}."""
+    return {ep.name: ep.value for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def _factory(spec: str, target: str) -> AlgorithmFactory:
+    """The callable FACTORY of "PATH.py:FACTORY" or "MODULE:FACTORY"."""
+    where, _, name = target.rpartition(":")
+    if not where or not name:
+        raise UsageError(f"--algorithm {spec!r}: give PATH.py:FACTORY or MODULE:FACTORY")
+    module = _load_file(spec, Path(where)) if where.endswith(".py") else _import(spec, where)
+    factory = getattr(module, name, None)
+    if not callable(factory):
+        raise UsageError(f"--algorithm {spec!r}: {where} has no factory {name!r}")
+    return factory  # type: ignore[no-any-return]
+
+
+def _load_file(spec: str, path: Path) -> ModuleType:
+    if not path.is_file():
+        raise UsageError(f"--algorithm {spec!r}: no such file {str(path)!r}")
+    module_name = f"forcetrace_plugin_{abs(hash(str(path.resolve())))}"
+    loader_spec = importlib.util.spec_from_file_location(module_name, path)
+    if loader_spec is None or loader_spec.loader is None:
+        raise UsageError(f"--algorithm {spec!r}: {str(path)!r} is not a Python file")
+    module = importlib.util.module_from_spec(loader_spec)
+    sys.modules[module_name] = module  # dataclasses and pickling look modules up by name
+    try:
+        loader_spec.loader.exec_module(module)
+    except Exception as error:
+        del sys.modules[module_name]
+        raise UsageError(f"--algorithm {spec!r}: cannot import {str(path)!r}: {_one_line(error)}") from None
+    return module
+
+
+def _import(spec: str, module_name: str) -> ModuleType:
+    try:
+        return importlib.import_module(module_name)
+    except Exception as error:
+        raise UsageError(f"--algorithm {spec!r}: cannot import {module_name!r}: {_one_line(error)}") from None
+
+
+def _one_line(error: BaseException) -> str:
+    text = f"{type(error).__name__}: {error}"
+    return " ".join(text.split())
+
+
+class CalibrationStore(Protocol):
+    """Where an arm's calibrations are kept (`forcetrace.store.Library`)."""
+
+    def latest_calibration(self, arm_key: str) -> dict[str, Any] | None:
+        """The newest calibration of the arm ({"id", "parameters", ...}), or None."""
+
+
+def build_for_arm(choice: AlgorithmChoice, calibrations: CalibrationStore, *, arm_key: str,
+                  geometry: ArmGeometry, config: TraceConfig = PAPER_CONFIG) -> tuple[Algorithm, int | None]:
+    """A fresh algorithm of `choice` for this arm, given the newest calibration stored for
+    `arm_key` (if any); and that calibration's id if the algorithm uses it.
+
+    Raises:
+        UsageError: the factory failed or returned something else.
+    """
+    stored = calibrations.latest_calibration(arm_key)
+    setup = AlgorithmSetup(geometry=geometry, config=config,
+                           calibration=None if stored is None else stored["parameters"])
+    algorithm = choice.build(setup)
+    return algorithm, (int(stored["id"]) if stored is not None and algorithm.uses_calibration else None)
