@@ -6,6 +6,7 @@ with its test and sweep extras into it (once, and again when pyproject.toml chan
 
     python3 dev.py demo   # a TRACE on the simulated workstation, writes out/trace.png
     python3 dev.py test   # the whole test suite
+    python3 dev.py typecheck   # mypy over src/forcetrace (configured in pyproject.toml)
 """
 
 from __future__ import annotations
@@ -42,14 +43,16 @@ def ensure_venv() -> None:
 
 def run(argv: list[str]) -> int:
     """Dispatch ``demo`` or ``test``; extra arguments go to the command."""
-    if not argv or argv[0] not in ("demo", "test"):
-        print("usage: python3 dev.py demo|test [args...]", file=sys.stderr)
+    if not argv or argv[0] not in ("demo", "test", "typecheck"):
+        print("usage: python3 dev.py demo|test|typecheck [args...]", file=sys.stderr)
         return 2
     ensure_venv()
     (ROOT / "out").mkdir(exist_ok=True)
     if argv[0] == "demo":
         cmd = [str(BIN / "forcetrace"), "trace", "--shape", "l-notch", "--profile", "paper",
                "--db", str(ROOT / "out" / "forcetrace.db"), "--plot", str(ROOT / "out" / "trace.png")]
+    elif argv[0] == "typecheck":
+        cmd = [str(BIN / "python"), "-m", "mypy"]
     else:
         cmd = [str(BIN / "python"), "-m", "pytest", "-n", "2", "-q", str(ROOT / "tests")]
     return subprocess.run(cmd + argv[1:], cwd=ROOT).returncode

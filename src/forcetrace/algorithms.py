@@ -127,7 +127,7 @@ def _factory(spec: str, target: str) -> AlgorithmFactory:
     factory = getattr(module, name, None)
     if not callable(factory):
         raise UsageError(f"--algorithm {spec!r}: {where} has no factory {name!r}")
-    return factory  # type: ignore[no-any-return]
+    return factory
 
 
 def _load_file(spec: str, path: Path) -> ModuleType:

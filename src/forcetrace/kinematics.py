@@ -53,7 +53,7 @@ class ArmGeometry:
     l5: float = 0.120
     lower_rad: tuple[float, ...] = (-150 * _DEG, -30 * _DEG, -160 * _DEG, -135 * _DEG, -180 * _DEG)
     upper_rad: tuple[float, ...] = (150 * _DEG, 120 * _DEG, 0.0, 135 * _DEG, 180 * _DEG)
-    zero_units: tuple[int, ...] = (0, 9000, -9000, 0, 0)
+    zero_units: tuple[float, ...] = (0, 9000, -9000, 0, 0)
     units_per_rad: tuple[float, ...] = (100 / _DEG,) * 5
     direction: tuple[int, ...] = (1, -1, 1, -1, 1)
 

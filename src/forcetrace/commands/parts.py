@@ -301,7 +301,7 @@ def _trace_table(records: list[TraceRecord], *, title: str):
         table.add_column(name, justify="right" if name in ("id", "points", "rms_error_mm") else "left")
     for r in records:
         rms = r.metrics.get("rms_error_mm")
-        status = "incomplete" if r.status is TraceStatus.RUNNING else r.status  # running or killed
+        status = "incomplete" if r.status is TraceStatus.RUNNING else str(r.status)  # running or killed
         if r.damage:
             status = f"damaged: {r.damage}"
         cells = (r.trace_id, r.part or "", r.shape, r.profile, r.algorithm, status, r.points,

@@ -86,7 +86,7 @@ def double(a: ArrayLike, what: str) -> np.ndarray:
     return _check(np.asarray(a), what, DOUBLE_MIN, DOUBLE_MAX, "32-bit double")
 
 
-def tdiv(w: np.ndarray, x: np.ndarray, what: str) -> np.ndarray:
+def tdiv(w: np.ndarray, x: np.ndarray | int, what: str) -> np.ndarray:
     """Integer quotient w / x truncated toward zero (C semantics), any broadcastable shapes.
 
     Raises:

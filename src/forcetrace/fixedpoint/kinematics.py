@@ -76,7 +76,8 @@ class FixedGeometry:
             single(np.int64(value), f"link length l{i} [0.1 mm]")
         lower = tuple(int(np.ceil(v * SCALE)) for v in geometry.lower_rad)
         upper = tuple(int(np.floor(v * SCALE)) for v in geometry.upper_rad)
-        return cls(*lengths, lower=lower, upper=upper)
+        l1, l2, l3, l4, l5 = lengths
+        return cls(l1, l2, l3, l4, l5, lower=lower, upper=upper)
 
 
 DEFAULT_FIXED_GEOMETRY = FixedGeometry.from_geometry(DEFAULT_GEOMETRY)
@@ -202,6 +203,6 @@ def forward(q: ArrayLike, *, geometry: FixedGeometry = DEFAULT_FIXED_GEOMETRY) -
     return np.stack(np.broadcast_arrays(x, y, single(height, "H (eq 12)")), axis=-1)
 
 
-def _dot(a: int, b: np.ndarray, c: int, d: np.ndarray, what: str) -> np.ndarray:
+def _dot(a: int, b: np.ndarray | int, c: int, d: np.ndarray | int, what: str) -> np.ndarray:
     """(a*b + c*d) / SCALE: two MULS products summed in double width, one division."""
     return single(tdiv(double(a * b + c * d, what), SCALE, what), what)

@@ -331,7 +331,7 @@ class FrameScanner:
             if len(self._buffer) < FRAME_SIZE:
                 return frames
             try:
-                frames.append(decode_frame(self._buffer[:FRAME_SIZE]))
+                frames.append(decode_frame(bytes(self._buffer[:FRAME_SIZE])))
                 del self._buffer[:FRAME_SIZE]
             except ProtocolError:
                 self.bad_frames += 1

@@ -20,4 +20,4 @@ def single_axes_figure(draw: Callable[..., None], data: Any, *, size: tuple[floa
 def finish_axes(axes: Axes, *, legend_loc: str) -> None:
     """Light grid and a small legend."""
     axes.grid(True, alpha=0.3)
-    axes.legend(loc=legend_loc, fontsize="small")
+    axes.legend(loc=legend_loc, fontsize="small")  # type: ignore[call-overload]  # loc: a Literal in the stubs

@@ -7,6 +7,8 @@ mujoco was first imported.
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 
@@ -41,9 +43,9 @@ class Offscreen:
         self.backend = backend
         self.max_geom = max_geom
         self.shadow_size_px = int(shadow_size_px)
-        self.scene: mujoco.MjvScene | None = None
+        self.scene: Any = None  # mujoco.MjvScene once open
         self.option = mujoco.MjvOption()
-        self._context = None
+        self._context: Any = None
         self._mjr = None
 
     def __enter__(self) -> Offscreen:
@@ -67,7 +69,8 @@ class Offscreen:
         """Free the render context and the GL context (safe to call twice)."""
         if self._context is not None:
             self._context.make_current()
-            self._mjr.free()
+            if self._mjr is not None:
+                self._mjr.free()
             self._mjr = None
             self._context.free()
             self._context = None

@@ -21,6 +21,8 @@ Example (the wiring into the tracer)::
 
 from __future__ import annotations
 
+from typing import Any
+
 from pathlib import Path
 from typing import Any
 

@@ -13,6 +13,8 @@ Example (the wiring into the tracer)::
 
 from __future__ import annotations
 
+from typing import Any
+
 import os
 import threading
 
@@ -52,7 +54,7 @@ class LiveViewer:
         self.ws, self.every, self.keep_open, self.camera = ws, int(every), keep_open, camera
         self._p: list[np.ndarray] = []
         self._f: list[np.ndarray] = []
-        self._handle = None
+        self._handle: Any = None  # mujoco.viewer.Handle while open
         self._threads: set[threading.Thread] = set()
         self.syncs = 0
 

@@ -81,12 +81,13 @@ class GuardedArm(Arm):
         return None if self._q_prev is None else forward(self._q_prev, self.geometry)
 
 
-def find_guard(arm: Arm) -> GuardedArm | None:
+def find_guard(arm: Arm | None) -> GuardedArm | None:
     """The GuardedArm in `arm`'s chain of wrapped arms (``.inner``), or None."""
-    while arm is not None:
-        if isinstance(arm, GuardedArm):
-            return arm
-        arm = getattr(arm, "inner", None)
+    link: object = arm
+    while link is not None:
+        if isinstance(link, GuardedArm):
+            return link
+        link = getattr(link, "inner", None)  # wrappers name the arm they wrap ``inner``
     return None
 
 

@@ -82,7 +82,7 @@ def rounded_rectangle_outline(width_m: float, height_m: float, radius_m: float) 
     corners = [(hx, -hy, -90.0), (hx, hy, 0.0), (-hx, hy, 90.0), (-hx, -hy, 180.0)]
     points = []
     for cx, cy, start_deg in corners:
-        phi = np.radians(start_deg) + np.linspace(0.0, math.pi / 2, n + 1)
+        phi = np.radians(start_deg) + np.linspace(0.0, math.pi / 2, int(n) + 1)
         points.append(np.column_stack([cx + radius_m * np.cos(phi), cy + radius_m * np.sin(phi)]))
     return _drop_repeats(np.vstack(points))
 

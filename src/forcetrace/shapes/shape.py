@@ -64,7 +64,7 @@ class Shape:
     name: str
     outline: Polygon
     height_m: float = DEFAULT_HEIGHT_M
-    _pieces: list = field(default=None, init=False, repr=False, compare=False, hash=False)
+    _pieces: list | None = field(default=None, init=False, repr=False, compare=False, hash=False)
 
     def __post_init__(self) -> None:
         _check_name(self.name)
@@ -84,7 +84,7 @@ class Shape:
             from forcetrace.shapes.decompose import convex_pieces
 
             object.__setattr__(self, "_pieces", convex_pieces(self.outline))
-        return [piece.copy() for piece in self._pieces]
+        return [piece.copy() for piece in self._pieces or []]
 
     def placed(self, table_origin_m: ArrayLike) -> Polygon:
         """The outline in the base frame, with the table frame's origin at `table_origin_m`.
@@ -109,7 +109,8 @@ class Shape:
     @property
     def bounds_m(self) -> tuple[float, float, float, float]:
         """Bounding box (xmin, ymin, xmax, ymax) in [m] in the table frame."""
-        return tuple(float(v) for v in self.outline.bounds)
+        x_min, y_min, x_max, y_max = (float(v) for v in self.outline.bounds)
+        return x_min, y_min, x_max, y_max
 
     @property
     def extent_m(self) -> tuple[float, float]:

@@ -113,7 +113,7 @@ def user_unit_m(root: ElementTree.Element) -> float:
 def _length_m(text: str) -> float:
     match = _LENGTH.match(text)
     unit = match.group(2).lower() if match else None
-    if unit not in _UNIT_M or float(match.group(1)) <= 0:
+    if match is None or unit not in _UNIT_M or float(match.group(1)) <= 0:
         raise ShapeError(
             f"SVG length {text!r} is not valid; valid: a positive number with a unit "
             f"({', '.join(_UNIT_M)}), or no width/height at all (then 1 user unit = 1 mm)"

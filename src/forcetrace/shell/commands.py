@@ -131,7 +131,7 @@ def safe(ctx: ShellContext, rest: str) -> None:
     if not arrived:
         print("SAFE aborted (Ctrl-X): stopped at the safe height")
         return
-    print(f"at the safe position {fmt_point(ctx.config.safe_p_base_m)} m")
+    print(f"at the safe position {fmt_point(np.asarray(ctx.config.safe_p_base_m))} m")
 
 
 def zero(ctx: ShellContext, rest: str) -> None:

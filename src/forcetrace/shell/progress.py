@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import time
 
 import numpy as np
@@ -36,7 +38,7 @@ class TraceProgress:
         self._live.__enter__()
         return self
 
-    def __exit__(self, *exc_info: object) -> None:
+    def __exit__(self, *exc_info: Any) -> None:
         self._live.update(self._text(), refresh=True)
         self._live.__exit__(*exc_info)
         if not self.console.is_terminal:

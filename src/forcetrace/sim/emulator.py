@@ -21,6 +21,7 @@ import re
 import select
 import threading
 import tty
+from typing import Any
 from collections.abc import Iterator
 
 import numpy as np
@@ -53,8 +54,8 @@ POLL_S = 0.05
 class ByteStream:
     """Reads with a timeout and writes on a file descriptor or a pyserial-like object."""
 
-    def __init__(self, stream: int | object) -> None:
-        self._stream = stream
+    def __init__(self, stream: int | Any) -> None:
+        self._stream = stream  # a file descriptor, or a pyserial-like port (timeout, read, in_waiting, write)
 
     def read(self, timeout_s: float) -> bytes:
         """Bytes available within `timeout_s` [s]; b"" if none (or the peer is closed)."""
@@ -78,10 +79,11 @@ class ByteStream:
             view = view[os.write(self._stream, view):]
 
     def _read_fd(self, timeout_s: float) -> bytes:
-        if not select.select([self._stream], [], [], timeout_s)[0]:
+        fd = self._stream
+        if not isinstance(fd, int) or not select.select([fd], [], [], timeout_s)[0]:
             return b""
         try:
-            return os.read(self._stream, 4096)
+            return os.read(fd, 4096)
         except OSError as error:  # EIO: a pty whose slave side has no open descriptor
             if error.errno != errno.EIO:
                 raise
@@ -127,13 +129,16 @@ class _DeviceServer:
             self.stop()
 
     def _run(self) -> None:
+        stream = self._stream
+        if stream is None:
+            return
         while not self._stop.is_set():
-            data = self._stream.read(POLL_S)
+            data = stream.read(POLL_S)
             if data:
                 logger.debug("%s <- %r", self.name, data)
                 for reply in self._handle(data):
                     logger.debug("%s -> %r", self.name, reply)
-                    self._stream.write(reply)
+                    stream.write(reply)
 
     def _handle(self, data: bytes) -> list[bytes]:
         raise NotImplementedError

@@ -315,9 +315,16 @@ def emulated(ws, rng: np.random.Generator, log: FaultLog, *, plan: FaultPlan = D
         stack.enter_context(arm.serving(arm_pty.master_fd))
         stack.enter_context(sensor.serving(sensor_pty.master_fd))
         serial_ws = stack.enter_context(SerialWorkstation(
-            arm_pty.port, sensor_pty.port, table_origin_m=ws.table_origin_m,
+            _opened_port(arm_pty.port), _opened_port(sensor_pty.port), table_origin_m=ws.table_origin_m,
             probe_radius_m=ws.probe_radius_m, geometry=ws.nominal_geometry))
         yield serial_ws
+
+
+def _opened_port(port: str | None) -> str:
+    """The path of an open pseudo-terminal's slave side."""
+    if port is None:
+        raise UsageError("the emulator's pseudo-terminal is not open")
+    return port
 
 
 @contextlib.contextmanager

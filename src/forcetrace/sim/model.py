@@ -245,7 +245,7 @@ def _piece_geom(table: ET.Element, i: int, piece: np.ndarray, height_m: float) -
     centre = piece.mean(axis=0)
     edge = piece[1] - piece[0]
     angle = np.arctan2(edge[1], edge[0])
-    half = (np.linalg.norm(edge) / 2, np.linalg.norm(piece[2] - piece[1]) / 2, height_m / 2)
+    half = (float(np.linalg.norm(edge)) / 2, float(np.linalg.norm(piece[2] - piece[1])) / 2, height_m / 2)
     quat = (np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2))
     _el(table, "geom", name=f"object_{i}", type="box", size=_v(*half),
         pos=_v(centre[0], centre[1], height_m / 2), quat=_v(*quat), rgba=colour,

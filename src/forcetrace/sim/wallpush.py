@@ -42,6 +42,7 @@ def tool_tip_m(q: ArrayLike, geometry) -> np.ndarray:
     Eqs 11-14 with the tool tilted by theta234 (a quantised set point leaves it up to a unit or
     two off vertical, 0.03 mm at the tip with l5 = 0.12 m); the roll does not move the tip.
     """
+    q = np.asarray(q, dtype=float)
     t1, t2, t23 = q[0], q[1], q[1] + q[2]
     t234 = t23 + q[3]
     g = geometry
@@ -92,7 +93,7 @@ def find_contact(ws, start_m: ArrayLike, direction: ArrayLike, *, step_m: float 
         ws.arm.move(point_q(ws, p))
         if _force_along(ws, u) > threshold_n:
             return p
-    raise RuntimeError(f"no contact within {max_m} m of {start_m} along {u}")
+    raise RuntimeError(f"no contact within {max_m} m of {start_m!r} along {u}")
 
 
 def push(ws, contact_m: ArrayLike, direction: ArrayLike, distances_m: ArrayLike) -> Push:

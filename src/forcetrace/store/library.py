@@ -267,7 +267,7 @@ class Library:
                  profile, algorithm, dumps(parameters), seed, utc_now(),
                  None if faults_injected is None else dumps(faults_injected), calibration_id,
                  os.getpid(), socket.gethostname()))
-            return int(cursor.lastrowid)
+            return int(_row_id(cursor.lastrowid))
 
     def add_point(self, trace_id: int, point: ContourPoint) -> int:
         """Record one contact point, committed before this returns.
@@ -444,7 +444,7 @@ class Library:
             cursor = connection.execute(
                 "INSERT INTO calibrations (arm_key, parameters, residual_mm, created_utc) "
                 "VALUES (?, ?, ?, ?)", (arm_key, dumps(parameters), float(residual_mm), utc_now()))
-            return int(cursor.lastrowid)
+            return int(_row_id(cursor.lastrowid))
 
     def latest_calibration(self, arm_key: str) -> dict[str, Any] | None:
         """The newest calibration of an arm as {id, arm_key, parameters, residual_mm,
@@ -538,15 +538,22 @@ def _point(row: sqlite3.Row, trace_id: int) -> ContourPoint:
                         t_s=float(values[11]))
 
 
+def _row_id(row_id: int | None) -> int:
+    """The id SQLite gave an inserted row (always set after an INSERT)."""
+    if row_id is None:
+        raise StoreError("the part library did not return the new row's id")
+    return row_id
+
+
 def _final_status(status: TraceStatus | str) -> TraceStatus:
     try:
-        status = TraceStatus(status)
+        final: TraceStatus | None = TraceStatus(status)
     except ValueError:
-        status = None
-    if status is None or status == TraceStatus.RUNNING:
+        final = None
+    if final is None or final == TraceStatus.RUNNING:
         finals = ", ".join(s.value for s in TraceStatus if s != TraceStatus.RUNNING)
         raise StoreError(f"a trace finishes as one of {finals}")
-    return status
+    return final
 
 
 def _trace_record(row: sqlite3.Row) -> TraceRecord:
@@ -559,7 +566,7 @@ def _trace_record(row: sqlite3.Row) -> TraceRecord:
         if text is None and column in ("faults_injected",):
             return default
         try:
-            value = json.loads(text, parse_constant=_no_constant)
+            value = json.loads(text, parse_constant=_no_constant)  # type: ignore[arg-type]  # None: TypeError below
         except (TypeError, ValueError):
             damage.append(f"{column} is not strict JSON")
             return default
