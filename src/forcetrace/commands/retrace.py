@@ -139,12 +139,12 @@ def replay_stored(ws, contour: Contour, *, safe_p_base_m, should_abort=None,
         arm = _Counted(ws.arm, lambda: progress.step(t_s=ws.clock.now()))
     result = retrace(arm, ws.clock, contour, should_abort=should_abort, watch=watch,
                      watch_every=CONTOUR_WATCH_EVERY, **paths)
+    peak_oz = float(newtons_to_ozf(watch.peak_n))
     summary = {"moves": result.moves, "sim_time_s": result.sim_time_s,
                "completed": result.completed, "stopped_safely": False,
-               "message": result.message or "completed",
-               "max_force_oz": float(newtons_to_ozf(watch.peak_n))}
+               "message": result.message or "completed", "max_force_oz": peak_oz}
     if not result.completed:
-        summary.update(_stopped(ws, result, safe_z, peak_oz=summary["max_force_oz"]))
+        summary.update(_stopped(ws, result, safe_z, peak_oz=peak_oz))
     return summary
 
 

@@ -160,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
     if args.faults:
         outcome.metrics["faults_injected"] = dict(sorted(injected.items()))
     _report(args, outcome, ws)
-    if args.plot:
+    if args.plot and outcome.trace_id is not None:
         _plot(args.plot, args.db, outcome.trace_id)
     return 0 if outcome.result.contour.status is TraceStatus.COMPLETE else 1
 
