@@ -26,6 +26,7 @@ def _trace(spec: str):
     ws = FakeWorkstation(SQUARE)
     algorithm = algorithms.resolve(spec).build(AlgorithmSetup())
     outcome = run(Devices(ws.arm, ws.sensor, ws.clock, probe_radius_m=0.003), algorithm, START)
+    outcome.metrics["name"] = algorithm.name
     path = SQUARE.buffer(0.003, quad_segs=64).exterior
     errors = np.array([path.distance(Point(p)) for p in outcome.result.contour.p_base_m[:, :2]])
     return outcome, float(np.sqrt(np.mean(errors**2)))
@@ -35,7 +36,8 @@ def test_the_custom_step_example_closes_with_longer_steps_than_the_paper():
     paper, paper_rms = _trace("paper")
     custom, custom_rms = _trace(f"{EXAMPLE}:make_algorithm")
     assert custom.result.contour.status is TraceStatus.COMPLETE, custom.result.message
-    assert custom.metrics["algorithm"] == "custom-step" and paper.metrics["algorithm"] == "paper"
+    assert custom.metrics["name"] == "custom-step" and paper.metrics["name"] == "paper"
+    assert custom.metrics.keys() == paper.metrics.keys()  # the same figures
     # straight stretches in steps of up to 2.5 dr: clearly fewer points, accuracy of the same order
     assert len(custom.result.contour) < 0.75 * len(paper.result.contour)
     assert custom_rms < 2.0 * paper_rms + 0.1e-3

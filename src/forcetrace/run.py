@@ -79,7 +79,7 @@ def run(workstation: Workstation, algorithm: Algorithm, start: Approach, sinks: 
                            should_abort=sinks.should_abort)
     wall = time.perf_counter() - t0
     metrics = run_figures(result, config=algorithm.config, wall_time_s=wall)
-    metrics.update(algorithm=algorithm.name, **result.extras)
+    metrics.update(result.extras)
     return TraceOutcome(result=result, metrics=metrics, wall_time_s=wall)
 
 
