@@ -156,7 +156,9 @@ def run(args: argparse.Namespace) -> int:
         _check_stop(outcome, ws, config, interrupts)
     if video is not None and video.written is not None:
         wrote(video.written, f"video of trace {outcome.trace_id}, {video.frames} frames")
-    outcome.metrics.update(algorithm=algorithm.name, calibration_id=calibration_id)
+    outcome.metrics["algorithm"] = algorithm.name
+    if calibration_id is not None or algorithm.name == "improved":
+        outcome.metrics["calibration_id"] = calibration_id
     if args.faults:
         outcome.metrics["faults_injected"] = dict(sorted(injected.items()))
     _report(args, outcome, ws)
