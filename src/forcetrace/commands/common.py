@@ -130,13 +130,11 @@ def is_serial(args: argparse.Namespace) -> bool:
 
 def add_truth_options(parser: argparse.ArgumentParser) -> None:
     """Add --truth NAME|FILE|none and --truth-place DX,DY,DEG (only measures: `forcetrace.evaluation`)."""
-    from forcetrace.shapes import NO_PLACEMENT
-
     parser.add_argument("--truth", metavar="NAME|FILE|none", default=None,
                         help="a known outline to measure the trace against (default in the simulator: "
                         "the simulated object as placed; none: measure nothing)")
     parser.add_argument("--truth-place", type=placement, default=None, metavar="DX,DY,DEG",
-                        help=f"where the --truth outline lies on the table (default {NO_PLACEMENT.text()})")
+                        help="where the --truth outline lies on the table (default 0,0,0)")
 
 
 def check_object_options(args: argparse.Namespace) -> None:
