@@ -280,7 +280,8 @@ def test_forcetrace_trace_against_forcetrace_emulate_matches_the_in_process_trac
         # the same arm, straight after: the trace left the probe off the object, so it retraces
         replayed = _cli("retrace", str(served["trace_id"]), *serial_options, env=env)
         assert replayed["completed"] and replayed["moves"] == served["points"]
-        assert replayed["sim_time_s"] <= 0.6 * served["sim_time_s"]
+        # paper: retrace took about half; the force watch (a read every 2nd point) costs ~0.05
+        assert replayed["sim_time_s"] <= 0.65 * served["sim_time_s"]
         emulator.send_signal(signal.SIGTERM)
         assert emulator.wait(timeout=10) == 0
     finally:

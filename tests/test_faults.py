@@ -179,13 +179,16 @@ def test_line_noise_frames_resynchronise_or_fail_the_crc():
 def test_every_fault_at_once_on_the_mujoco_workstation_over_serial(tmp_path):
     db = tmp_path / "lib.db"
     env = {**os.environ, "PYTHONPATH": str(SRC)}
-    run = subprocess.run([sys.executable, "-m", "forcetrace.cli", "trace", "--shape", "circle", "--db",
-                          str(db), "--json", "--faults", ",".join(FAULT_KINDS)], env=env,
+    # the paper profile, as the fault suite (benchmarks/fault_suite.py) runs: under `ideal` the
+    # 2.5x stiffer probe turns this run's slip into 41 oz and a safe stop (exit 1), see the README
+    run = subprocess.run([sys.executable, "-m", "forcetrace.cli", "trace", "--shape", "circle", "--profile",
+                          "paper", "--db", str(db), "--json", "--faults", ",".join(FAULT_KINDS)], env=env,
                          capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr, run.stderr
     summary = json.loads(run.stdout.strip().splitlines()[-1])
     assert summary["jams"] == 0
     assert summary["closed"] or summary["stopped_safely"], summary["message"]
+    assert run.returncode == (0 if summary["closed"] else 1), run.stderr  # 1: ran, did not finish
     detected, injected = summary["faults_detected"], summary["faults_injected"]
     for kind in ("dropout", "spike", "stuck", "lockup", "serial-noise"):
         assert detected.get(kind, 0) >= 1 and injected[kind] >= 1, (kind, detected, injected)

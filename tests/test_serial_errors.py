@@ -29,7 +29,8 @@ def emulator():
 
 
 def trace(*options, db, **kwargs):
-    return subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "trace", "--shape", "square",
+    # over serial the part is unknown: no --shape (issue 12), so nothing but the link is tested
+    return subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "trace",
                              *options, "--db", str(db), "--json"], env=ENV, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kwargs)
 
