@@ -98,6 +98,31 @@ class Progress:
         self.redraws += 1
 
 
+class PointTally:
+    """What a growing contour has come to: points, recorded polyline length, newest force.
+
+    Attributes:
+        points: Points recorded so far.
+        perimeter_m: Length of the recorded polyline in the xy plane [m].
+        force_oz: |F_xy| of the newest point [oz].
+    """
+
+    def __init__(self) -> None:
+        self.points = 0
+        self.perimeter_m = 0.0
+        self.force_oz = 0.0
+        self._last_xy: np.ndarray | None = None
+
+    def add(self, point: ContourPoint) -> None:
+        """Count one recorded point (position [m] and force [N] in the base frame)."""
+        xy = np.asarray(point.p_base_m, dtype=float)[:2]
+        if self._last_xy is not None:
+            self.perimeter_m += float(np.linalg.norm(xy - self._last_xy))
+        self._last_xy = xy
+        self.points += 1
+        self.force_oz = float(newtons_to_ozf(float(np.hypot(*np.asarray(point.f_base_n, dtype=float)[:2]))))
+
+
 class TraceProgress(Progress):
     """Progress of a trace, fed with each recorded point (`on_point`, the tracer's hook).
 
@@ -107,19 +132,13 @@ class TraceProgress(Progress):
 
     def __init__(self, label: str, **options):
         super().__init__(label, **options)
-        self.points = 0
-        self.perimeter_m = 0.0
-        self._last_xy: np.ndarray | None = None
+        self.tally = PointTally()
 
     def on_point(self, point: ContourPoint) -> None:
         """Count a recorded point and show the new state."""
-        xy = np.asarray(point.p_base_m, dtype=float)[:2]
-        if self._last_xy is not None:
-            self.perimeter_m += float(np.linalg.norm(xy - self._last_xy))
-        self._last_xy = xy
-        self.points += 1
-        f_oz = float(newtons_to_ozf(float(np.hypot(*np.asarray(point.f_base_n, dtype=float)[:2]))))
-        self.show(f"{self.points} points  {self.perimeter_m * 1e3:.1f} mm  {f_oz:.1f} oz  "
+        tally = self.tally
+        tally.add(point)
+        self.show(f"{tally.points} points  {tally.perimeter_m * 1e3:.1f} mm  {tally.force_oz:.1f} oz  "
                   f"workstation {float(point.t_s):.1f} s")
 
 
