@@ -116,6 +116,10 @@ def forward(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarra
     return np.stack([radius * np.cos(t1), radius * np.sin(t1), height], axis=-1)  # eqs 13-14
 
 
+PROBE_POINTS = 5
+"""How many points `ToolPose.probe_points_m` places along the probe by default."""
+
+
 @dataclass(frozen=True)
 class ToolPose:
     """Where the whole probe is, from all five joint angles (no tracing-pose assumption).
@@ -138,20 +142,21 @@ class ToolPose:
         return ToolPose(tip_m=self.tip_m[index], wrist_m=self.wrist_m[index],
                         flange_m=self.flange_m[index], rotation=self.rotation[index])
 
-    def probe_points_m(self, count: int = 5) -> np.ndarray:
+    def probe_points_m(self, count: int = PROBE_POINTS) -> np.ndarray:
         """Points along the probe from the wrist through the flange to the ball centre,
         shape (..., count, 3), in [m] (what the envelope keeps off the table and turret)."""
         wrist, flange, tip = (a[..., None, :] for a in (self.wrist_m, self.flange_m, self.tip_m))
-        to_flange, to_tip = _probe_fractions(count)
+        to_flange, to_tip = probe_fractions(count)
         first = wrist + (flange - wrist) * to_flange
         second = flange + (tip - flange) * to_tip
         return np.concatenate([first, second], axis=-2)
 
 
 @functools.lru_cache(maxsize=8)
-def _probe_fractions(count: int) -> tuple[np.ndarray, np.ndarray]:
+def probe_fractions(count: int) -> tuple[np.ndarray, np.ndarray]:
     """Fractions (k, 1) of the wrist-to-flange and flange-to-tip legs at which
-    `ToolPose.probe_points_m` places its `count` points (computed once per count)."""
+    `ToolPose.probe_points_m` places its `count` points (computed once per count; do not
+    modify the arrays)."""
     half = (count + 1) // 2
     return (np.linspace(0.0, 1.0, half)[:, None],
             np.linspace(0.0, 1.0, count - half + 1)[1:, None])

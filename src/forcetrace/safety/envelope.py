@@ -16,16 +16,28 @@ shortcut of `forward`, so a wrist turned away from pointing down is seen where i
 
 A segment that starts outside the clearance (after a power-up, say) may still rise out of it:
 only going lower than both the clearance and the segment's start is refused.
+
+How it is checked: a set point is first posed in plain Python floats (`_clearly_inside`, about
+a tenth of the numpy cost on five angles). One that clears every limit by a margin (1e-12 of
+the arm's size plus 1 m: thousands of times what the two computations can differ by in
+rounding) is accepted there. Any other (near a limit or outside one, malformed, a long
+segment) goes to the numpy check (`_check_exactly`), which decides it and words every refusal:
+the answer is the same as if every set point went there.
 """
 
 from __future__ import annotations
 
+import functools
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from forcetrace.errors import SafetyViolation
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, ToolPose, tool_pose
+from forcetrace.kinematics import (DEFAULT_GEOMETRY, PROBE_POINTS, ArmGeometry, ToolPose, probe_fractions,
+                                   tool_pose)
 from forcetrace.safety.monitor import DEFAULT_WATCHDOG_N
 
 SWEEP_SAMPLE_RAD = float(np.radians(0.5))
@@ -78,7 +90,7 @@ class Envelope:
 DEFAULT_ENVELOPE = Envelope()
 
 
-def check_set_point(envelope: Envelope, q_rad: np.ndarray, q_prev_rad: np.ndarray | None, *,
+def check_set_point(envelope: Envelope, q_rad: ArrayLike, q_prev_rad: ArrayLike | None, *,
                     geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None:
     """Raise SafetyViolation if the set point q, reached from q_prev, leaves the envelope.
 
@@ -88,7 +100,17 @@ def check_set_point(envelope: Envelope, q_rad: np.ndarray, q_prev_rad: np.ndarra
         q_prev_rad: The previous set point (or the joint reading), shape (5,), in [rad]; None
             skips the segment and step checks (anything but five finite angles is refused).
         geometry: Nominal geometry (tool pose from all five joints, joint limits).
+
+    Raises:
+        SafetyViolation: the first check q breaks, naming it and its limit.
     """
+    if not _clearly_inside(envelope, q_rad, q_prev_rad, geometry):
+        _check_exactly(envelope, q_rad, q_prev_rad, geometry)
+
+
+def _check_exactly(envelope: Envelope, q_rad: ArrayLike, q_prev_rad: ArrayLike | None,
+                   geometry: ArmGeometry) -> None:
+    """`check_set_point` in numpy: decides every case and words every refusal."""
     q = np.asarray(q_rad, dtype=float)
     if q.shape != (5,) or not np.all(np.isfinite(q)):
         raise SafetyViolation("set point", f"need five finite joint angles, got {q!r}")
@@ -201,3 +223,199 @@ def _check_sweep(envelope: Envelope, start: ToolPose, pose: ToolPose, samples: n
 
 def _mm(p: np.ndarray) -> str:
     return "(" + ", ".join(f"{1e3 * v:.1f}" for v in p) + ") mm"
+
+
+# The plain-float acceptance: a set point and a short segment, no numpy on five angles.
+
+FAST_SAMPLES_MAX = 16
+"""Most joint-space sample spacings a segment may span for `_clearly_inside` to pose its samples
+itself; a longer one goes to the numpy check."""
+
+_TO_FLANGE, _TO_TIP = (tuple(f[:, 0].tolist()) for f in probe_fractions(PROBE_POINTS))
+"""Where `ToolPose.probe_points_m` puts its points along the wrist-to-flange and the
+flange-to-tip legs (fractions of each leg)."""
+
+
+@dataclass(frozen=True)
+class _Limits:
+    """An envelope's limits for one geometry as plain floats, those on positions tightened by
+    `margin_m` (what `_clearly_inside` compares with).
+
+    Attributes:
+        low_rad, high_rad: Joint limits with their tolerance, as `_check_joints` computes them [rad].
+        margin_m: How far inside a position limit a value must be to be clearly inside [m].
+        probe_radius_m, z_min_m, table_margin_m: As in the envelope [m] (untightened).
+        tip_z_min_m, tip_z_max_m: Ball-centre height range [m].
+        tip_r_min_m, tip_r_max_m: Ball-centre distance range from the waist axis [m].
+        probe_z_min_m: Lowest point of the probe at the set point (the ball's lowest point) [m].
+        turret_r_min_m: Least distance of a probe point from the waist axis [m].
+        elbow_z_min_m: Lowest elbow [m].
+        step_max_m: Longest tip step [m].
+    """
+
+    low_rad: tuple[float, ...]
+    high_rad: tuple[float, ...]
+    margin_m: float
+    probe_radius_m: float
+    z_min_m: float
+    table_margin_m: float
+    tip_z_min_m: float
+    tip_z_max_m: float
+    tip_r_min_m: float
+    tip_r_max_m: float
+    probe_z_min_m: float
+    turret_r_min_m: float
+    elbow_z_min_m: float
+    step_max_m: float
+
+
+@functools.lru_cache(maxsize=16)
+def _limits(envelope: Envelope, g: ArmGeometry) -> _Limits:
+    """The limits `_clearly_inside` uses for an envelope and a geometry (computed once each).
+
+    The margin is 1e-12 of the arm's size plus 1 m: the two ways of computing a position (numpy
+    here, the C library's sin and cos and another order of operations there) differ by a few
+    units in the last place of the link lengths, about 1e-16 of them.
+    """
+    tol = envelope.joint_tolerance_rad
+    margin = 1e-12 * (1.0 + sum(abs(v) for v in (g.l1, g.l2, g.l3, g.l4, g.l5, envelope.probe_radius_m)))
+    return _Limits(
+        low_rad=tuple((np.asarray(g.lower_rad) - tol).tolist()),
+        high_rad=tuple((np.asarray(g.upper_rad) + tol).tolist()),
+        margin_m=margin, probe_radius_m=envelope.probe_radius_m, z_min_m=envelope.z_min_m,
+        table_margin_m=envelope.table_margin_m,
+        tip_z_min_m=envelope.z_min_m - 1e-9 + margin, tip_z_max_m=envelope.z_max_m - margin,
+        tip_r_min_m=envelope.r_min_m + margin, tip_r_max_m=envelope.r_max_m - margin,
+        probe_z_min_m=envelope.table_margin_m - 1e-9 + margin,
+        turret_r_min_m=envelope.turret_clearance_m + margin,
+        elbow_z_min_m=envelope.table_margin_m + margin, step_max_m=envelope.max_step_m - margin)
+
+
+_recent: tuple[Envelope, ArmGeometry, _Limits] | None = None
+"""The envelope and geometry `_limits_for` was last asked about, and their limits."""
+
+
+def _limits_for(envelope: Envelope, g: ArmGeometry) -> _Limits:
+    """`_limits`, remembered for the last envelope and geometry by identity (a guard asks with
+    the same two at every set point, and hashing them costs more than the checks)."""
+    global _recent
+    recent = _recent
+    if recent is None or recent[0] is not envelope or recent[1] is not g:
+        recent = _recent = (envelope, g, _limits(envelope, g))
+    return recent[2]
+
+
+@dataclass(slots=True)
+class _FloatPose:
+    """One pose in plain floats: the probe points in the arm's vertical plane, and the elbow.
+
+    Attributes:
+        r_m: Distance of each point of `ToolPose.probe_points_m` (wrist first, ball centre last)
+            from the waist axis, signed along the arm's horizontal direction theta1 [m].
+        z_m: Their heights above the table top [m].
+        elbow_z_m: Height of the elbow [m].
+    """
+
+    r_m: list[float]
+    z_m: list[float]
+    elbow_z_m: float
+
+
+def _clearly_inside(envelope: Envelope, q_rad: ArrayLike, q_prev_rad: ArrayLike | None,
+                    g: ArmGeometry) -> bool:
+    """True if q, reached from q_prev, passes every check of `_check_exactly` by the margin.
+
+    False decides nothing (malformed, near or outside a limit, a segment longer than
+    FAST_SAMPLES_MAX spacings): `_check_exactly` then does. Arguments as for `check_set_point`.
+    """
+    try:
+        limits = _limits_for(envelope, g)
+    except TypeError:  # a geometry built with lists cannot be a cache key
+        return False
+    q = _five_finite(q_rad)
+    if q is None or not all(low <= v <= high for low, v, high in zip(limits.low_rad, q, limits.high_rad)):
+        return False
+    pose = _float_pose(q, g)
+    if not _set_point_clear(limits, pose):
+        return False
+    if q_prev_rad is None:
+        return True
+    q_prev = _five_finite(q_prev_rad)
+    if q_prev is None:
+        return False
+    spacings = max(abs(v - v_prev) for v, v_prev in zip(q, q_prev)) / SWEEP_SAMPLE_RAD
+    if not spacings <= FAST_SAMPLES_MAX:
+        return False
+    start = _float_pose(q_prev, g)
+    return (_tip_step_m(q, pose, q_prev, start) <= limits.step_max_m
+            and _sweep_clear(limits, g, q_prev, q, math.ceil(spacings), start))
+
+
+def _five_finite(q_rad: ArrayLike) -> list[float] | None:
+    """q as five finite floats [rad], or None (another shape, or not finite)."""
+    q = np.asarray(q_rad, dtype=float)
+    if q.shape != (5,):
+        return None
+    values: list[float] = q.tolist()
+    return values if all(map(math.isfinite, values)) else None
+
+
+def _float_pose(q: Sequence[float], g: ArmGeometry) -> _FloatPose:
+    """`tool_pose(q, g).probe_points_m()` and the elbow of one joint vector q (5,) [rad], by the
+    same formulas in plain floats (the last bits may differ)."""
+    t2, t23 = q[1], q[1] + q[2]
+    t234 = t23 + q[3]
+    s2 = math.sin(t2)
+    r_wrist = g.l2 * math.cos(t2) + g.l3 * math.cos(t23)
+    z_wrist = g.l1 + g.l2 * s2 + g.l3 * math.sin(t23)
+    c, s = math.cos(t234), math.sin(t234)
+    r_flange, z_flange = r_wrist + g.l4 * c, z_wrist + g.l4 * s
+    r_tip, z_tip = r_flange + g.l5 * s, z_flange - g.l5 * c
+    return _FloatPose(r_m=_along_probe(r_wrist, r_flange, r_tip), z_m=_along_probe(z_wrist, z_flange, z_tip),
+                      elbow_z_m=g.l1 + g.l2 * s2)
+
+
+def _along_probe(wrist: float, flange: float, tip: float) -> list[float]:
+    """One coordinate [m] of the probe points, from the wrist's, the flange's and the tip's."""
+    return ([wrist + (flange - wrist) * f for f in _TO_FLANGE]
+            + [flange + (tip - flange) * f for f in _TO_TIP])
+
+
+def _set_point_clear(limits: _Limits, pose: _FloatPose) -> bool:
+    """`_check_point`, `_check_probe` and `_check_elbow` pass for the set point, by the margin."""
+    r_tip, z_tip = abs(pose.r_m[-1]), pose.z_m[-1]
+    return (limits.tip_z_min_m <= z_tip <= limits.tip_z_max_m
+            and limits.tip_r_min_m <= r_tip <= limits.tip_r_max_m
+            and _probe_clear(limits, pose, limits.probe_z_min_m))
+
+
+def _probe_clear(limits: _Limits, pose: _FloatPose, floor_m: float) -> bool:
+    """Every probe point at or above floor_m [m] (the ball by its lowest point), clear of the
+    turret, and the elbow up (turret and elbow by the margin)."""
+    return (_lowest_m(pose, limits.probe_radius_m) >= floor_m and min(map(abs, pose.r_m)) >= limits.turret_r_min_m
+            and pose.elbow_z_m >= limits.elbow_z_min_m)
+
+
+def _lowest_m(pose: _FloatPose, probe_radius_m: float) -> float:
+    """Height of the probe's lowest point [m]: its points', the ball's less its radius."""
+    return min(min(pose.z_m[:-1]), pose.z_m[-1] - probe_radius_m)
+
+
+def _tip_step_m(q: Sequence[float], pose: _FloatPose, q_prev: Sequence[float], start: _FloatPose) -> float:
+    """Distance between the ball centres of pose (at q) and start (at q_prev) [m]."""
+    r, r_prev = pose.r_m[-1], start.r_m[-1]
+    return math.dist((r * math.cos(q[0]), r * math.sin(q[0]), pose.z_m[-1]),
+                     (r_prev * math.cos(q_prev[0]), r_prev * math.sin(q_prev[0]), start.z_m[-1]))
+
+
+def _sweep_clear(limits: _Limits, g: ArmGeometry, q_prev: Sequence[float], q: Sequence[float], n: int,
+                 start: _FloatPose) -> bool:
+    """`_check_sweep` passes, by the margin, for the n - 1 samples `_segment_samples` puts
+    between q_prev (posed `start`) and q (none for n < 2)."""
+    tip_floor_m = min(limits.z_min_m, start.z_m[-1]) - 1e-9 + limits.margin_m
+    probe_floor_m = min(limits.table_margin_m, _lowest_m(start, limits.probe_radius_m)) - 1e-9 + limits.margin_m
+    for k in range(1, n):
+        pose = _float_pose([v_prev + k / n * (v - v_prev) for v_prev, v in zip(q_prev, q)], g)
+        if not (pose.z_m[-1] >= tip_floor_m and _probe_clear(limits, pose, probe_floor_m)):
+            return False
+    return True
