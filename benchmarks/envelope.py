@@ -24,6 +24,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+import numpy as np
+
 import forcetrace.safety.guard as guard
 from forcetrace import cli
 from forcetrace.errors import SafetyViolation
@@ -41,11 +43,11 @@ def record_calls() -> list[Call]:
     calls: list[Call] = []
     real = guard.check_set_point
 
-    def recording(envelope, q, q_prev, *, geometry):  # type: ignore[no-untyped-def]
+    def recording(envelope: Any, q: np.ndarray, q_prev: np.ndarray | None, *, geometry: Any) -> None:
         calls.append((envelope, q.copy(), None if q_prev is None else q_prev.copy(), geometry))
         real(envelope, q, q_prev, geometry=geometry)
 
-    guard.check_set_point = recording  # type: ignore[assignment]
+    setattr(guard, "check_set_point", recording)  # what GuardedArm.move calls
     try:
         with tempfile.TemporaryDirectory() as tmp, open(os.devnull, "w") as null:
             stdout, sys.stdout = sys.stdout, null
@@ -54,7 +56,7 @@ def record_calls() -> list[Call]:
             finally:
                 sys.stdout = stdout
     finally:
-        guard.check_set_point = real
+        setattr(guard, "check_set_point", real)
     return calls
 
 
