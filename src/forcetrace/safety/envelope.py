@@ -273,9 +273,10 @@ class _Limits:
 def _limits(envelope: Envelope, g: ArmGeometry) -> _Limits:
     """The limits `_clearly_inside` uses for an envelope and a geometry (computed once each).
 
-    The margin is 1e-12 of the arm's size plus 1 m: the two ways of computing a position (numpy
-    here, the C library's sin and cos and another order of operations there) differ by a few
-    units in the last place of the link lengths, about 1e-16 of them.
+    The margin is 1e-12 of the arm's size plus 1 m: the two ways of computing a position
+    (numpy's sin and cos in `_check_exactly`, the C library's and another order of operations
+    in `_float_pose`) differ by a few units in the last place of the link lengths, about 1e-16
+    of them.
     """
     tol = envelope.joint_tolerance_rad
     margin = 1e-12 * (1.0 + sum(abs(v) for v in (g.l1, g.l2, g.l3, g.l4, g.l5, envelope.probe_radius_m)))
@@ -297,7 +298,7 @@ _recent: tuple[Envelope, ArmGeometry, _Limits] | None = None
 
 def _limits_for(envelope: Envelope, g: ArmGeometry) -> _Limits:
     """`_limits`, remembered for the last envelope and geometry by identity (a guard asks with
-    the same two at every set point, and hashing them costs more than the checks)."""
+    the same two at every set point; hashing them would cost a tenth of the check)."""
     global _recent
     recent = _recent
     if recent is None or recent[0] is not envelope or recent[1] is not g:
