@@ -17,6 +17,7 @@ Frames and conventions (paper, Table 3 and Figure 3):
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,17 +69,31 @@ class ArmGeometry:
             Integer controller units, shape (..., 5), rounded to the nearest unit.
         """
         q = _joint_array(q)
-        scale = np.asarray(self.direction) * np.asarray(self.units_per_rad)
-        return np.rint(np.asarray(self.zero_units) + scale * q).astype(np.int64)
+        return np.rint(self._zero_units + self._units_per_rad * q).astype(np.int64)
 
     def from_controller(self, units: ArrayLike) -> np.ndarray:
         """Controller units, shape (..., 5) -> equation angles, shape (..., 5), in [rad]."""
         units = _joint_array(units)
-        scale = np.asarray(self.direction) * np.asarray(self.units_per_rad)
-        return (units - np.asarray(self.zero_units)) / scale
+        return (units - self._zero_units) / self._units_per_rad
+
+    @functools.cached_property
+    def _zero_units(self) -> np.ndarray:
+        """zero_units as an array, (5,) [controller units] (built once per geometry)."""
+        return _read_only(np.asarray(self.zero_units))
+
+    @functools.cached_property
+    def _units_per_rad(self) -> np.ndarray:
+        """direction * units_per_rad, (5,) [units/rad]: the signed scale (built once)."""
+        return _read_only(np.asarray(self.direction) * np.asarray(self.units_per_rad))
 
 
 DEFAULT_GEOMETRY = ArmGeometry()
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """`array`, made read-only (a geometry's cached arrays are shared by every caller)."""
+    array.flags.writeable = False
+    return array
 
 
 def _joint_array(q: ArrayLike) -> np.ndarray:
@@ -109,11 +124,29 @@ def forward(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarra
         Tip positions, shape (..., 3), in [m] in the base frame.
     """
     q = _joint_array(q)
+    if q.shape == (5,):
+        try:
+            return np.array(_forward_one(q, geometry))
+        except ValueError:  # math.cos of an infinite angle: the array code's NaN instead
+            pass
     g = geometry
     t1, t2, t23 = q[..., 0], q[..., 1], q[..., 1] + q[..., 2]
     radius = g.l2 * np.cos(t2) + g.l3 * np.cos(t23) + g.l4  # eq 11
     height = g.l1 + g.l2 * np.sin(t2) + g.l3 * np.sin(t23) - g.l5  # eq 12
     return np.stack([radius * np.cos(t1), radius * np.sin(t1), height], axis=-1)  # eqs 13-14
+
+
+def _forward_one(q: np.ndarray, g: ArmGeometry) -> list[float]:
+    """`forward` of one joint vector q (5,) [rad] on plain floats: the tip (x, y, z) [m].
+
+    The same operations in the same order as the array code; math.sin/cos return the same
+    floats as np.sin/cos (both libm), only without numpy's per-call overhead.
+    """
+    t1, t2, t3 = q[:3].tolist()
+    t23 = t2 + t3
+    radius = g.l2 * math.cos(t2) + g.l3 * math.cos(t23) + g.l4  # eq 11
+    height = g.l1 + g.l2 * math.sin(t2) + g.l3 * math.sin(t23) - g.l5  # eq 12
+    return [radius * math.cos(t1), radius * math.sin(t1), height]  # eqs 13-14
 
 
 PROBE_POINTS = 5
@@ -238,11 +271,50 @@ def inverse(p: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarra
             first such point (block by block).
     """
     p = _point_array(p)
+    if p.shape == (3,):
+        return _inverse_one(p, geometry)
     flat = p.reshape(-1, 3)
     q = np.empty((flat.shape[0], 5))
     for start in range(0, flat.shape[0], _CHUNK):
         _inverse_block(flat[start : start + _CHUNK], q[start : start + _CHUNK], geometry)
     return q.reshape(p.shape[:-1] + (5,))
+
+
+def _inverse_one(p: np.ndarray, g: ArmGeometry) -> np.ndarray:
+    """`inverse` of one point p (3,) [m]: theta1..theta5 (5,) [rad].
+
+    Plain floats, the same operations in the same order as `_inverse_block` (so the same
+    angles to the last bit). np.arctan2 and np.hypot stay: math.atan2 and math.hypot differ
+    from them in the last bit. A point out of reach or limits goes through `_inverse_block`,
+    which raises the error naming it.
+    """
+    x, y, z = p.tolist()
+    k1 = float(np.hypot(x, y))  # eqs 16, 19
+    if g.l4:
+        k1 -= g.l4
+    k2 = z - g.l1 + g.l5  # eqs 17, 20
+    c3 = (k1 * k1 + k2 * k2 - g.l2**2 - g.l3**2) / (2 * g.l2 * g.l3)  # eq 29
+    if not -1.0 <= c3 <= 1.0:  # NaN too
+        return _inverse_failing(p, g)
+    s3 = -math.sqrt(1.0 - c3 * c3)  # eq 30, shoulder up
+    if s3 == 0.0:  # arm stretched
+        t2 = float(np.arctan2(k2, k1))  # eq 67
+    else:
+        k3 = (c3 * g.l3 + g.l2) / (g.l3 * s3)  # eq 46
+        t2 = float(np.arctan2(k1 - k2 * k3, -k2 - k1 * k3))  # eq 60b
+    t1, t3 = float(np.arctan2(y, x)), float(np.arctan2(s3, c3))  # eqs 18, 31
+    q = [t1, t2, t3, -(t2 + t3), -t1]  # eqs 68-69
+    if not _within_limits(q, g):
+        return _inverse_failing(p, g)
+    return np.array(q)
+
+
+def _inverse_failing(p: np.ndarray, g: ArmGeometry) -> np.ndarray:
+    """`inverse` of one point (3,) [m] that `_inverse_one` found out of reach or limits, by
+    the block code: raises its Unreachable."""
+    q = np.empty((1, 5))
+    _inverse_block(p.reshape(1, 3), q, g)
+    return q[0]
 
 
 def _inverse_block(p: np.ndarray, q: np.ndarray, g: ArmGeometry) -> None:
@@ -369,4 +441,12 @@ def wrist_error_rad(q: ArrayLike) -> np.ndarray:
 def check_limits(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None:
     """Raise Unreachable if any joint angle, shape (..., 5) in [rad], is outside its limits."""
     q = _joint_array(q)
+    if q.shape == (5,) and _within_limits(q.tolist(), geometry):
+        return
     _check_limits(forward(q, geometry), q, geometry)
+
+
+def _within_limits(q: list[float], g: ArmGeometry) -> bool:
+    """True if no angle of q (5 floats) [rad] is below or above its limit (NaN is not)."""
+    return not any(angle < low or angle > high
+                   for angle, low, high in zip(q, g.lower_rad, g.upper_rad))
