@@ -32,6 +32,7 @@ band's 15) and were counted as slips before this distinction.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -101,10 +102,10 @@ class ForceMonitor:
         """
         reading = self._unstuck(sensor, self._read_once(sensor), position_m)
         reading = self._despiked(sensor, reading)
-        self._moved_m = (None if position_m is None or self._last_position is None
-                         else np.asarray(position_m, dtype=float) - self._last_position)
-        self._last = reading
-        self._last_position = None if position_m is None else np.array(position_m, dtype=float)
+        position = None if position_m is None else np.array(position_m, dtype=float)
+        self._moved_m = (None if position is None or self._last_position is None
+                         else position - self._last_position)
+        self._last, self._last_position = reading, position
         self._check_line(sensor)
         return reading
 
@@ -161,13 +162,13 @@ class ForceMonitor:
                           f"{self.agree_n / ozf_to_newtons(1.0):.1f} oz three times running")
 
     def _suspicious(self, reading: ForceReading) -> bool:
-        magnitude = float(np.linalg.norm(reading.force))
-        if magnitude > self.f_jam_n:
+        force = reading.force
+        if _norm(force) > self.f_jam_n:
             return True
-        return self._last is not None and float(np.linalg.norm(reading.force - self._last.force)) > self.spike_jump_n
+        return self._last is not None and _norm(force - self._last.force) > self.spike_jump_n
 
     def _agree(self, a: ForceReading, b: ForceReading) -> bool:
-        return float(np.linalg.norm(a.force - b.force)) <= self.agree_n
+        return _norm(a.force - b.force) <= self.agree_n
 
     def _unstuck(self, sensor: ForceSensor, reading: ForceReading,
                  position_m: np.ndarray | None) -> ForceReading:
@@ -184,21 +185,44 @@ class ForceMonitor:
         return fresh
 
     def _frozen(self, reading: ForceReading, position_m: np.ndarray | None) -> bool:
+        """True if the counts repeat the last accepted ones exactly, with a torque, although the
+        probe moved (module doc). The cheap count checks come first: they almost never pass."""
         if self._last is None or position_m is None or self._last_position is None:
             return False
-        moved = float(np.linalg.norm(np.asarray(position_m) - self._last_position))
         counts = np.asarray(reading.counts)
-        return (moved >= self.stuck_move_m and bool(np.any(counts[3:] != 0))
-                and np.array_equal(counts, self._last.counts))
+        if not (_same_counts(counts, np.asarray(self._last.counts)) and np.any(counts[3:] != 0)):
+            return False
+        moved = float(np.linalg.norm(np.asarray(position_m) - self._last_position))
+        return moved >= self.stuck_move_m
 
     def _check_line(self, sensor: ForceSensor) -> None:
         """Report what a serial sensor driver survived on its own: resynchronisations after
         garbage or a bad CRC (serial-noise), frames requested again after no answer (dropout)."""
-        for counter, kind, what in (("resyncs", "serial-noise", "a resynchronisation after garbage "
-                                     "or a bad CRC"), ("missing_frames", "dropout", "a frame "
-                                     "requested again after no answer")):
+        for counter, kind, what in _LINE_COUNTERS:
             count = getattr(sensor, counter)  # ForceSensor.resyncs / missing_frames
             previous = self._line_counts.get(counter)
             for _ in range(count - previous if previous is not None else 0):
                 self.on_fault(kind, f"{what} on the force controller's line")
             self._line_counts[counter] = count
+
+
+_LINE_COUNTERS = (("resyncs", "serial-noise", "a resynchronisation after garbage or a bad CRC"),
+                  ("missing_frames", "dropout", "a frame requested again after no answer"))
+"""What `ForceMonitor._check_line` reports: (sensor counter, fault kind, what one count means)."""
+
+
+def _norm(v: np.ndarray) -> float:
+    """|v| of a vector, the same float as np.linalg.norm(v) without its argument handling.
+
+    np.linalg.norm of a contiguous 1-D float64 vector is the square root of v.dot(v) (a BLAS
+    dot, whose rounding a Python sum of squares does not reproduce); anything else goes to it.
+    """
+    v = np.asarray(v)
+    if v.dtype != np.float64 or v.ndim != 1 or not v.flags.c_contiguous:
+        return float(np.linalg.norm(v))
+    return math.sqrt(v.dot(v))
+
+
+def _same_counts(a: np.ndarray, b: np.ndarray) -> bool:
+    """np.array_equal(a, b) for integer counts, on Python lists (faster for six values)."""
+    return a.shape == b.shape and a.tolist() == b.tolist()

@@ -104,8 +104,10 @@ class Plant:
         MuJoCo's force/torque sensor reports what the parent (the world) exerts on the table;
         the load on the table (what a sensor under it carries) is its negative.
         """
-        s = self.data.sensordata
-        return -np.concatenate([s[self.force_adr:self.force_adr + 3], s[self.torque_adr:self.torque_adr + 3]])
+        s, force, torque = self.data.sensordata, self.force_adr, self.torque_adr
+        if torque == force + 3:  # the model declares them in a row: one slice
+            return -s[force:force + 6]
+        return -np.concatenate([s[force:force + 3], s[torque:torque + 3]])
 
 
 class _IndexedView:

@@ -18,7 +18,8 @@ from forcetrace.hardware.interfaces import ForceReading, ForceSensor
 from forcetrace.sim.clock import SimClock
 from forcetrace.sim.profile import Profile
 
-_INT16 = np.iinfo(np.int16)
+_COUNT_MIN, _COUNT_MAX = int(np.iinfo(np.int16).min), int(np.iinfo(np.int16).max)
+"""Full scale of a channel [counts] (signed 16-bit)."""
 
 
 class SimForceSensor(ForceSensor):
@@ -66,7 +67,9 @@ class SimForceSensor(ForceSensor):
             SensorNotInitialised: called before `initialise`.
         """
         self._check_ready()
-        counts = np.clip(np.rint(self._raw_counts() - self._bias_counts), _INT16.min, _INT16.max)
+        counts = np.rint(self._raw_counts() - self._bias_counts)
+        np.maximum(counts, _COUNT_MIN, out=counts)  # np.clip's values, without its overhead
+        np.minimum(counts, _COUNT_MAX, out=counts)
         counts = counts.astype(np.int16)
         return ForceReading(wrench=counts * self._lsb, counts=counts, t_s=self._clock.now())
 
