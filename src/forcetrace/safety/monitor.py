@@ -200,8 +200,7 @@ class ForceMonitor:
         garbage or a bad CRC (serial-noise), frames requested again after no answer (dropout)."""
         for counter, kind, what in _LINE_COUNTERS:
             count = getattr(sensor, counter)  # ForceSensor.resyncs / missing_frames
-            previous = self._line_counts.get(counter)
-            for _ in range(count - previous if previous is not None else 0):
+            for _ in range(count - self._line_counts.get(counter, count)):
                 self.on_fault(kind, f"{what} on the force controller's line")
             self._line_counts[counter] = count
 
