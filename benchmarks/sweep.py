@@ -19,6 +19,12 @@ Run: PYTHONPATH=src python benchmarks/sweep.py [--baseline DIR] [--pairs N] [--r
    pair with every fsync MS longer (strace's fault injection): a slow or busy disk, where the
    durable per-point commit costs the most (this tree commits from a writer thread,
    `forcetrace.store.recorder`).
+   Bytecode: every timed process reads the package's compiled bytecode (``__pycache__``, written
+   by one untimed warm-up trace per tree), as an installed package has it (pip compiles it at
+   install, Python at the first import); ``PYTHONDONTWRITEBYTECODE`` is removed from the
+   children's environment. "process, compiling" runs the same trace from a copy of the tree's
+   sources with ``PYTHONDONTWRITEBYTECODE=1``, so it compiles every module of the package each
+   time (what a machine that sets that variable pays; the libraries' bytecode stays cached).
 2. Sweep throughput: the same small sweep (square and circle, paper profile and algorithm,
    ``--runs`` arms) on an embedded Dask LocalCluster with 1 and then 2 worker processes, in
    turn ``--pairs`` times: runs per second, runs per second per worker, and the 2-worker /
@@ -77,10 +83,15 @@ print(json.dumps({"loop_s": wall, "loop_cpu_s": cpu, "perimeter_mm": outcome.met
 OPERATOR_START in any tree."""
 
 
-def _child(src: Path, argv: list[str], *, prefix: tuple[str, ...] = ()) -> tuple[dict, float, float]:
+def _child(src: Path, argv: list[str], *, prefix: tuple[str, ...] = (),
+           compile_each_time: bool = False) -> tuple[dict, float, float]:
     """Run `python argv` with PYTHONPATH=src (under `prefix`, e.g. strace): (last stdout line
-    as JSON, wall [s], CPU [s])."""
-    env = {**os.environ, "PYTHONPATH": str(src)}
+    as JSON, wall [s], CPU [s]). Bytecode is read from and written to ``__pycache__`` unless
+    compile_each_time (``PYTHONDONTWRITEBYTECODE=1``: no bytecode is written)."""
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(src)
+    if compile_each_time:
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     done = subprocess.run([*prefix, sys.executable, *argv], env=env, capture_output=True, text=True,
@@ -99,14 +110,25 @@ def trace_argv(db: Path, *, baseline: bool) -> list[str]:
     return ["-m", "forcetrace.cli", *TRACE_ARGS, *(() if baseline else OPERATOR_START), "--db", str(db)]
 
 
-def trace_once(src: Path, db: Path, *, baseline: bool) -> dict:
+def source_copy(src: Path, into: Path) -> Path:
+    """A copy of the package sources src (no ``__pycache__``) under `into`, to run compiling."""
+    copy = into / "src"
+    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    return copy
+
+
+def trace_once(src: Path, uncompiled_src: Path, db: Path, *, baseline: bool) -> dict:
     """One `forcetrace trace` process (from OPERATOR_START in this tree; older trees plan that
-    start themselves), this tree's default with the table search, and one library-free trace
-    loop from `src`, per mm of the true perimeter [ms/mm]."""
+    start themselves) with its bytecode cached and one compiling from uncompiled_src, this
+    tree's default with the table search, and one library-free trace loop from `src`, per mm
+    of the true perimeter [ms/mm]."""
     summary, process_s, process_cpu_s = _child(src, trace_argv(db, baseline=baseline))
+    _, compiling_s, _ = _child(uncompiled_src, trace_argv(db.with_suffix(".compiling.db"), baseline=baseline),
+                               compile_each_time=True)
     loop, _, _ = _child(src, ["-c", LOOP_DRIVER])
     per_mm = 1e3 / summary["true_perimeter_mm"]
     figures = {"process": process_s * per_mm, "process cpu": process_cpu_s * per_mm,
+               "process, compiling": compiling_s * per_mm,
                "trace loop": summary["wall_time_s"] * per_mm,
                "loop, no library": loop["loop_s"] * per_mm,
                "loop cpu, no library": loop["loop_cpu_s"] * per_mm,
@@ -118,10 +140,12 @@ def trace_once(src: Path, db: Path, *, baseline: bool) -> dict:
     return figures
 
 
-FIGURES = ("process", "process cpu", "trace loop", "loop, no library", "loop cpu, no library")
+FIGURES = ("process", "process cpu", "process, compiling", "trace loop", "loop, no library",
+           "loop cpu, no library")
 """Per-mm figures of `trace_once` [ms/mm]: wall of the whole `forcetrace trace` process, its
-CPU (user + system: what wall would be on an idle core), its trace loop (JSON wall_time_s,
-the library committing every point), and the trace loop without the library, wall and CPU."""
+CPU (user + system: what wall would be on an idle core), the process compiling the package's
+sources, its trace loop (JSON wall_time_s, the library committing every point), and the trace
+loop without the library, wall and CPU."""
 
 
 def slow_disk(baseline: Path, pairs: int, delay_ms: float) -> None:
@@ -151,14 +175,19 @@ def single_trace(baseline: Path | None, pairs: int) -> None:
     trees = [("this", HERE_SRC)] + ([("baseline", baseline / "src")] if baseline else [])
     runs: dict[str, list[dict]] = {name: [] for name, _ in trees}
     with tempfile.TemporaryDirectory() as tmp:
+        uncompiled = {name: source_copy(src, Path(tmp) / name) for name, src in trees}
+        for name, src in trees:  # warm-up, untimed: writes the bytecode, fills the disk cache
+            _child(src, trace_argv(Path(tmp) / f"{name}-warm-up.db", baseline=name == "baseline"))
         for i in range(pairs):
             for name, src in trees:
-                runs[name].append(trace_once(src, Path(tmp) / f"{name}-{i}.db", baseline=name == "baseline"))
+                runs[name].append(trace_once(src, uncompiled[name], Path(tmp) / f"{name}-{i}.db",
+                                             baseline=name == "baseline"))
                 print(f"  ({name} {i + 1}: " + ", ".join(f"{k} {runs[name][-1][k]:.2f}" for k in FIGURES)
                       + f" ms/mm; load {os.getloadavg()[0]:.1f})", flush=True)
     print("single trace: forcetrace trace --shape square --profile paper --seed 0 "
           f"(this tree: {' '.join(OPERATOR_START)}, the start older trees planned; "
-          f"{pairs} run(s) per tree; medians, ms per mm of true perimeter)")
+          f"{pairs} run(s) per tree; bytecode cached except 'process, compiling'; "
+          "medians, ms per mm of true perimeter)")
     print(f"  {'':9s}" + "".join(f"{k:>22s}" for k in FIGURES))
     for name, rows in runs.items():
         print(f"  {name:9s}" + "".join(f"{statistics.median(r[k] for r in rows):22.2f}" for k in FIGURES)
@@ -167,7 +196,7 @@ def single_trace(baseline: Path | None, pairs: int) -> None:
         ratios = {k: [a[k] / b[k] for a, b in zip(runs["this"], runs["baseline"])] for k in FIGURES}
         print(f"  {'ratio':9s}" + "".join(f"{statistics.median(ratios[k]):22.3f}" for k in FIGURES)
               + "   (this / baseline, median of the pairs)")
-        print(f"  {'min-max':9s}" + "".join(f"{min(ratios[k]):10.3f}-{max(ratios[k]):<11.3f}" for k in FIGURES))
+        print(f"  {'min-max':9s}" + "".join(f"{min(ratios[k]):>10.3f}-{max(ratios[k]):<11.3f}" for k in FIGURES))
         sweep_run = [a["loop, no library"] / b["process"] for a, b in zip(runs["this"], runs["baseline"])]
         print(f"  a sweep's run (trace loop, no library, no start-up) / a baseline `forcetrace trace` "
               f"process: median of pairs {statistics.median(sweep_run):.3f} "
