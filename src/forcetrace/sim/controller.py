@@ -122,14 +122,15 @@ class SimArm(Arm):
         servo = _Servo(target, integral, self._integral_gain, self._integral_max_rad.tolist(),
                        self._half_unit_rad.tolist())
         path: list[np.ndarray] | None = [] if self.record_path else None
+        step, motor_rad_list, at_rest, ctrl = plant.step, plant.motor_rad_list, plant.at_rest, servo.ctrl_rad
         try:
             while True:
-                plant.step([t + i for t, i in zip(target, integral)], steps)
+                now_s = step(ctrl, steps)
                 if path is not None:
                     path.append(plant.tip_lagging_m())
-                if servo.update(plant.motor_rad_list()) and plant.at_rest(settle_rad_s, settle_m_s):
+                if servo.update(motor_rad_list()) and at_rest(settle_rad_s, settle_m_s):
                     break
-                if plant.time_s >= deadline:
+                if now_s >= deadline:
                     self._lock_up(target_rad)
                     break
         finally:
@@ -152,7 +153,8 @@ class _Servo:
 
     The integral only runs while a joint is within its linear range (anti-windup) and is
     limited to what saturates the motor: per joint, ``integral += (linear * gain) * error``,
-    clipped to +-integral_max, exactly as numpy computes it on (5,) arrays.
+    clipped to +-integral_max, exactly as numpy computes it on (5,) arrays. The servo's input
+    for the next period, `ctrl_rad` = target + integral, is updated in the same pass.
 
     Args:
         target_rad: Motor set points, 5 floats [rad].
@@ -166,15 +168,19 @@ class _Servo:
                  integral_max_rad: list[float], half_unit_rad: list[float]) -> None:
         self._joints = list(zip(range(5), target_rad, integral_max_rad, half_unit_rad))
         self._integral, self._gain = integral_rad, gain
+        self.ctrl_rad = [t + i for t, i in zip(target_rad, integral_rad)]
+        """What the position servos hold next period: set point + integral, 5 floats [rad]."""
 
     def update(self, motor_rad: list[float]) -> bool:
-        """Integrate one period at motor angles `motor_rad` [rad]; True when every motor is
-        within half a unit of its set point."""
-        integral, gain, settled = self._integral, self._gain, True
+        """Integrate one period at motor angles `motor_rad` [rad] (and update `ctrl_rad`); True
+        when every motor is within half a unit of its set point."""
+        integral, ctrl, gain, settled = self._integral, self.ctrl_rad, self._gain, True
         for (j, target, limit, half_unit), motor in zip(self._joints, motor_rad):
             error = target - motor
             size = abs(error)
             value = integral[j] + ((1.0 if size < limit else 0.0) * gain) * error
-            integral[j] = -limit if value < -limit else (limit if value > limit else value)
+            value = -limit if value < -limit else (limit if value > limit else value)
+            integral[j] = value
+            ctrl[j] = target + value
             settled = settled and size < half_unit
         return settled

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import operator
+
 import mujoco
 import numpy as np
 
@@ -71,14 +73,16 @@ class Plant:
         self.data.ctrl[self.actuators] = q_rad
         mujoco.mj_forward(self.model, self.data)
 
-    def step(self, ctrl_rad: list[float] | np.ndarray, n_steps: int) -> None:
-        """Hold the servo set points ctrl_rad (5,) [rad] for n_steps physics steps."""
+    def step(self, ctrl_rad: list[float] | np.ndarray, n_steps: int) -> float:
+        """Hold the servo set points ctrl_rad (5,) [rad] for n_steps physics steps; return the
+        physics time after them [s]."""
         self._ctrl_view[:] = ctrl_rad
         mujoco.mj_step(self.model, self.data, n_steps)
         if self._badqacc.number:
             raise SimulationError(
                 f"the MuJoCo simulation went unstable at t = {self.time_s:.3f} s (bad acceleration); "
                 "the profile's stiffness, masses or time step do not fit together")
+        return self.data.time
 
     def at_rest(self, speed_rad_s: float, speed_m_s: float) -> bool:
         """True if every hinge is slower than speed_rad_s and every probe slide than speed_m_s."""
@@ -86,8 +90,7 @@ class Plant:
             per_dof = np.full(self.model.nv, speed_rad_s)
             per_dof[self.probe_dof] = speed_m_s
             self._rest_limits = (speed_rad_s, speed_m_s, per_dof.tolist())
-        limits = self._rest_limits[2]
-        return all(abs(v) < limit for v, limit in zip(self._qvel.tolist(), limits))
+        return all(map(operator.lt, map(abs, self._qvel.tolist()), self._rest_limits[2]))
 
     def tip_m(self) -> np.ndarray:
         """True probe-ball centre, shape (3,), in [m] in the base frame (current positions)."""
