@@ -29,7 +29,6 @@ class Plant:
         self.spring_dof = np.array([m.joint(n).dofadr[0] for n in ARM_JOINTS])
         slides = [n for n in PROBE_SLIDES if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) >= 0]
         self.probe_dof = np.array([m.joint(n).dofadr[0] for n in slides], dtype=int)
-        self.hinge_dof = np.setdiff1d(np.arange(m.nv), self.probe_dof)
         self.actuators = np.array([m.actuator(n).id for n in ARM_JOINTS])
         self.torque_limit_nm = m.actuator_forcerange[self.actuators, 1].copy()
         self.tip_site = m.site("probe_tip").id
