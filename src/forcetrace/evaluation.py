@@ -103,11 +103,23 @@ def largest_gap_m(p_xy: np.ndarray, path: LineString, *, tolerance_m: float = CO
     """
     if len(p_xy) == 0:
         return float(path.length)
-    recorded = shapely.multipoints(p_xy)
     n = max(int(path.length / spacing_m), 8)
-    samples = shapely.line_interpolate_point(path, np.linspace(0, path.length, n, endpoint=False))
-    missed = shapely.distance(samples, recorded) > tolerance_m
+    samples = shapely.points(_points_along(path, np.linspace(0, path.length, n, endpoint=False)))
+    # A tree of the points answers "within the tolerance of some point" without measuring
+    # every sample against every point.
+    covered, _ = shapely.STRtree(shapely.points(p_xy)).query(samples, predicate="dwithin", distance=tolerance_m)
+    missed = np.ones(n, dtype=bool)
+    missed[covered] = False
     return _longest_cyclic_run(missed) * path.length / n
+
+
+def _points_along(line: LineString, s_m: np.ndarray) -> np.ndarray:
+    """Points of `line` at arc lengths s_m (k,) [m] from its start, shape (k, 2) [m]: linear
+    interpolation between its vertices (what ``shapely.line_interpolate_point`` gives, without
+    walking the line again for each point)."""
+    xy = np.asarray(line.coords)[:, :2]
+    arc_m = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    return np.column_stack([np.interp(s_m, arc_m, xy[:, 0]), np.interp(s_m, arc_m, xy[:, 1])])
 
 
 def _longest_cyclic_run(flags: np.ndarray) -> int:
