@@ -448,5 +448,7 @@ def check_limits(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None
 
 def _within_limits(q: list[float], g: ArmGeometry) -> bool:
     """True if no angle of q (5 floats) [rad] is below or above its limit (NaN is not)."""
-    return not any(angle < low or angle > high
-                   for angle, low, high in zip(q, g.lower_rad, g.upper_rad))
+    for angle, low, high in zip(q, g.lower_rad, g.upper_rad):
+        if angle < low or angle > high:
+            return False
+    return True
