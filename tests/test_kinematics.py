@@ -11,6 +11,7 @@ from forcetrace.errors import Unreachable
 from forcetrace.kinematics import (
     DEFAULT_GEOMETRY,
     ArmGeometry,
+    check_limits,
     correct,
     forward,
     inverse,
@@ -138,6 +139,35 @@ def chain(q, g: ArmGeometry) -> np.ndarray:
 
 
 offset_geometry = ArmGeometry(l1=0.25, l2=0.2, l3=0.24, l4=0.015, l5=0.1)
+
+
+def _solved(solve, *args):
+    """What a kinematics call gives: its result's bytes, or its error's type and message."""
+    try:
+        return np.asarray(solve(*args)).tobytes()
+    except Unreachable as error:
+        return f"Unreachable: {error}"
+
+
+anywhere = st.tuples(*[st.floats(-0.8, 0.8)] * 3).map(np.array)
+"""Points around the arm, many out of reach or beyond a joint limit [m]."""
+
+
+@pytest.mark.parametrize("geometry", [DEFAULT_GEOMETRY, offset_geometry], ids=["default", "l4"])
+@given(p=st.one_of(workspace_points, anywhere))
+def test_one_point_is_solved_like_a_batch_to_the_last_bit(geometry, p):
+    # one point runs on plain floats, a batch on numpy arrays: a trace commands single points,
+    # so a difference in the last bit would change traces; refusals say the same
+    batch = np.stack([p, p])
+    assert _solved(inverse, p, geometry) == _solved(lambda b: inverse(b, geometry)[0], batch)
+
+
+@pytest.mark.parametrize("geometry", [DEFAULT_GEOMETRY, offset_geometry], ids=["default", "l4"])
+@given(q=st.tuples(*[st.floats(-4.0, 4.0)] * 5).map(np.array))
+def test_one_joint_vector_is_like_a_batch_to_the_last_bit(geometry, q):
+    batch = np.stack([q, q])
+    assert _solved(forward, q, geometry) == _solved(lambda b: forward(b, geometry)[0], batch)
+    assert _solved(check_limits, q, geometry) == _solved(check_limits, batch, geometry)
 
 
 @pytest.mark.parametrize("geometry", [DEFAULT_GEOMETRY, offset_geometry], ids=["default", "l4"])
