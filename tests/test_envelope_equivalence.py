@@ -19,18 +19,20 @@ ENVELOPE = Envelope.for_probe(0.003)
 LOWER, UPPER = np.array(DEFAULT_GEOMETRY.lower_rad), np.array(DEFAULT_GEOMETRY.upper_rad)
 
 
-def outcome(check, envelope: Envelope, q, q_prev) -> tuple[str, str] | None:
+def outcome(check, envelope: Envelope, q, q_prev,
+            geometry: ArmGeometry = DEFAULT_GEOMETRY) -> tuple[str, str] | None:
     """What a check does with one set point: None (accepted) or the exception's type and text
     (the SafetyViolation's message names the check and its limit)."""
     try:
-        check(envelope, q, q_prev, geometry=DEFAULT_GEOMETRY)
+        check(envelope, q, q_prev, geometry=geometry)
     except Exception as error:  # noqa: BLE001 - the same error either way, whatever it is
         return type(error).__name__, str(error)
     return None
 
 
-def assert_same(envelope: Envelope, q, q_prev) -> None:
-    assert outcome(check_set_point, envelope, q, q_prev) == outcome(frozen_check_set_point, envelope, q, q_prev)
+def assert_same(envelope: Envelope, q, q_prev, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None:
+    assert (outcome(check_set_point, envelope, q, q_prev, geometry)
+            == outcome(frozen_check_set_point, envelope, q, q_prev, geometry))
 
 
 # Tracing poses: the ball 0-40 mm above the table over the workspace, the wrist off by a little.
@@ -102,6 +104,44 @@ def test_the_same_decision_and_message_on_malformed_or_extreme_input(q, q_prev):
     if q_prev == [0, 0, 0, 0, 0.5]:  # the roll turned: a long sweep (58 samples), the ball still
         q_prev = np.asarray(q, dtype=float) + np.array(q_prev) if np.shape(q) == (5,) else q_prev
     assert_same(ENVELOPE, q, q_prev)
+
+
+# Geometries and envelopes other than the defaults: calibrated-like lengths and zeros, a wrist
+# offset l4, limits given as fewer or more numbers than joints (numpy broadcasts them), limits
+# wide enough for angles whose sums overflow; envelopes with any field anywhere.
+_GEOMETRY = st.tuples(st.floats(-0.01, 0.01), st.floats(-0.01, 0.01), st.sampled_from([0.0, 0.01, -0.02]),
+                      st.floats(0.08, 0.15)).map(
+    lambda a: ArmGeometry(l2=0.22 + a[0], l3=0.22 + a[1], l4=a[2], l5=a[3]))
+_LENGTHS = st.floats(-1.0, 1.0) | st.sampled_from([0.0, -0.0, np.inf, -np.inf, np.nan, 1e300])
+_ENVELOPE = st.fixed_dictionaries({name: _LENGTHS for name in (
+    "probe_radius_m", "table_margin_m", "r_min_m", "r_max_m", "z_max_m", "max_step_m", "turret_clearance_m")}).map(
+    lambda fields: Envelope(**{**ENVELOPE.__dict__, **fields}))
+
+
+@settings(max_examples=300)
+@given(_POSE, st.one_of(st.none(), _STEP), _GEOMETRY, st.one_of(st.just(ENVELOPE), _ENVELOPE))
+def test_the_same_decision_and_message_for_other_geometries_and_envelopes(q, dq, geometry, envelope):
+    assert_same(envelope, q, None if dq is None else q + dq, geometry)
+
+
+@pytest.mark.parametrize("limits", [((-3.0,), (3.0,)), ((-3.0,) * 6, (3.0,) * 6), ((-3.0,) * 5, (0.1,))])
+def test_limits_given_as_more_or_fewer_numbers_than_joints_are_checked_as_before(limits):
+    """numpy broadcasts one limit over every joint (the fast path must not check the first only)."""
+    geometry = ArmGeometry(lower_rad=limits[0], upper_rad=limits[1])
+    q = inverse(np.array([0.264, 0.0, 0.09]))
+    q[4] = 3.1  # the roll beyond 3 rad: the ball stays where it is, only the limit refuses it
+    for q_prev in (None, q):
+        assert_same(ENVELOPE, q, q_prev, geometry)
+
+
+@pytest.mark.parametrize("dq", [[0.0, 1e308, 1e308, 0.0, 0.0], [0.0, 0.0, 0.0, 1.7e308, 0.0],
+                                [0.0, 1.7e308, 0.0, 1.7e308, 0.0]])
+def test_angles_whose_sums_overflow_are_refused_as_before(dq):
+    """With no joint limits, huge finite angles: the pose is NaN, refused as a SafetyViolation."""
+    geometry = ArmGeometry(lower_rad=(-np.inf,) * 5, upper_rad=(np.inf,) * 5)
+    q = inverse(np.array([0.264, 0.0, 0.09])) + np.array(dq)
+    for q_prev in (None, q):
+        assert_same(ENVELOPE, q, q_prev, geometry)
 
 
 # Frozen copy of check_set_point at commit a24c2df (numpy only), the reference decisions.

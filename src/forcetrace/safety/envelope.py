@@ -279,6 +279,8 @@ def _limits(envelope: Envelope, g: ArmGeometry) -> _Limits:
     of them.
     """
     tol = envelope.joint_tolerance_rad
+    if len(g.lower_rad) != 5 or len(g.upper_rad) != 5:  # zip would check only some joints
+        raise ValueError(f"need five joint limits each side, got {g.lower_rad!r} and {g.upper_rad!r}")
     margin = 1e-12 * (1.0 + sum(abs(v) for v in (g.l1, g.l2, g.l3, g.l4, g.l5, envelope.probe_radius_m)))
     return _Limits(
         low_rad=tuple((np.asarray(g.lower_rad) - tol).tolist()),
@@ -327,12 +329,21 @@ def _clearly_inside(envelope: Envelope, q_rad: ArrayLike, q_prev_rad: ArrayLike 
     """True if q, reached from q_prev, passes every check of `_check_exactly` by the margin.
 
     False decides nothing (malformed, near or outside a limit, a segment longer than
-    FAST_SAMPLES_MAX spacings): `_check_exactly` then does. Arguments as for `check_set_point`.
+    FAST_SAMPLES_MAX spacings, a geometry or an angle this path cannot pose: any error on the
+    way): `_check_exactly` then does, raising what it raises. Arguments as for `check_set_point`.
     """
     try:
-        limits = _limits_for(envelope, g)
-    except TypeError:  # a geometry built with lists cannot be a cache key
+        return _clearly_inside_or_raise(envelope, q_rad, q_prev_rad, g)
+    except (TypeError, ValueError, OverflowError):
+        # a geometry built with lists (no cache key) or with limits numpy would broadcast;
+        # math.sin/cos of an angle sum that overflowed to inf (numpy: NaN, then a refusal)
         return False
+
+
+def _clearly_inside_or_raise(envelope: Envelope, q_rad: ArrayLike, q_prev_rad: ArrayLike | None,
+                             g: ArmGeometry) -> bool:
+    """`_clearly_inside`, raising whatever its computations raise."""
+    limits = _limits_for(envelope, g)
     q = _five_finite(q_rad)
     if q is None or not all(low <= v <= high for low, v, high in zip(limits.low_rad, q, limits.high_rad)):
         return False
