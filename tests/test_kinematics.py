@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from forcetrace.errors import Unreachable
+from forcetrace import kinematics
 from forcetrace.kinematics import (
     DEFAULT_GEOMETRY,
     ArmGeometry,
@@ -168,6 +169,34 @@ def test_one_joint_vector_is_like_a_batch_to_the_last_bit(geometry, q):
     batch = np.stack([q, q])
     assert _solved(forward, q, geometry) == _solved(lambda b: forward(b, geometry)[0], batch)
     assert _solved(check_limits, q, geometry) == _solved(check_limits, batch, geometry)
+
+
+def _outcome(solve, *args):
+    """Like `_solved`, any error by its type and message (a ZeroDivisionError is a difference)."""
+    try:
+        return np.asarray(solve(*args)).tobytes()
+    except Exception as error:  # noqa: BLE001 - whatever either raises must be the same
+        return f"{type(error).__name__}: {error}"
+
+
+_ODD_GEOMETRIES = {
+    "no forearm": ArmGeometry(l3=0.0), "no upper arm": ArmGeometry(l2=0.0),
+    "one limit for all joints": ArmGeometry(lower_rad=(-1.0,), upper_rad=(1.0,)),
+    "six limits": ArmGeometry(lower_rad=(-1.0,) * 6, upper_rad=(1.0,) * 6),
+}
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("geometry", list(_ODD_GEOMETRIES.values()), ids=list(_ODD_GEOMETRIES))
+@pytest.mark.parametrize("p", [[0.3, 0.0, 0.12], [0.2, 0.1, 0.3], [0.0, 0.0, 0.35], [0.1, -0.25, 0.11]])
+def test_one_point_is_solved_like_a_batch_on_degenerate_geometries(geometry, p):
+    # a zero link or limits that numpy broadcasts: the single-point path must not raise its
+    # own error (ZeroDivisionError) nor check fewer joints than the batch code
+    # (the reference: the batch code on this one point, as `inverse` and `check_limits` ran it)
+    p = np.array(p)
+    assert _outcome(inverse, p, geometry) == _outcome(lambda b: inverse(b, geometry)[0], p[None])
+    q = np.array([1.2, 0.3, -0.4, 0.1, -1.3])
+    assert _outcome(check_limits, q, geometry) == _outcome(kinematics._check_limits, forward(q, geometry), q, geometry)
 
 
 @pytest.mark.parametrize("geometry", [DEFAULT_GEOMETRY, offset_geometry], ids=["default", "l4"])

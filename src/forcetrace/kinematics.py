@@ -285,9 +285,19 @@ def _inverse_one(p: np.ndarray, g: ArmGeometry) -> np.ndarray:
 
     Plain floats, the same operations in the same order as `_inverse_block` (so the same
     angles to the last bit). np.arctan2 and np.hypot stay: math.atan2 and math.hypot differ
-    from them in the last bit. A point out of reach or limits goes through `_inverse_block`,
-    which raises the error naming it.
+    from them in the last bit. A point out of reach or limits, or a geometry the float code
+    cannot divide by (a zero link), goes through `_inverse_block`, which raises the error
+    naming it (or solves it, for limits numpy broadcasts).
     """
+    try:
+        q = _inverse_one_or_none(p, g)
+    except ZeroDivisionError:  # numpy divides by zero to inf/NaN, then refuses the point
+        q = None
+    return _inverse_failing(p, g) if q is None else np.array(q)
+
+
+def _inverse_one_or_none(p: np.ndarray, g: ArmGeometry) -> list[float] | None:
+    """`_inverse_one`'s angles [rad], or None where the block code must decide."""
     x, y, z = p.tolist()
     k1 = float(np.hypot(x, y))  # eqs 16, 19
     if g.l4:
@@ -295,7 +305,7 @@ def _inverse_one(p: np.ndarray, g: ArmGeometry) -> np.ndarray:
     k2 = z - g.l1 + g.l5  # eqs 17, 20
     c3 = (k1 * k1 + k2 * k2 - g.l2**2 - g.l3**2) / (2 * g.l2 * g.l3)  # eq 29
     if not -1.0 <= c3 <= 1.0:  # NaN too
-        return _inverse_failing(p, g)
+        return None
     s3 = -math.sqrt(1.0 - c3 * c3)  # eq 30, shoulder up
     if s3 == 0.0:  # arm stretched
         t2 = float(np.arctan2(k2, k1))  # eq 67
@@ -304,14 +314,12 @@ def _inverse_one(p: np.ndarray, g: ArmGeometry) -> np.ndarray:
         t2 = float(np.arctan2(k1 - k2 * k3, -k2 - k1 * k3))  # eq 60b
     t1, t3 = float(np.arctan2(y, x)), float(np.arctan2(s3, c3))  # eqs 18, 31
     q = [t1, t2, t3, -(t2 + t3), -t1]  # eqs 68-69
-    if not _within_limits(q, g):
-        return _inverse_failing(p, g)
-    return np.array(q)
+    return q if _within_limits(q, g) else None
 
 
 def _inverse_failing(p: np.ndarray, g: ArmGeometry) -> np.ndarray:
-    """`inverse` of one point (3,) [m] that `_inverse_one` found out of reach or limits, by
-    the block code: raises its Unreachable."""
+    """`inverse` of one point (3,) [m] that `_inverse_one` could not accept, by the block
+    code: raises its Unreachable (returns its angles for limits numpy broadcasts)."""
     q = np.empty((1, 5))
     _inverse_block(p.reshape(1, 3), q, g)
     return q[0]
@@ -447,7 +455,10 @@ def check_limits(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None
 
 
 def _within_limits(q: list[float], g: ArmGeometry) -> bool:
-    """True if no angle of q (5 floats) [rad] is below or above its limit (NaN is not)."""
+    """True if no angle of q (5 floats) [rad] is below or above its limit (NaN is not); False
+    also for limits that are not five numbers each side (numpy broadcasts one over all joints)."""
+    if len(g.lower_rad) != 5 or len(g.upper_rad) != 5:
+        return False
     for angle, low, high in zip(q, g.lower_rad, g.upper_rad):
         if angle < low or angle > high:
             return False
