@@ -238,3 +238,28 @@ def test_the_writer_thread_is_joined_even_when_closing_its_connection_fails(tmp_
                 recorder.add_point(trace_id, point(0))
         assert not [t for t in threading.enumerate() if t.name.startswith("forcetrace-recorder")]
         assert len(library.contour(trace_id)) == 1
+
+
+def test_a_point_is_stored_as_it_was_recorded_even_if_its_arrays_change_before_the_write(tmp_path):
+    """The writer thread commits later than add_point returns (here: another connection holds
+    the write lock for 0.3 s); a caller (a plug-in) reusing its arrays meanwhile must not change
+    what is stored."""
+    db = tmp_path / "lib.db"
+    original = point(7)
+    recorded = ContourPoint(original.q_rad.copy(), original.p_base_m.copy(), original.f_base_n.copy(),
+                            original.t_s)
+    with Library.open(db) as library:
+        trace_id = begin(library)
+        blocker = sqlite3.connect(db, isolation_level=None, check_same_thread=False)
+        blocker.execute("BEGIN IMMEDIATE")
+        release = threading.Timer(0.3, blocker.rollback)
+        release.start()
+        with TraceRecorder(library) as recorder:
+            recorder.add_point(trace_id, recorded)
+            for array in (recorded.q_rad, recorded.p_base_m, recorded.f_base_n):
+                array[:] = 99.0  # the caller's next point, written into the same buffers
+        release.join()
+        blocker.close()
+        contour = library.contour(trace_id)
+    stored = np.concatenate([contour.q_rad[0], contour.p_base_m[0], contour.f_base_n[0]])
+    assert np.array_equal(stored, np.concatenate([original.q_rad, original.p_base_m, original.f_base_n]))

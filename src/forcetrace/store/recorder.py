@@ -20,8 +20,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import replace
 from types import TracebackType
 from typing import Self
+
+import numpy as np
 
 from forcetrace.contour import ContourPoint
 from forcetrace.errors import StoreError
@@ -75,12 +78,17 @@ class TraceRecorder:
     def add_point(self, trace_id: int, point: ContourPoint, *, then: PointCallback | None = None) -> None:
         """Commit one point of a trace once everything before it is; `then(point)` once it is.
 
+        The point is stored with its values at this call (its arrays are copied: the caller may
+        reuse them for the next point before the writer thread gets to this one).
+
         Raises:
             StoreError: an earlier write failed (the trace is not running, the disk is full,
                 the file is locked for longer than the library's timeout, ...).
         """
         self._settle(report=True)
-        self._submit(lambda writer: self._write_point(writer, trace_id, point))
+        as_recorded = replace(point, q_rad=np.array(point.q_rad), p_base_m=np.array(point.p_base_m),
+                              f_base_n=np.array(point.f_base_n))  # the caller may reuse its arrays
+        self._submit(lambda writer: self._write_point(writer, trace_id, as_recorded))
         self._then = None if then is None else (then, point)
 
     def _write_point(self, writer: Library, trace_id: int, point: ContourPoint) -> None:
