@@ -57,3 +57,30 @@ def test_a_missing_stretch_is_reported_as_a_gap():
 
 def test_force_outside_the_band_is_counted():
     assert band(contour_on(probe_centre_path(OUTLINE, R), force_n=5.0)) == 0.0
+
+
+def _gap_by_shapely_distance(p_xy, path, tolerance_m: float, spacing_m: float = 0.0001) -> float:
+    """largest_gap_m as it was (shapely.line_interpolate_point samples, shapely.distance to
+    the points): the reference values."""
+    import shapely
+
+    from forcetrace.evaluation import _longest_cyclic_run
+    if len(p_xy) == 0:
+        return float(path.length)
+    n = max(int(path.length / spacing_m), 8)
+    samples = shapely.line_interpolate_point(path, np.linspace(0, path.length, n, endpoint=False))
+    missed = shapely.distance(samples, shapely.multipoints(p_xy)) > tolerance_m
+    return _longest_cyclic_run(missed) * path.length / n
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("tolerance_m", [0.001, 0.0, float("nan")])
+@pytest.mark.parametrize("repeated", [False, True], ids=["plain", "repeated vertices"])
+def test_largest_gap_is_the_same_where_a_point_is_exactly_the_tolerance_from_a_sample(repeated, tolerance_m):
+    # points exactly 1 mm off samples of a 100 mm square (on an edge, across it): a sample
+    # placed a unit in the last place from where shapely put it changes which are covered
+    from shapely.geometry import LineString
+    corners = [(0, 0), (0.1, 0), (0.1, 0), (0.1, 0.1), (0, 0.1), (0, 0.1), (0, 0)]
+    path = LineString(corners if repeated else dict.fromkeys(corners))
+    p_xy = np.array([[0.05, 0.0005], [0.1, 0.05], [0.02, 0.1], [0.02, 0.099]])
+    assert largest_gap_m(p_xy, path, tolerance_m=tolerance_m) == _gap_by_shapely_distance(p_xy, path, tolerance_m)

@@ -108,18 +108,33 @@ def largest_gap_m(p_xy: np.ndarray, path: LineString, *, tolerance_m: float = CO
     # A tree of the points answers "within the tolerance of some point" without measuring
     # every sample against every point.
     covered, _ = shapely.STRtree(shapely.points(p_xy)).query(samples, predicate="dwithin", distance=tolerance_m)
-    missed = np.ones(n, dtype=bool)
+    missed = np.full(n, tolerance_m == tolerance_m)  # a NaN tolerance: no distance exceeds it
     missed[covered] = False
     return _longest_cyclic_run(missed) * path.length / n
 
 
 def _points_along(line: LineString, s_m: np.ndarray) -> np.ndarray:
-    """Points of `line` at arc lengths s_m (k,) [m] from its start, shape (k, 2) [m]: linear
-    interpolation between its vertices (what ``shapely.line_interpolate_point`` gives, without
-    walking the line again for each point)."""
-    xy = np.asarray(line.coords)[:, :2]
-    arc_m = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    return np.column_stack([np.interp(s_m, arc_m, xy[:, 0]), np.interp(s_m, arc_m, xy[:, 1])])
+    """Points of `line` at arc lengths s_m (k,), 0 <= s_m, [m] from its start, shape (k, 2) [m]:
+    what ``shapely.line_interpolate_point`` gives to the last bit, without walking the line
+    again for each point. GEOS's arithmetic (LengthLocationMap, pointAlongSegmentByFraction):
+    segment lengths sqrt(dx*dx + dy*dy) summed in order, the first segment whose end lies
+    beyond s, fraction (s - start) / length, point p0 + (p1 - p0) * fraction."""
+    coords = np.asarray(line.coords)
+    if len(coords) < 2:  # an empty line (of length 0: no gap, wherever its samples are)
+        return np.zeros((len(s_m), 2))
+    xy = coords[:, :2]
+    d = np.diff(xy, axis=0)
+    seg_m = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    start_m = np.concatenate([[0.0], np.cumsum(seg_m)])
+    j = np.minimum(np.searchsorted(start_m[1:], s_m, side="right"), len(seg_m) - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):  # past the end: a zero-length last segment
+        fraction = (s_m - start_m[j]) / seg_m[j]
+    p0, p1 = xy[j], xy[j + 1]
+    points = (p1 - p0) * fraction[:, None] + p0
+    points[fraction <= 0.0] = p0[fraction <= 0.0]
+    points[~(fraction < 1.0)] = p1[~(fraction < 1.0)]  # at or past the end (NaN: past it)
+    points[s_m <= 0.0] = xy[0]
+    return points
 
 
 def _longest_cyclic_run(flags: np.ndarray) -> int:
