@@ -132,6 +132,48 @@ def test_a_slip_is_detected_and_re_approached(sign):
     assert result.events["jam"] == 0
 
 
+class BumpAboveTheBand(TorqueSensor):
+    """Two bumps of the fake object into the probe: 0.35 mm in contact (the force rises above
+    F_jam, 15 oz, and the band hold backs off from it), then 1 mm as the arm makes its next move
+    (the force jumps past the watchdog from that reading above the band)."""
+
+    def __init__(self, ws: FakeWorkstation):
+        super().__init__(ws)
+        self.f_above_band_oz: float | None = None
+        self._q_then: np.ndarray | None = None
+
+    def read(self):
+        if self._q_then is not None and not np.array_equal(self.ws.q, self._q_then):
+            self._bump(0.001)
+            self._q_then = None
+        reading = super().read()
+        f_oz = float(np.hypot(*self.ws.force_base()[:2])) / float(ozf_to_newtons(1.0))
+        if self.f_above_band_oz is None and f_oz > 15.0:
+            self.f_above_band_oz, self._q_then = f_oz, np.array(self.ws.q)
+        elif self.f_above_band_oz is None and f_oz > 9.0 and not hasattr(self, "_first"):
+            self._first = True
+            self._bump(0.00035)
+        return reading
+
+    def _bump(self, d_m: float) -> None:
+        f = self.ws.force_base()[:2]
+        self.ws.offset = affinity.translate(self.ws.offset, *(-d_m * f / np.hypot(*f)))
+
+
+def test_a_slip_right_after_a_reading_above_the_band_is_re_approached():
+    """The force jumps from just above F_jam to past the watchdog within one move: a slip (it
+    was a safe stop while the last reading was above F_jam, whatever the jump)."""
+    ws = FakeWorkstation(SQUARE, k_n_per_m=5000.0)
+    sensor = BumpAboveTheBand(ws)
+    approach = operator_start(SQUARE, 0.003)
+    result = trace(GuardedArm(ws.arm), sensor, ws.clock, start_xy_m=approach.start_xy_m,
+                   approach_dir_xy=approach.direction_xy)
+    assert sensor.f_above_band_oz is not None and sensor.f_above_band_oz < 27.0
+    assert faults_detected(result).get("slip", 0) >= 1, (result.message, dict(result.events))
+    assert result.contour.status is TraceStatus.COMPLETE, result.message
+    assert result.events["jam"] == 0
+
+
 def test_a_sensor_that_never_answers_stops_the_trace_safely():
     plan = FaultPlan(dropouts=200, window=(40, 240))
     result, log, ws = faulty_trace(("dropout",), plan=plan)
@@ -179,8 +221,7 @@ def test_line_noise_frames_resynchronise_or_fail_the_crc():
 def test_every_fault_at_once_on_the_mujoco_workstation_over_serial(tmp_path):
     db = tmp_path / "lib.db"
     env = {**os.environ, "PYTHONPATH": str(SRC)}
-    # the paper profile, as the fault suite (benchmarks/fault_suite.py) runs: under `ideal` the
-    # 2.5x stiffer probe turns this run's slip into 41 oz and a safe stop (exit 1), see the README
+    # the paper profile, as the fault suite (benchmarks/fault_suite.py) runs
     run = subprocess.run([sys.executable, "-m", "forcetrace.cli", "trace", "--shape", "circle", "--profile",
                           "paper", "--db", str(db), "--json", "--faults", ",".join(FAULT_KINDS)], env=env,
                          capture_output=True, text=True, timeout=300)

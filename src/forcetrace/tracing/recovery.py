@@ -90,15 +90,19 @@ class Recovery:
     def watchdog(self, f_base_n: np.ndarray) -> np.ndarray:
         """|F_xy| over the watchdog limit: back off along -F, then re-approach or stop safely.
 
-        A sudden rise from at most F_jam (the object was bumped into the probe: slip) is
-        re-approached from where the probe backed off to; a force that was already high, or
-        more re-approaches than max_reapproaches, stops the trace safely.
+        A sudden rise (the object was bumped into the probe: slip) is re-approached from where
+        the probe backed off to: since the last accepted reading the force rose by more than
+        the gap from F_jam to the watchdog's limit, so from at most F_jam, or from a reading
+        above the band (the band hold about to back off from it) by more than a step explains.
+        A force that was already high (it crept up to the limit), no reading since the last
+        back-off, or more re-approaches than max_reapproaches, stops the trace safely.
         """
         io, c = self.io, self.io.config
         magnitude = float(np.hypot(f_base_n[0], f_base_n[1]))
         io.event("watchdog", f"|F| = {magnitude / OZ_N:.1f} oz")
         io.result.max_force_n = max(io.result.max_force_n, magnitude)
-        jumped = io.f_last is not None and float(np.hypot(io.f_last[0], io.f_last[1])) <= c.f_jam_n
+        rise_n = None if io.f_last is None else magnitude - float(np.hypot(io.f_last[0], io.f_last[1]))
+        jumped = rise_n is not None and rise_n > io.monitor.f_watchdog_n - c.f_jam_n
         toward = f_base_n[:2] / magnitude
         self.back_off(toward)
         if not jumped or self.reapproaches >= c.max_reapproaches:
