@@ -26,6 +26,7 @@ from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
 from forcetrace.parking import BACK_OFF_M
 from forcetrace.search import NOTHING_FOUND, DEFAULT_PATTERN, search_table
 from forcetrace.session import trace_and_store
+from forcetrace.sim.faults import FaultLog, FaultPlan, FaultyArm, FaultySensor
 from forcetrace.shapes import WORKSPACE_HALF_M, random_shape
 from forcetrace.store import Library
 from forcetrace.trace import PAPER_CONFIG
@@ -139,6 +140,40 @@ def test_a_search_that_jams_on_the_part_backs_off_it_and_ends_at_safe():
     assert result.message.startswith("search stopped") and result.message.endswith("the arm is at SAFE")
     assert not ws.locked and np.allclose(forward(ws.q), SAFE, atol=1e-9)
     assert np.hypot(*ws.force_base()[:2]) == 0.0
+
+
+@pytest.mark.parametrize("at_move", [3, 40, 120], ids=["to-safe", "descent", "lane"])
+def test_a_lock_up_in_the_search_is_reset_and_the_search_goes_on(at_move):
+    """A controller that locks up once with nothing pressed (on the way to SAFE, before the
+    sensor is initialised; on the way down; along a lane) is reset and sent the set point
+    again: the search finds the part exactly as without the fault and counts the lock-up."""
+    part = box(0.275, -0.025, 0.325, 0.025)
+    reference_ws = fake_ws(part)
+    reference = search_table(reference_ws.arm, reference_ws.sensor, reference_ws.clock,
+                             table_origin_m=ORIGIN, probe_radius_m=0.003)
+    ws, log = fake_ws(part), FaultLog()
+    arm = FaultyArm(ws.arm, np.random.default_rng(0), log, plan=FaultPlan(lockups=1, window=(at_move, at_move + 1)))
+    result = search_table(arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003)
+    assert log["lockup"] == 1
+    assert result.faults == {"lockup": 1} and result.as_dict()["faults_detected"] == {"lockup": 1}
+    assert result.approach is not None and np.array_equal(result.contact_xy_m, reference.contact_xy_m)
+    assert result.moves == reference.moves
+    assert np.hypot(*ws.force_base()[:2]) == 0.0
+
+
+def test_a_spike_in_the_search_is_no_contact():
+    """A one-reading spike of 30 oz along a lane in free air is re-read by the fault monitor and
+    dropped: the search touches the part where it would have without it, and counts the spike."""
+    part = box(0.275, -0.025, 0.325, 0.025)
+    reference_ws = fake_ws(part)
+    reference = search_table(reference_ws.arm, reference_ws.sensor, reference_ws.clock,
+                             table_origin_m=ORIGIN, probe_radius_m=0.003)
+    ws, log = fake_ws(part), FaultLog()
+    sensor = FaultySensor(ws.sensor, ("spike",), np.random.default_rng(1), log,
+                          plan=FaultPlan(spikes=1, window=(2, 3)))
+    result = search_table(ws.arm, sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003)
+    assert log["spike"] == 1 and result.faults == {"spike": 1}
+    assert np.array_equal(result.contact_xy_m, reference.contact_xy_m)
 
 
 def test_a_search_stopped_on_its_way_down_sends_no_lower_set_point_and_ends_at_safe():

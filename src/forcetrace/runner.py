@@ -91,8 +91,9 @@ def nothing_found(search: SearchResult, *, config: TraceConfig = PAPER_CONFIG) -
     status = TraceStatus.ABORTED if search.aborted else TraceStatus.FAILED
     result = TraceResult(Contour(status=status), moves=search.moves, message=search.message,
                          sim_time_s=search.sim_time_s, max_force_n=search.max_force_n)
-    return TraceOutcome(result=result, metrics=run_figures(result, config=config, wall_time_s=0.0),
-                        wall_time_s=0.0)
+    metrics = run_figures(result, config=config, wall_time_s=0.0)
+    metrics["faults_detected"] = dict(sorted(search.faults.items()))
+    return TraceOutcome(result=result, metrics=metrics, wall_time_s=0.0)
 
 
 def locate_and_run(ws: Workstation, algorithm: Algorithm, approach: Approach | None, *,
@@ -129,4 +130,10 @@ def locate_and_run(ws: Workstation, algorithm: Algorithm, approach: Approach | N
         approach = search.approach
     start.update(start_xy_m=[float(v) for v in approach.start_xy_m],
                  toward=[float(v) for v in approach.direction_xy])
-    return run(traced or ws, algorithm, approach, sinks), start
+    outcome = run(traced or ws, algorithm, approach, sinks)
+    searched = start.get("faults_detected") or {}
+    if searched:  # the run's faults_detected counts the search's too
+        traced_faults = outcome.metrics.get("faults_detected") or {}
+        outcome.metrics["faults_detected"] = {kind: traced_faults.get(kind, 0) + searched.get(kind, 0)
+                                              for kind in sorted({*traced_faults, *searched})}
+    return outcome, start

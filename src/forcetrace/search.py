@@ -13,6 +13,12 @@ area, clear of any object. Along a lane the probe advances by the paper's approa
 is the object. Lanes 10 mm apart with a 3 mm ball hit every part at least 5 mm across
 (`forcetrace.shapes.MIN_EXTENT_M`): 10 mm <= 5 mm + 2 x 3 mm.
 
+Forces are read through the fault monitor (`forcetrace.safety.ForceMonitor`: dropouts
+retried, spikes re-read, a stuck sensor re-initialised, line noise counted), and a controller
+that locks up with the probe in free air or at rest on the part is reset and sent the set
+point again; the faults it survived are counted (`SearchResult.faults`). A lock-up with the
+force risen (a jam) ends the search, parked.
+
 On contact the probe backs off along -F and lifts to SAFE's height (`forcetrace.parking`); the trace then starts a
 whole number of approach steps (about `start_back_m`) back along the lane from the contact,
 approaching along the lane, so its steps land where the search's did, and the paper's
@@ -22,19 +28,22 @@ says "no object found on the force table".
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from forcetrace.approach import Approach
-from forcetrace.errors import ForcetraceError
+from forcetrace.errors import ControllerLocked, ForcetraceError
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward, inverse
 from forcetrace.motion import joint_path, line_path
 from forcetrace.parking import lift_path, park_path, touching
+from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.trace import PAPER_CONFIG, TraceConfig
+from forcetrace.units import newtons_to_ozf
 
 NOTHING_FOUND = "no object found on the force table"
 """The search's message when no lane touched anything."""
@@ -81,6 +90,8 @@ class SearchResult:
         max_force_n: Largest |F_xy| read [N].
         message: One line: where the object was touched, or why nothing was found.
         aborted: The user stopped the search, or a fault ended it (the arm was parked).
+        faults: Faults the search detected and survived, by kind (lockup, dropout, spike,
+            stuck, serial-noise).
     """
 
     approach: Approach | None
@@ -91,6 +102,7 @@ class SearchResult:
     max_force_n: float
     message: str
     aborted: bool = False
+    faults: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready summary (lengths [m], time [s])."""
@@ -98,7 +110,8 @@ class SearchResult:
                 "sim_time_s": self.sim_time_s, "message": self.message,
                 "contact_xy_m": None if self.contact_xy_m is None else [float(v) for v in self.contact_xy_m],
                 "start_xy_m": None if self.approach is None else [float(v) for v in self.approach.start_xy_m],
-                "toward": None if self.approach is None else [float(v) for v in self.approach.direction_xy]}
+                "toward": None if self.approach is None else [float(v) for v in self.approach.direction_xy],
+                "faults_detected": dict(self.faults)}
 
 
 class _Stopped(Exception):
@@ -115,21 +128,47 @@ class _Search:
         self.moves = 0
         self.max_force_n = 0.0
         self.f_last = np.zeros(3)
+        self.p_xy: np.ndarray | None = None
+        self.faults: Counter[str] = Counter()
+        self.monitor = ForceMonitor.for_config(config, on_fault=lambda kind, detail: self.faults.update([kind]))
 
     def move_to(self, p_base_m: np.ndarray) -> None:
         """Send the set point for the probe centre p (3,) [m] (`send`)."""
         self.send(inverse(p_base_m, self.geometry))
+        self.p_xy = np.asarray(p_base_m, dtype=float)[:2]
 
     def send(self, q_rad: np.ndarray) -> None:
-        """Send joint set points q (5,) [rad], unless the user asked to stop (raises _Stopped)."""
+        """Send joint set points q (5,) [rad], unless the user asked to stop (raises _Stopped);
+        after a plain lock-up, reset and send them once more (`_unlock`)."""
         if self.should_abort():
             raise _Stopped
-        self.arm.move(q_rad)
+        try:
+            self.arm.move(q_rad)
+        except ControllerLocked:
+            self._unlock()
+            self.arm.move(q_rad)  # locked again: the search ends (parked)
         self.moves += 1
 
+    def _unlock(self) -> None:
+        """Reset a locked controller; a jam (the force risen since the last reading by more
+        than half the band, as the tracer judges it) is raised again, anything else counted
+        as a lock-up fault."""
+        self.arm.reset()
+        f_before = float(np.hypot(self.f_last[0], self.f_last[1]))
+        try:
+            f_now = float(np.hypot(*self.force_xy()[:2]))
+        except ForcetraceError:  # the sensor is not initialised yet (on the way to SAFE)
+            f_now = 0.0
+        c = self.config
+        if f_now > c.f_contact_min_n and f_now - f_before > 0.5 * (c.f_jam_n - c.f_contact_min_n):
+            raise ControllerLocked(f"the controller locked up with the probe pressed at "
+                                   f"{float(newtons_to_ozf(f_now)):.1f} oz (a jam)")
+        self.faults["lockup"] += 1
+
     def force_xy(self) -> np.ndarray:
-        """|F_xy| check: the reading's force in the base frame, (3,) [N]."""
-        f = self.sensor.R_base_sensor @ self.sensor.read().force
+        """|F_xy| check: the reading's force in the base frame, (3,) [N], through the fault
+        monitor (taken where the last set point put the probe)."""
+        f = self.sensor.R_base_sensor @ self.monitor.read(self.sensor, position_m=self.p_xy).force
         self.f_last = f
         self.max_force_n = max(self.max_force_n, float(np.hypot(f[0], f[1])))
         return f
@@ -233,16 +272,16 @@ def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m:
                                     direction_xy=unit)
                 return SearchResult(approach, contact, count, search.moves, clock.now() - t0,
                                     search.max_force_n, f"object touched at ({1e3 * contact[0]:.1f}, "
-                                    f"{1e3 * contact[1]:.1f}) mm in lane {count}")
+                                    f"{1e3 * contact[1]:.1f}) mm in lane {count}", faults=dict(search.faults))
             previous_end = end
         search.to_safe()
         return SearchResult(None, None, count, search.moves, clock.now() - t0, search.max_force_n,
-                            NOTHING_FOUND)
+                            NOTHING_FOUND, faults=dict(search.faults))
     except (_Stopped, ForcetraceError) as error:
         reason = "search aborted by the user" if isinstance(error, _Stopped) else f"search stopped: {error}"
         where = "the arm is at SAFE" if _park(search, arm) else "the arm was reset where it stopped"
         return SearchResult(None, None, count, search.moves, clock.now() - t0, search.max_force_n,
-                            f"{reason}; {where}", aborted=True)
+                            f"{reason}; {where}", aborted=True, faults=dict(search.faults))
 
 
 def _back_m(pattern: SearchPattern, config: TraceConfig) -> float:
