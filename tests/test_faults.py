@@ -174,6 +174,33 @@ def test_a_slip_right_after_a_reading_above_the_band_is_re_approached():
     assert result.events["jam"] == 0
 
 
+def test_a_stuck_sensor_is_re_initialised_keeping_its_bias():
+    """The monitor's cure for repeated counts is `reinitialise` (initialise keeping the bias:
+    the probe is on the part), never `initialise`, which lets a serial controller forget it."""
+    class Repeating(ForceSensor):
+        def __init__(self):
+            self.calls, self.n = [], 0
+
+        def initialise(self):
+            self.calls.append("initialise")
+
+        def reinitialise(self):
+            self.calls.append("reinitialise")
+            self.n += 1  # fresh counts from now on
+
+        def bias(self): ...
+
+        def read(self):
+            counts = np.array([100 + self.n, 0, 0, 0, 0, 7], np.int16)
+            return ForceReading(counts * 0.01, counts, 0.0)
+
+    sensor, faults = Repeating(), []
+    monitor = ForceMonitor.for_config(PAPER_CONFIG, on_fault=lambda kind, detail: faults.append(kind))
+    monitor.read(sensor, position_m=np.array([0.30, 0.0]))
+    monitor.read(sensor, position_m=np.array([0.30, 0.001]))  # the probe moved, the counts did not
+    assert sensor.calls == ["reinitialise"] and faults == ["stuck"]
+
+
 def test_a_sensor_that_never_answers_stops_the_trace_safely():
     plan = FaultPlan(dropouts=200, window=(40, 240))
     result, log, ws = faulty_trace(("dropout",), plan=plan)

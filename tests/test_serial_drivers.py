@@ -302,6 +302,23 @@ def test_bias_removes_the_table_weight(tiny, bias_mode):
     assert sensor.bias_calls == (1 if bias_mode == "device" else 0)
 
 
+def test_reinitialising_mid_trace_keeps_a_host_bias(tiny):
+    """The fault monitor re-initialises a stuck sensor with the probe on the part (OP, FT
+    again): a host bias must not be lost, or the table's weight comes back into the readings
+    (Fz 9.81 N more, and the table's torques). A plain initialise forgets it."""
+    clock, _, sensor = tiny
+    with served(ForceControllerServer(sensor), bias_mode="host", bias_samples=4) as serial_sensor:
+        serial_sensor.initialise()
+        serial_sensor.bias()
+        sensor.contact = F_CONTACT
+        serial_sensor.reinitialise()
+        kept = serial_sensor.read()
+        serial_sensor.initialise()
+        forgotten = serial_sensor.read()
+    assert np.allclose(kept.wrench, F_CONTACT, atol=NEWTONS_PER_COUNT)
+    assert np.allclose(forgotten.wrench, TinySensor.WEIGHT + F_CONTACT, atol=NEWTONS_PER_COUNT)
+
+
 def test_readings_carry_the_workstation_time_from_the_arm_line(tiny):
     clock, arm, sensor = tiny
     with PseudoTerminal() as arm_pty, PseudoTerminal() as sensor_pty, \

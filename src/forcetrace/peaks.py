@@ -105,6 +105,10 @@ class PeakLog(ForceSensor):
         """Initialise the wrapped sensor."""
         self._sensor.initialise()
 
+    def reinitialise(self) -> None:
+        """Initialise the wrapped sensor again, keeping its bias."""
+        self._sensor.reinitialise()
+
     def bias(self) -> None:
         """Bias the wrapped sensor."""
         self._sensor.bias()

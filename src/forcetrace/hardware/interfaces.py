@@ -93,6 +93,18 @@ class ForceSensor(ABC):
     def initialise(self) -> None:
         """Initialise the force controller (the paper's "OP", "FT") so it starts sending data."""
 
+    def reinitialise(self) -> None:
+        """Initialise the force controller again mid-trace (a sensor that repeats itself),
+        keeping the bias: readings stay relative to the load `bias` sampled, since the probe may
+        be pressing on the part now and the table cannot be biased again. The default is
+        `initialise`, for a sensor whose initialising leaves its bias alone (the simulator's, the
+        Net F/T's); a driver whose controller forgets its bias (the serial one) overrides it.
+
+        Raises:
+            What `initialise` raises.
+        """
+        self.initialise()
+
     @abstractmethod
     def bias(self) -> None:
         """Sample the current load (the table's weight) and subtract it from later readings.

@@ -149,6 +149,25 @@ class SerialForceSensor(SerialLink, ForceSensor):
         self._last_counter = None
         logger.info("force controller initialised (OP, FT)")
 
+    def reinitialise(self) -> None:
+        """`initialise` again; a host bias (``bias_mode="host"``) is kept. A device bias is not:
+        ``FT`` makes the controller forget its ``BI``, and this driver does not know the load
+        the controller subtracted, so readings carry the table's weight again until the next
+        `bias` (logged as a warning).
+
+        Raises:
+            SerialTimeout: the controller does not answer.
+            ProtocolError: it answers with an error.
+        """
+        kept = self._bias_counts.copy()
+        self.initialise()
+        if self.bias_mode == "host":
+            self._bias_counts = kept
+            logger.info("force controller re-initialised; host bias %s counts kept", kept.tolist())
+        else:
+            logger.warning("force controller re-initialised (FT): its BI bias is gone; readings "
+                           "carry the table's weight until the next bias")
+
     def bias(self) -> None:
         """Remove the present load (the table's weight) from later readings.
 

@@ -177,7 +177,7 @@ class ForceMonitor:
             return reading
         self.on_fault("stuck", f"counts {np.asarray(reading.counts).tolist()} repeated exactly while "
                       f"the probe moved; sensor re-initialised")
-        sensor.initialise()
+        sensor.reinitialise()
         fresh = self._read_once(sensor)
         if np.array_equal(fresh.counts, reading.counts):
             raise SensorFault("the force sensor repeats the same counts even after re-initialising "

@@ -123,6 +123,11 @@ class FaultySensor(ForceSensor):
         self._frozen = None
         self.inner.initialise()
 
+    def reinitialise(self) -> None:
+        """Initialise the real sensor again, keeping its bias; clears a stuck episode."""
+        self._frozen = None
+        self.inner.reinitialise()
+
     def bias(self) -> None:
         """Bias the real sensor (never faulted)."""
         self.inner.bias()
