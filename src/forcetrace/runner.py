@@ -10,6 +10,7 @@ to start: it never reads a true outline. Accuracy against a known outline is add
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
@@ -131,9 +132,7 @@ def locate_and_run(ws: Workstation, algorithm: Algorithm, approach: Approach | N
     start.update(start_xy_m=[float(v) for v in approach.start_xy_m],
                  toward=[float(v) for v in approach.direction_xy])
     outcome = run(traced or ws, algorithm, approach, sinks)
-    searched = start.get("faults_detected") or {}
-    if searched:  # the run's faults_detected counts the search's too
-        traced_faults = outcome.metrics.get("faults_detected") or {}
-        outcome.metrics["faults_detected"] = {kind: traced_faults.get(kind, 0) + searched.get(kind, 0)
-                                              for kind in sorted({*traced_faults, *searched})}
+    if search_faults := start.get("faults_detected"):  # the run's faults_detected counts them too
+        both = Counter(outcome.metrics.get("faults_detected") or {}) + Counter(search_faults)
+        outcome.metrics["faults_detected"] = dict(sorted(both.items()))
     return outcome, start

@@ -150,17 +150,15 @@ class _Search:
         self.moves += 1
 
     def _unlock(self) -> None:
-        """Reset a locked controller; a jam (the force risen since the last reading by more
-        than half the band, as the tracer judges it) is raised again, anything else counted
-        as a lock-up fault."""
+        """Reset a locked controller; a jam (`TraceConfig.is_jam`, as the tracer judges it) is
+        raised again, anything else counted as a lock-up fault."""
         self.arm.reset()
         f_before = float(np.hypot(self.f_last[0], self.f_last[1]))
         try:
             f_now = float(np.hypot(*self.force_xy()[:2]))
         except ForcetraceError:  # the sensor is not initialised yet (on the way to SAFE)
             f_now = 0.0
-        c = self.config
-        if f_now > c.f_contact_min_n and f_now - f_before > 0.5 * (c.f_jam_n - c.f_contact_min_n):
+        if self.config.is_jam(f_now, f_before):
             raise ControllerLocked(f"the controller locked up with the probe pressed at "
                                    f"{float(newtons_to_ozf(f_now)):.1f} oz (a jam)")
         self.faults["lockup"] += 1

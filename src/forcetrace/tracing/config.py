@@ -65,5 +65,11 @@ class TraceConfig:
         """Lower band limit (F_jam + F_contact_min) / 2 (eq 71) [N]."""
         return 0.5 * (self.f_jam_n + self.f_contact_min_n)
 
+    def is_jam(self, f_now_n: float, f_before_n: float) -> bool:
+        """Whether a controller lock-up with |F_xy| = f_now_n [N] after the reset, where the last
+        reading before it was f_before_n [N], is a jam (the probe pressed into something: the
+        force past contact and risen by more than half the band) rather than a plain lock-up."""
+        return f_now_n > self.f_contact_min_n and f_now_n - f_before_n > 0.5 * (self.f_jam_n - self.f_contact_min_n)
+
 
 PAPER_CONFIG = TraceConfig()

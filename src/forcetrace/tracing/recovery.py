@@ -52,7 +52,7 @@ class Recovery:
         f_now = self._force_after_reset()
         io.result.max_force_n = max(io.result.max_force_n, f_now)  # a jam reports its force
         f_before = 0.0 if io.f_last is None else float(np.hypot(io.f_last[0], io.f_last[1]))
-        if f_now > c.f_contact_min_n and f_now - f_before > 0.5 * (c.f_jam_n - c.f_contact_min_n):
+        if c.is_jam(f_now, f_before):
             io.event("jam", str(error))
             self.recover_from_jam()
             raise TraceStopped(TraceStatus.FAILED, f"controller locked up (jam): {error}") from error
