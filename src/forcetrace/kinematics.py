@@ -59,6 +59,13 @@ class ArmGeometry:
     units_per_rad: tuple[float, ...] = (100 / _DEG,) * 5
     direction: tuple[int, ...] = (1, -1, 1, -1, 1)
 
+    @property
+    def limits_per_joint(self) -> bool:
+        """True if lower_rad and upper_rad hold one limit for each of the five joints (numpy
+        code broadcasts a single limit over all of them; plain-float code pairing them joint
+        by joint must not be used otherwise)."""
+        return len(self.lower_rad) == 5 and len(self.upper_rad) == 5
+
     def to_controller(self, q: ArrayLike) -> np.ndarray:
         """Equation angles -> controller set points.
 
@@ -457,7 +464,7 @@ def check_limits(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None
 def _within_limits(q: list[float], g: ArmGeometry) -> bool:
     """True if no angle of q (5 floats) [rad] is below or above its limit (NaN is not); False
     also for limits that are not five numbers each side (numpy broadcasts one over all joints)."""
-    if len(g.lower_rad) != 5 or len(g.upper_rad) != 5:
+    if not g.limits_per_joint:
         return False
     for angle, low, high in zip(q, g.lower_rad, g.upper_rad):
         if angle < low or angle > high:
