@@ -141,3 +141,27 @@ def test_step_before_reset_and_non_finite_actions_are_refused():
     with pytest.raises(UsageError, match="finite"):
         env.step(np.array([np.nan, 0.0], dtype=np.float32))
     env.close()
+
+
+def _gl_problem() -> str | None:
+    from forcetrace.errors import RenderError
+    from forcetrace.render import gl
+
+    try:
+        gl.open_context(16, 16).free()
+    except RenderError as error:
+        return str(error)
+    return None
+
+
+@pytest.mark.skipif(_gl_problem() is not None, reason=f"no OpenGL: {_gl_problem()}")
+def test_rgb_array_renders_the_workstation_with_the_contour_so_far():
+    env = ContourTraceEnv(shape="square", render_mode="rgb_array", render_size=(160, 120), max_steps=30)
+    observation, _ = env.reset(seed=0)
+    policy = fe.reference_policy(env)
+    for _ in range(30):
+        observation, *_ = env.step(policy(observation))
+    frame = env.render()
+    assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
+    assert frame.std() > 5, "a blank picture"
+    env.close()
