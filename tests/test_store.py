@@ -172,6 +172,7 @@ def test_non_finite_point_is_refused(tmp_path):
 
 def test_csv_header_and_exact_values():
     contour = circle_contour(10)
+    contour.status = TraceStatus.COMPLETE  # a trace that did not close has one more column
     buffer = io.StringIO()
     export_csv(contour, buffer)
     rows = list(csv.reader(io.StringIO(buffer.getvalue())))

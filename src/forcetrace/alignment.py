@@ -315,6 +315,30 @@ def _principal_angle(xy: np.ndarray) -> float:
     return math.atan2(major[1], major[0])
 
 
+def refine_least_squares(points_m: np.ndarray, target: RingDistance, start: RigidTransform, *,
+                         iterations: int = 60) -> RigidTransform:
+    """The least-squares fit reached from `start` (a local refinement: no global search).
+
+    Args:
+        points_m: Measured points, (n, 2), [m].
+        target: The ring (already offset by the probe radius).
+        start: A transform near the answer.
+        iterations: Most Gauss-Newton steps.
+    """
+    return _refine_lsq(np.asarray(points_m, dtype=float), target, start, iterations=iterations)[0]
+
+
+def refine_minimum_zone(points_m: np.ndarray, target: RingDistance, start: RigidTransform) -> RigidTransform:
+    """The minimum-zone (minimax) fit reached from `start` (a local refinement).
+
+    Args:
+        points_m: Measured points, (n, 2), [m].
+        target: The ring (already offset by the probe radius).
+        start: A transform near the answer (the least-squares fit).
+    """
+    return _refine_minimax(np.asarray(points_m, dtype=float), target, start)
+
+
 def _refine_lsq(points: np.ndarray, target: RingDistance, start: RigidTransform, *,
                 iterations: int) -> tuple[RigidTransform, float]:
     """Gauss-Newton on the sum of squared signed distances, with step halving; (fit, cost [m^2])."""

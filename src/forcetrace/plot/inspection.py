@@ -1,7 +1,8 @@
 """Pictures of an inspection: the deviation map and a one-page report.
 
 Colours follow inspection software: blue under the tolerance zone (inside the nominal by more
-than t/2), green within it, red over it. Axes in [mm] in the force-table frame.
+than -TOL), green within it, red over it (beyond +TOL). What the probe ball cannot reach is
+hatched. Axes in [mm] in the force-table frame.
 """
 
 from __future__ import annotations
@@ -15,13 +16,18 @@ from forcetrace.inspection import Inspection
 UNDER, WITHIN, OVER = "tab:blue", "tab:green", "tab:red"
 """Colours of points under, within and over the tolerance zone."""
 
+UNREACHED = "tab:purple"
+"""Colour of the hatched stretches the probe ball cannot reach."""
+
 
 def verdict(inspection: Inspection) -> str:
-    """"WITHIN TOLERANCE" or "OUT OF TOLERANCE" with the profile and the zone [mm]."""
-    figures = inspection.as_json()
-    word = "WITHIN TOLERANCE" if inspection.within_tolerance else "OUT OF TOLERANCE"
-    sign = "<=" if inspection.within_tolerance else ">"
-    return f"{word}: profile {figures['profile_mm']:.3f} mm {sign} {figures['tolerance_mm']:.3f} mm"
+    """The verdict in capitals with the two-value profile, the limits and U [mm]."""
+    out, inward = (v * 1e3 for v in inspection.two_value_m)
+    zone = inspection.zone
+    u = inspection.uncertainty_m
+    beside = "" if u is None else f", U = {u * 1e3:.3f} mm (k = 2)"
+    return (f"{inspection.verdict.split(' (')[0].upper()}: profile +{out:.3f} / -{inward:.3f} mm "
+            f"against +{zone.plus_m * 1e3:.3f} / -{zone.minus_m * 1e3:.3f} mm{beside}")
 
 
 def draw_deviation_map(axes: Axes, inspection: Inspection, *, title: str) -> None:
@@ -37,12 +43,13 @@ def draw_deviation_map(axes: Axes, inspection: Inspection, *, title: str) -> Non
     axes.plot(path[:, 0], path[:, 1], "--", color="0.35", lw=0.8,
               label=f"nominal + probe radius {inspection.probe_radius_m * 1e3:.2f} mm")
     axes.plot(points[:, 0], points[:, 1], "-", color="0.6", lw=0.4, zorder=2)
+    _unreached(axes, inspection)
     _whiskers(axes, inspection, path)
     classes = inspection.classes()
-    half_mm = inspection.tolerance_m * 1e3 / 2
-    for value, colour, label in ((-1, UNDER, f"under (< -{half_mm:.3g} mm)"),
-                                 (0, WITHIN, f"within +-{half_mm:.3g} mm"),
-                                 (1, OVER, f"over (> +{half_mm:.3g} mm)")):
+    plus_mm, minus_mm = inspection.zone.plus_m * 1e3, inspection.zone.minus_m * 1e3
+    for value, colour, label in ((-1, UNDER, f"under (< -{minus_mm:.3g} mm)"),
+                                 (0, WITHIN, f"within +{plus_mm:.3g} / -{minus_mm:.3g} mm"),
+                                 (1, OVER, f"over (> +{plus_mm:.3g} mm)")):
         chosen = classes == value
         if np.any(chosen):
             axes.scatter(points[chosen, 0], points[chosen, 1], s=10, color=colour, zorder=3,
@@ -51,6 +58,21 @@ def draw_deviation_map(axes: Axes, inspection: Inspection, *, title: str) -> Non
     axes.set(xlabel="x [mm] (force-table frame)", ylabel="y [mm]", aspect="equal", title=title)
     axes.grid(True, alpha=0.3)
     axes.legend(loc="best", fontsize="x-small")
+
+
+def _unreached(axes: Axes, inspection: Inspection) -> None:
+    """The pockets the probe ball cannot enter, hatched, and the nominal stretches in them."""
+    reach = inspection.reach
+    if reach is None or not reach.stretches_m:
+        return
+    for index, pocket in enumerate(reach.pockets):
+        xy = inspection.transform.apply(np.asarray(pocket.exterior.coords)) * 1e3
+        axes.fill(xy[:, 0], xy[:, 1], facecolor="none", edgecolor=UNREACHED, hatch="////", lw=0.6,
+                  zorder=2, label=None if index else "the ball cannot enter")
+    for index, stretch in enumerate(reach.stretches_m):
+        xy = inspection.transform.apply(stretch) * 1e3
+        axes.plot(xy[:, 0], xy[:, 1], "-", color=UNREACHED, lw=2.5, zorder=3,
+                  label=None if index else f"not inspected: {reach.length_m * 1e3:.2f} mm")
 
 
 def _whiskers(axes: Axes, inspection: Inspection, path_mm: np.ndarray) -> None:
@@ -92,9 +114,9 @@ def _label_largest(axes: Axes, inspection: Inspection, points_mm: np.ndarray) ->
 def draw_deviation_profile(axes: Axes, inspection: Inspection) -> None:
     """Deviation [mm] of each point in recording order, with the tolerance zone shaded."""
     d_mm = inspection.deviations_m * 1e3
-    half_mm = inspection.tolerance_m * 1e3 / 2
     index = np.arange(len(d_mm))
-    axes.axhspan(-half_mm, half_mm, color=WITHIN, alpha=0.15, label="tolerance zone")
+    axes.axhspan(-inspection.zone.minus_m * 1e3, inspection.zone.plus_m * 1e3, color=WITHIN, alpha=0.15,
+                 label="tolerance zone")
     colours = np.array([UNDER, WITHIN, OVER])[inspection.classes() + 1]
     axes.scatter(index, d_mm, s=6, c=colours)
     axes.axhline(0.0, color="black", lw=0.6)
@@ -135,16 +157,21 @@ def inspection_report(inspection: Inspection, *, title: str, facts: dict[str, st
 
 def _figure_rows(inspection: Inspection) -> dict[str, str]:
     j = inspection.as_json()
+    u = j["uncertainty_mm"]
     return {
-        "fit": f"{j['fit']} (rotation about the drawing origin, then shift)",
+        "alignment": f"{j['fit_name']} (rotation about the drawing origin, then shift)",
         "placement dx, dy": f"{j['dx_mm']:.3f} mm, {j['dy_mm']:.3f} mm",
         "rotation": f"{j['rotation_deg']:.3f} deg",
         "deviation rms": f"{j['rms_deviation_mm']:.4f} mm",
         "deviation min / max": f"{j['min_deviation_mm']:+.4f} mm / {j['max_deviation_mm']:+.4f} mm",
         "profile (2 max |dev|)": f"{j['profile_mm']:.4f} mm",
-        "tolerance zone": f"{j['tolerance_mm']:.4f} mm",
+        "profile, two values (out / in)": "{:.4f} / {:.4f} mm".format(*j["profile_two_value_mm"]),
+        "tolerance zone": f"+{j['tolerance_plus_mm']:.4f} / -{j['tolerance_minus_mm']:.4f} mm",
+        "uncertainty U (k = 2)": "unknown" if u is None else f"{u:.4f} mm",
+        "not inspected (ball cannot reach)": f"{j['not_inspected_mm'] or 0.0:.2f} mm",
+        "nominal covered": "unknown" if j["nominal_covered"] is None else f"{100 * j['nominal_covered']:.1f} %",
         "points (under / over)": f"{j['points']} ({j['points_under']} / {j['points_over']})",
-        "verdict": "within tolerance" if j["within_tolerance"] else "out of tolerance",
+        "verdict": j["verdict"],
     }
 
 

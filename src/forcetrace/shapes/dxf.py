@@ -264,7 +264,9 @@ def _pieces(entity: Any, label: str) -> list[Any]:
 def _check_size(piece: Any, scale_m: float, label: str) -> None:
     """Refuse, before flattening, a curve far too large to be an outline (a huge bulge or radius)."""
     kind = piece.dxftype()
-    if kind in ("ARC", "CIRCLE"):
+    if kind == "ARC":
+        size = _arc_extent(piece)
+    elif kind == "CIRCLE":
         size = 2 * abs(float(piece.dxf.radius))
     elif kind == "ELLIPSE":
         size = 2 * float(np.linalg.norm(piece.dxf.major_axis))
@@ -276,8 +278,19 @@ def _check_size(piece: Any, scale_m: float, label: str) -> None:
     else:
         return
     if not math.isfinite(size) or size * scale_m > MAX_EXTENT_M:
-        raise ShapeError(f"{label} is too large (a curve {size * scale_m * 1e3:.4g} mm across); valid: at most "
+        raise ShapeError(f"{label} is too large (a curve spanning {size * scale_m * 1e3:.4g} mm); valid: at most "
                          f"{MAX_EXTENT_M * 1e3:.0f} mm on each side (check $INSUNITS)")
+
+
+def _arc_extent(arc: Any) -> float:
+    """The larger side of an ARC's bounding box, in drawing units: what it spans, not its
+    circle's diameter (a shallow arc of a large radius, a bulge of a nearly straight edge, spans
+    little); infinite for a non-finite radius."""
+    radius = abs(float(arc.dxf.radius))
+    if not math.isfinite(radius):
+        return math.inf
+    box = arc.construction_tool().bounding_box
+    return float(max(box.size.x, box.size.y))
 
 
 def _piece_points(piece: Any, sagitta: float) -> np.ndarray:

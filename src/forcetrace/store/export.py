@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 
-from forcetrace.contour import Contour
+from forcetrace.contour import Contour, TraceStatus
 from forcetrace.errors import StoreError
 from forcetrace.segments import Segment
 
@@ -27,18 +27,31 @@ LEGACY_CSV_HEADER = ("x_m", "y_m", "z_m", "q1", "q2", "q3", "q4", "q5", "fx_n", 
 """Columns of CSV files exported before issue 18 (no units on the joints, no fz): importers
 read both."""
 
+STATUS_COLUMN = "status"
+"""Column added (last, the same value on every row) to the CSV of a trace that did not close:
+its status ("aborted", "failed", "running"), so that an import keeps it. A complete trace's
+CSV has exactly the CSV_HEADER columns."""
+
 SVG_MARGIN_MM = 5.0
 
 
 def csv_rows(contour: Contour) -> list[list[str]]:
-    """The CSV rows of a contour (without header), each float in full round-trip precision."""
+    """The CSV rows of a contour (without header), each float in full round-trip precision
+    (and the status, for a trace that did not close: see STATUS_COLUMN)."""
     p, q, f, t = contour.p_base_m, contour.q_rad, contour.f_base_n, contour.t_s
     table = np.column_stack([p, q, f, t]) if len(contour) else np.empty((0, len(CSV_HEADER)))
-    return [[repr(float(value)) for value in row] for row in table]
+    status = [] if contour.status is TraceStatus.COMPLETE else [str(contour.status)]
+    return [[repr(float(value)) for value in row] + status for row in table]
+
+
+def csv_header(contour: Contour) -> tuple[str, ...]:
+    """CSV_HEADER, and STATUS_COLUMN for a trace that did not close."""
+    return CSV_HEADER if contour.status is TraceStatus.COMPLETE else (*CSV_HEADER, STATUS_COLUMN)
 
 
 def export_csv(contour: Contour, path_or_file: str | Path | TextIO) -> None:
-    """Write a contour as CSV with header ``x_m,y_m,z_m,q1_rad,...,q5_rad,fx_n,fy_n,fz_n,t_s``.
+    """Write a contour as CSV with header ``x_m,y_m,z_m,q1_rad,...,q5_rad,fx_n,fy_n,fz_n,t_s``
+    (and a last column ``status`` when the trace did not close).
 
     Args:
         contour: The recorded contour (base frame).
@@ -53,7 +66,7 @@ def export_csv(contour: Contour, path_or_file: str | Path | TextIO) -> None:
 
 def _write_csv(contour: Contour, handle: TextIO) -> None:
     writer = csv.writer(handle, lineterminator="\n")
-    writer.writerow(CSV_HEADER)
+    writer.writerow(csv_header(contour))
     writer.writerows(csv_rows(contour))
 
 

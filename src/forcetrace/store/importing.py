@@ -1,7 +1,9 @@
 """`parts import`: a CSV written by `parts export --csv` back into the library as a new trace.
 
 Accepted headers: the export's columns ``x_m,y_m,z_m,q1..q5,fx_n,fy_n,t_s`` and the unit-suffixed
-names ``q1_rad..q5_rad`` (with an optional ``fz_n``), in any order. Every row is validated (column
+names ``q1_rad..q5_rad`` (with an optional ``fz_n``), in any order, and the ``status`` column an
+export adds for a trace that did not close (one status on every row; the import keeps it: an
+aborted trace stays aborted, a ``running`` one, whose recording died, is stored as aborted). Every row is validated (column
 count, finite numbers, joint angles within the joint limits, time not going backwards) and the
 first bad one is named with its line number. Nothing is stored unless every row is good. An
 imported trace has no true outline (metrics stay null); the envelope is checked before any
@@ -28,7 +30,10 @@ MAX_IMPORT_BYTES = 64 * 1024 * 1024
 
 _ALIASES = {**{f"q{i}_rad": f"q{i}" for i in range(1, 6)}}
 _REQUIRED = ("x_m", "y_m", "z_m", "q1", "q2", "q3", "q4", "q5", "fx_n", "fy_n", "t_s")
-_OPTIONAL = ("fz_n",)
+_OPTIONAL = ("fz_n", "status")
+_STATUSES = {"complete": TraceStatus.COMPLETE, "aborted": TraceStatus.ABORTED,
+             "failed": TraceStatus.FAILED, "running": TraceStatus.ABORTED}
+"""A ``status`` cell and the status the import stores (a running trace cannot be resumed)."""
 
 
 def import_csv(path: str | Path, *, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> Contour:
@@ -39,7 +44,7 @@ def import_csv(path: str | Path, *, geometry: ArmGeometry = DEFAULT_GEOMETRY) ->
         geometry: Whose joint limits the angles must respect.
 
     Returns:
-        The contour (status complete), points in file order.
+        The contour (status complete, or as its ``status`` column says), points in file order.
 
     Raises:
         StoreError: unreadable file, unknown header, or the first bad row (by line number).
@@ -64,12 +69,15 @@ def _read(reader, path: Path, geometry: ArmGeometry) -> Contour:
         raise StoreError(f"{path}: empty file; expected the header {','.join(_REQUIRED)}")
     columns = _columns(header, path)
     contour, t_prev = Contour(status=TraceStatus.COMPLETE), -math.inf
+    statuses: set[str] = set()
     for line, row in enumerate(reader, start=2):
         if not row:
             continue
         if len(contour) >= MAX_IMPORT_ROWS:
             raise StoreError(f"{path}: more than {MAX_IMPORT_ROWS} rows")
         point = _point(row, columns, line, path, geometry)
+        if "status" in columns:
+            statuses.add(_status(row[columns["status"]], line, path, statuses))
         if point.t_s < t_prev:
             raise StoreError(f"{path}: line {line}: t_s = {point.t_s!r} s goes back in time "
                              f"(previous row {t_prev!r} s); rows must be in recording order")
@@ -77,7 +85,21 @@ def _read(reader, path: Path, geometry: ArmGeometry) -> Contour:
         contour.append(point)
     if not len(contour):
         raise StoreError(f"{path}: no points below the header")
+    if statuses:
+        contour.status = _STATUSES[statuses.pop()]
     return contour
+
+
+def _status(cell: str, line: int, path: Path, seen: set[str]) -> str:
+    """A row's status cell: one of _STATUSES, the same on every row."""
+    value = cell.strip().lower()
+    if value not in _STATUSES:
+        raise StoreError(f"{path}: line {line}: status {cell[:40]!r} is not valid; valid: "
+                         f"{', '.join(_STATUSES)}")
+    if seen and value not in seen:
+        raise StoreError(f"{path}: line {line}: status {value!r} differs from the rows above "
+                         f"({next(iter(seen))!r}); one trace has one status")
+    return value
 
 
 def _columns(header: list[str], path: Path) -> dict[str, int]:
@@ -96,6 +118,8 @@ def _point(row: list[str], columns: dict[str, int], line: int, path: Path,
         raise StoreError(f"{path}: line {line}: {len(row)} values, the header has {len(columns)}")
     values: dict[str, float] = {}
     for name, index in columns.items():
+        if name == "status":
+            continue
         try:
             values[name] = float(row[index])
         except ValueError:
@@ -116,7 +140,8 @@ def _point(row: list[str], columns: dict[str, int], line: int, path: Path,
 
 
 def store_imported(library, contour: Contour, *, source: str) -> int:
-    """Store an imported contour as a new complete trace (no outline: its metrics are null).
+    """Store an imported contour as a new trace with the contour's status (complete unless its
+    CSV said otherwise; no outline: its metrics are null).
 
     Args:
         library: An open, writable `forcetrace.store.Library`.
@@ -140,5 +165,6 @@ def store_imported(library, contour: Contour, *, source: str) -> int:
     except BaseException:
         library.finish_trace(trace_id, TraceStatus.FAILED, {"message": "import interrupted"})
         raise
-    library.finish_trace(trace_id, TraceStatus.COMPLETE, {"message": f"imported from {source}"})
+    status = TraceStatus.COMPLETE if contour.status is TraceStatus.RUNNING else contour.status
+    library.finish_trace(trace_id, status, {"message": f"imported from {source}"})
     return trace_id

@@ -461,6 +461,13 @@ class Library:
         return {"id": row["id"], "arm_key": row["arm_key"], "parameters": parameters,
                 "residual_mm": row["residual_mm"], "created_utc": row["created_utc"]}
 
+    def calibration_residual_mm(self, calibration_id: int) -> float | None:
+        """The residual [mm] of calibration `calibration_id` (rms distance of its reference
+        points to the known path after the fit), or None if there is no such calibration."""
+        rows = self._read("SELECT residual_mm FROM calibrations WHERE id = ?", (int(calibration_id),))
+        value = rows[0]["residual_mm"] if rows else None
+        return float(value) if isinstance(value, (int, float)) else None
+
     # --- checks and messages ---------------------------------------------------------------
 
     def _require_trace(self, connection: sqlite3.Connection, trace_id: int) -> str:
