@@ -184,3 +184,19 @@ def test_dxf_drawing_traces_like_its_json_twin(tmp_path, capsys):
         dxf_points, json_points = (library.contour(line["trace_id"]).p_base_m for line in lines)
     assert len(dxf_points) > 100 and dxf_points.shape == json_points.shape
     assert np.abs(dxf_points - json_points).max() < 1e-6  # 1 um: the same contour
+
+
+def test_a_shallow_arc_is_sized_by_its_extent_not_its_circle(tmp_path):
+    # a 60 mm edge written as an arc of radius 21 151 mm over 0.16 degrees (what a noisy
+    # straight edge once became): its circle is 42 m across, the arc spans 60 mm
+    sweep = 2 * math.asin(30.0 / 21151.0)
+    bulge = math.tan(sweep / 4)
+    path = drawing(tmp_path / "shallow.dxf", lambda m: m.add_lwpolyline(
+        [(0, 0, bulge), (60, 0, 0), (60, 20, 0), (0, 20, 0)], format="xyb", close=True))
+    outline = read_dxf_outline(path)
+    assert np.ptp(outline.vertices_m, axis=0) == pytest.approx([0.060, 0.020], abs=3e-5)  # sagitta 0.02 mm
+    # a large arc is still refused by what it spans
+    big = drawing(tmp_path / "big.dxf", lambda m: m.add_lwpolyline(
+        [(0, 0, 1.0), (600, 0, 0), (600, 20, 0), (0, 20, 0)], format="xyb", close=True))
+    with pytest.raises(ShapeError, match="spanning"):
+        read_dxf_outline(big)
