@@ -197,8 +197,15 @@ def _export_dxf(args: argparse.Namespace, trace_id: int, contour: Contour,
     layers = "CONTOUR" + (" and OUTLINE" if estimated is not None else " (no OUTLINE: the trace did not close)")
     wrote(args.dxf, f"{len(contour)} points of trace {trace_id}, mm, layers {layers}")
     if segments is not None:
-        arcs = sum(segment.is_arc for segment in segments)
-        print(f"OUTLINE as {len(segments) - arcs} lines and {arcs} arcs within {args.fit_lines_arcs:g} mm")
+        print(f"OUTLINE as {_entity_counts(segments)} within {args.fit_lines_arcs:g} mm")
+
+
+def _entity_counts(segments: list) -> str:
+    """"4 lines and 0 arcs", "6 lines and 1 arc (R 3.02 mm)": the lines and arcs of OUTLINE."""
+    radii = sorted(segment.radius for segment in segments if segment.is_arc)
+    lines = len(segments) - len(radii)
+    text = f"{lines} line{'s' * (lines != 1)} and {len(radii)} arc{'s' * (len(radii) != 1)}"
+    return text + (f" (R {', '.join(f'{r:.4g}' for r in radii)} mm)" if radii else "")
 
 
 def add_compare_action(actions: argparse._SubParsersAction) -> argparse.ArgumentParser:
