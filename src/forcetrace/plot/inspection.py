@@ -21,13 +21,14 @@ UNREACHED = "tab:purple"
 
 
 def verdict(inspection: Inspection) -> str:
-    """The verdict in capitals with the two-value profile, the limits and U [mm]."""
+    """Two lines: the verdict in capitals with U, then the two-value profile against the
+    limits [mm]."""
     out, inward = (v * 1e3 for v in inspection.two_value_m)
     zone = inspection.zone
     u = inspection.uncertainty_m
-    beside = "" if u is None else f", U = {u * 1e3:.3f} mm (k = 2)"
-    return (f"{inspection.verdict.split(' (')[0].upper()}: profile +{out:.3f} / -{inward:.3f} mm "
-            f"against +{zone.plus_m * 1e3:.3f} / -{zone.minus_m * 1e3:.3f} mm{beside}")
+    beside = "" if u is None else f" (U = {u * 1e3:.3f} mm, k = 2)"
+    return (f"{inspection.verdict.split(' (')[0].upper()}{beside}\nprofile +{out:.3f} / -{inward:.3f} mm "
+            f"against +{zone.plus_m * 1e3:.3f} / -{zone.minus_m * 1e3:.3f} mm")
 
 
 def draw_deviation_map(axes: Axes, inspection: Inspection, *, title: str) -> None:
