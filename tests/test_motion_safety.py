@@ -101,7 +101,7 @@ def test_a_retrace_that_presses_into_the_part_stops_backed_off_and_lifted():
     """A stored contour 4 mm inside the part: the probe comes down on its top and jams or meets
     the force watch; either way the replay ends reset, lifted, and says so (exit 1 path)."""
     from forcetrace.commands.retrace import replay_stored
-    from forcetrace.safety.stop import is_parked
+    from forcetrace.channel import MotionChannel
 
     with Workstation.from_profile("ideal", shape=load_shape("square")) as sim:
         ws = GuardedWorkstation(sim)
@@ -114,7 +114,7 @@ def test_a_retrace_that_presses_into_the_part_stops_backed_off_and_lifted():
         summary = replay_stored(ws, inside, safe_p_base_m=SAFE)
         assert not summary["completed"] and summary["stopped_safely"], summary
         assert summary["max_force_oz"] > 20.0 and "lifted" in summary["message"]
-        assert is_parked(ws.arm, ws.sensor, ws.nominal_geometry, lift_z_m=SAFE[2])
+        assert MotionChannel.of(ws).is_parked(lift_z_m=SAFE[2])
 
 
 # --- the force watchdog -----------------------------------------------------------------------------

@@ -145,3 +145,37 @@ def test_trace_video_closeup_writes_the_file_and_says_where(tmp_path):
     assert done.stderr.count(f"wrote {video}") == 1 and len(done.stderr.splitlines()) == 1
     with Image.open(video) as gif:
         assert gif.size == (160, 112) and gif.n_frames >= 3
+
+
+def test_progress_into_a_stalled_pipe_does_not_hold_up_the_trace(tmp_path):
+    """`trace --progress | (sleep ...; cat)`: nobody reads stdout (a 4 KB pipe, full after ~40
+    lines), yet the trace finishes and is stored complete while the reader still sleeps; only
+    then is stdout read: every line a progress line or the JSON summary, the summary last."""
+    import fcntl
+    import time
+
+    db = tmp_path / "lib.db"
+    read_end, write_end = os.pipe()
+    fcntl.fcntl(write_end, 1031, 4096)  # F_SETPIPE_SZ: the smallest pipe Linux gives
+    child = subprocess.Popen(_cli("trace", "--shape", "square", "--progress", "--json", "--db", str(db)),
+                             env=_env(), stdout=write_end, stderr=subprocess.PIPE)
+    os.close(write_end)
+    try:
+        deadline = time.monotonic() + 300
+        status = "running"
+        while status == "running" and time.monotonic() < deadline and child.poll() is None:
+            time.sleep(0.5)
+            if db.exists():
+                with sqlite3.connect(db) as connection:
+                    row = connection.execute("SELECT status FROM traces").fetchone()
+                status = row[0] if row else "running"
+        assert status == "complete"  # finished while stdout was not read at all
+        with os.fdopen(read_end, "r") as reader:
+            lines = reader.read().splitlines()
+        assert child.wait(timeout=120) == 0
+    finally:
+        if child.poll() is None:
+            child.kill()
+    *progress, summary = [json.loads(line) for line in lines]
+    assert progress and all(list(line) == ["progress"] for line in progress)
+    assert summary["closed"] is True and summary["points"] >= len(progress)

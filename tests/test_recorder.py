@@ -133,7 +133,7 @@ def test_a_write_failing_mid_trace_ends_with_the_arm_lifted_and_the_error_raised
     """Another process finishes the trace under a running one: the recorder's StoreError ends
     the trace, but not with the probe left pressing on the part (fake workstation, square)."""
     from fakes import FakeWorkstation, operator_start
-    from forcetrace.safety.stop import is_parked
+    from forcetrace.channel import MotionChannel
     from forcetrace.session import trace_and_store
     from forcetrace.shapes import load_shape
     from forcetrace.tracing.config import PAPER_CONFIG
@@ -154,7 +154,7 @@ def test_a_write_failing_mid_trace_ends_with_the_arm_lifted_and_the_error_raised
             trace_and_store(ws, library, approach=operator_start(outline), profile="ideal",
                             probe=None, seed=0, on_point=finish_it_elsewhere)
     assert 3 <= len(seen) < 10
-    assert is_parked(ws.arm, ws.sensor, ws.nominal_geometry, lift_z_m=PAPER_CONFIG.safe_p_base_m[2])
+    assert MotionChannel.of(ws).is_parked(lift_z_m=PAPER_CONFIG.safe_p_base_m[2])
     assert not np.any(ws.force_base())  # nothing presses on the probe
     assert not [t for t in threading.enumerate() if t.name.startswith("forcetrace-recorder")]
 

@@ -21,6 +21,7 @@ from fakes import FakeWorkstation
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import Unreachable, UsageError
 from forcetrace import parking
+from forcetrace.motion import LINE_STEP_M
 from forcetrace.kinematics import DEFAULT_GEOMETRY, forward, inverse, wrist_error_rad
 from forcetrace.shapes import load_shape
 from forcetrace.shell import ShellContext, commands, motion
@@ -255,7 +256,7 @@ def test_safe_goes_straight_up_before_crossing_over(ctx):
     rising = visited[: np.argmax(visited[:, 2] >= SAFE_Z_M - 1e-9) + 1]  # up to the safe height
     assert np.allclose(rising[:, :2], [0.27, 0.02], atol=1e-9)  # straight up, in steps
     assert np.all(np.diff(rising[:, 2]) > 0) and np.isclose(rising[-1, 2], SAFE_Z_M, atol=1e-9)
-    assert np.max(np.diff(rising[:, 2])) <= motion.LINE_STEP_M + 1e-12
+    assert np.max(np.diff(rising[:, 2])) <= LINE_STEP_M + 1e-12
     assert np.all(visited[len(rising):, 2] >= SAFE_Z_M - 0.002)  # then across, not down
     assert np.allclose(visited[-1], PAPER_CONFIG.safe_p_base_m, atol=1e-9)
 

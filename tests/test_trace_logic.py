@@ -16,6 +16,7 @@ from forcetrace.contour import TraceStatus
 from forcetrace.hardware.interfaces import ForceSensor
 from forcetrace.kinematics import forward
 from forcetrace.evaluation import contour_metrics
+from forcetrace.channel import MotionChannel
 from forcetrace.retrace import retrace
 from forcetrace.runner import band_fraction
 from forcetrace.trace import PAPER_CONFIG, bisect_towards, paper_step_sensor_frame, right_angle_step, trace
@@ -137,7 +138,7 @@ def test_sharp_corners_lose_contact_and_recover_by_bisection():
 def test_retrace_replays_the_joint_angles_in_less_time():
     ws = FakeWorkstation(SQUARE)
     result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION)
-    replay = retrace(ws.arm, ws.clock, result.contour)
+    replay = retrace(MotionChannel.of(ws), ws.clock, result.contour)
     assert replay.completed and replay.moves == len(result.contour)
     assert np.allclose(ws.q, result.contour.q_rad[-1])
     assert replay.sim_time_s < result.sim_time_s  # no sensor reads, no band corrections

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from forcetrace.contour import TraceStatus
+from forcetrace.channel import MotionChannel
 from forcetrace.retrace import retrace
 from fakes import operator_start, scored
 from forcetrace.runner import run_trace
@@ -36,7 +37,7 @@ def traced(shape_spec, profile, *, probe=None, seed=0, hidden_seed=None, config=
         if len(outcome.result.contour):  # the trace left the arm lifted clear: go back in short steps
             paths = retrace_waypoints(outcome.result.contour, config.safe_p_base_m,
                                       ws.nominal_geometry, ws.arm.joints())
-            replay = retrace(ws.arm, ws.clock, outcome.result.contour, **paths)
+            replay = retrace(MotionChannel.of(ws), ws.clock, outcome.result.contour, **paths)
     return outcome, replay
 
 

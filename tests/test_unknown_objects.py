@@ -38,7 +38,7 @@ MOVERS = ("forcetrace.trace", "forcetrace.tracing.loop", "forcetrace.tracing.pap
           "forcetrace.tracing.strategies", "forcetrace.tracing.recovery", "forcetrace.runner",
           "forcetrace.session", "forcetrace.search", "forcetrace.approach", "forcetrace.improved.tracer",
           "forcetrace.improved.strategies",
-          "forcetrace.shell.motion", "forcetrace.shell.stepped", "forcetrace.shell.commands",
+          "forcetrace.shell.motion", "forcetrace.shell.commands", "forcetrace.channel.channel",
           "forcetrace.shell.context", "forcetrace.safety", "forcetrace.hardware.serial_workstation")
 """Everything that moves the arm, or decides where it goes."""
 

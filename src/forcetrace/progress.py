@@ -17,8 +17,11 @@ from __future__ import annotations
 
 import argparse
 import os
+import queue
 import sys
+import threading
 import time
+from collections.abc import Callable
 from types import TracebackType
 from typing import Any, Self
 
@@ -198,3 +201,59 @@ def mapped(pool, function, jobs: list, *, label: str, quiet: bool = False) -> li
             rows.append(row)
             progress.step()
     return rows
+
+
+LINE_QUEUE_CAPACITY = 4096
+"""Lines a `LineWriter` holds for a slow reader before it drops new ones."""
+
+
+class LineWriter:
+    """Lines written by a thread of their own, so that a reader who stalls (``trace --progress |
+    less``) never holds up the caller (the arm): `put` never blocks; while LINE_QUEUE_CAPACITY
+    lines wait, new ones are dropped and counted. A context manager: the thread starts on
+    entry; on exit the lines still queued are written (the caller's work is done by then) and
+    the thread ends, so a line written after the block comes after all of them.
+
+    Args:
+        write: Writes one line (e.g. `forcetrace.commands.common.StdoutWatch.write`); called
+            on the writer thread only.
+        capacity: Lines held before new ones are dropped.
+
+    Attributes:
+        dropped: Lines dropped because the reader fell behind.
+    """
+
+    _END = object()
+
+    def __init__(self, write: Callable[[str], None], *, capacity: int = LINE_QUEUE_CAPACITY) -> None:
+        self._write = write
+        self._queue: queue.Queue[object] = queue.Queue(maxsize=int(capacity))
+        self._thread: threading.Thread | None = None
+        self.dropped = 0
+
+    def __enter__(self) -> Self:
+        self._thread = threading.Thread(target=self._run, name="forcetrace-lines", daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    def put(self, line: str) -> None:
+        """Queue one line; never blocks (dropped, and counted, if the queue is full)."""
+        try:
+            self._queue.put_nowait(line)
+        except queue.Full:
+            self.dropped += 1
+
+    def close(self) -> None:
+        """Write what is queued and end the thread (safe to call twice)."""
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            self._queue.put(self._END)
+            thread.join()
+
+    def _run(self) -> None:
+        while (line := self._queue.get()) is not self._END:
+            self._write(str(line))

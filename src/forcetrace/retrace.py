@@ -3,10 +3,11 @@
 The stored joint sensor angles "truly represent the position of the contact with the object,
 at that specified force", so replaying them retraces the outline whatever the parametric errors.
 
-Without force control, but not without a force watch: after every set point (on the way down,
-along the contour, on the way up) an optional watch reads the sensor, and a force over its
-limit (a contour recorded on another part, or 4 mm inside this one) ends the replay at once,
-as does a jam; the caller then backs off and lifts (`forcetrace.safety.stop.stop_safely`).
+Without force control, but not without a force watch: every set point goes through the motion
+channel (`forcetrace.channel.MotionChannel`), and with ``watched`` the channel reads the force
+after every set point (on the way down, along the contour, on the way up): |F| (3-D) over the
+watch's limit (a contour recorded on another part, or 4 mm inside this one) ends the replay at
+once, as does a jam; the caller then backs off and lifts (`MotionChannel.stop_safely`).
 """
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from forcetrace.channel import MotionChannel
 from forcetrace.contour import Contour
 from forcetrace.errors import ControllerLocked, ForceLimit, ForcetraceError
-from forcetrace.hardware.interfaces import Arm, Clock
+from forcetrace.hardware.interfaces import Clock
 
 
 @dataclass(frozen=True)
@@ -41,13 +43,14 @@ class RetraceResult:
     f_stop_n: np.ndarray | None = None
 
 
-def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndarray | None = None,
-            lift_q_rad: np.ndarray | None = None, should_abort: Callable[[], bool] | None = None,
-            watch: Callable[[], None] | None = None, watch_every: int = 1) -> RetraceResult:
+def retrace(channel: MotionChannel, clock: Clock, contour: Contour, *,
+            approach_q_rad: np.ndarray | None = None, lift_q_rad: np.ndarray | None = None,
+            should_abort: Callable[[], bool] | None = None, watched: bool = False,
+            watch_every: int = 1, on_move: Callable[[], None] | None = None) -> RetraceResult:
     """Move the arm through the stored joint angles, in order, then optionally lift off.
 
     Args:
-        arm: The arm.
+        channel: The job's motion channel (its arm behind the envelope).
         clock: Workstation time.
         contour: The recorded contour; its q_rad, shape (n, 5), in [rad] are replayed.
         approach_q_rad: Set points to go through first, untimed (e.g. short steps to above the
@@ -56,12 +59,13 @@ def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndar
         lift_q_rad: Set points to go through afterwards (e.g. up and to SAFE), shape (5,) or
             (m, 5), in [rad].
         should_abort: Polled before each move; True stops the replay.
-        watch: Called after each move (e.g. a `forcetrace.safety.stop.ForceWatch`); raising
-            ForceLimit stops the replay.
+        watched: Read the force after each move (`MotionChannel.watch`, the watchdog's limit);
+            over it (ForceLimit) the replay stops.
         watch_every: Along the contour, watch after every n-th point only (and the last one);
             every move of the way down and up is watched. 2 keeps the replay near half the
             trace's time (a reading costs as much as a short move) while a contour pressing
             into the part is still caught within 0.8 mm.
+        on_move: Called after each set point (e.g. a progress step), or None.
 
     Returns:
         The result; a stopped replay leaves the arm where it stopped (unlocked if it jammed is
@@ -70,13 +74,22 @@ def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndar
     if len(contour) == 0:
         raise ForcetraceError("the trace has no recorded points to retrace")
     abort = should_abort or (lambda: False)
-    check = watch or (lambda: None)
+
+    def check() -> None:
+        if watched:
+            channel.watch()
+
+    def send(q: np.ndarray) -> None:
+        channel.send(q)
+        if on_move is not None:
+            on_move()
+
     t0, moves, where = clock.now(), 0, "on the way down beside the first point"
     try:
         for q in _path(approach_q_rad):
             if abort():
                 return RetraceResult(0, 0.0, completed=False, message="aborted on the way down")
-            arm.move(q)
+            send(q)
             check()
         t0 = clock.now()
         for q in contour.q_rad:
@@ -84,13 +97,13 @@ def retrace(arm: Arm, clock: Clock, contour: Contour, *, approach_q_rad: np.ndar
             if abort():
                 return RetraceResult(moves, clock.now() - t0, completed=False,
                                      message=f"aborted after {moves} of {len(contour)} points")
-            arm.move(q)
+            send(q)
             moves += 1
             if moves % watch_every == 0 or moves == len(contour):
                 check()
         t_end, where = clock.now(), "on the way up after the last point"
         for q in _path(lift_q_rad):
-            arm.move(q)
+            send(q)
             check()
     except ForceLimit as error:
         return RetraceResult(moves, clock.now() - t0, completed=False,

@@ -13,7 +13,8 @@ area, clear of any object. Along a lane the probe advances by the paper's approa
 is the object. Lanes 10 mm apart with a 3 mm ball hit every part at least 5 mm across
 (`forcetrace.shapes.MIN_EXTENT_M`): 10 mm <= 5 mm + 2 x 3 mm.
 
-Forces are read through the fault monitor (`forcetrace.safety.ForceMonitor`: dropouts
+Every set point and reading goes through the motion channel (`forcetrace.channel`). Forces are
+read through the fault monitor (`forcetrace.safety.ForceMonitor`: dropouts
 retried, spikes re-read, a stuck sensor re-initialised, line noise counted), and a controller
 that locks up with the probe in free air or at rest on the part is reset and sent the set
 point again; the faults it survived are counted (`SearchResult.faults`). A lock-up with the
@@ -36,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from forcetrace.approach import Approach
+from forcetrace.channel import MotionChannel
 from forcetrace.errors import ControllerLocked, ForcetraceError
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward, inverse
@@ -124,6 +126,7 @@ class _Search:
     def __init__(self, arm: Arm, sensor: ForceSensor, config: TraceConfig, geometry: ArmGeometry,
                  should_abort: Callable[[], bool]) -> None:
         self.arm, self.sensor, self.config, self.geometry = arm, sensor, config, geometry
+        self.channel = MotionChannel(arm, sensor, geometry=geometry)
         self.should_abort = should_abort
         self.moves = 0
         self.max_force_n = 0.0
@@ -143,22 +146,21 @@ class _Search:
         if self.should_abort():
             raise _Stopped
         try:
-            self.arm.move(q_rad)
+            self.channel.send(q_rad)
         except ControllerLocked:
             self._unlock()
-            self.arm.move(q_rad)  # locked again: the search ends (parked)
+            self.channel.send(q_rad)  # locked again: the search ends (parked)
         self.moves += 1
 
     def _unlock(self) -> None:
-        """Reset a locked controller; a jam (`TraceConfig.is_jam`, as the tracer judges it) is
-        raised again, anything else counted as a lock-up fault."""
-        self.arm.reset()
-        f_before = float(np.hypot(self.f_last[0], self.f_last[1]))
-        try:
-            f_now = float(np.hypot(*self.force_xy()[:2]))
-        except ForcetraceError:  # the sensor is not initialised yet (on the way to SAFE)
-            f_now = 0.0
-        if self.config.is_jam(f_now, f_before):
+        """Reset a locked controller; a jam (`MotionChannel.unlock`, as the tracer judges it)
+        is raised again, anything else counted as a lock-up fault."""
+        jam, f = self.channel.unlock(self.f_last, config=self.config, monitor=self.monitor)
+        f_now = 0.0 if f is None else float(np.linalg.norm(f))
+        if f is not None:
+            self.f_last = f
+            self.max_force_n = max(self.max_force_n, f_now)
+        if jam:
             raise ControllerLocked(f"the controller locked up with the probe pressed at "
                                    f"{float(newtons_to_ozf(f_now)):.1f} oz (a jam)")
         self.faults["lockup"] += 1
@@ -166,17 +168,17 @@ class _Search:
     def force_xy(self) -> np.ndarray:
         """|F_xy| check: the reading's force in the base frame, (3,) [N], through the fault
         monitor (taken where the last set point put the probe)."""
-        f = self.sensor.R_base_sensor @ self.monitor.read(self.sensor, position_m=self.p_xy).force
+        f = self.channel.to_base(self.channel.read_monitored(self.monitor, position_m=self.p_xy))
         self.f_last = f
-        self.max_force_n = max(self.max_force_n, float(np.hypot(f[0], f[1])))
+        self.max_force_n = max(self.max_force_n, float(np.linalg.norm(f)))
         return f
 
     def to_safe(self) -> None:
         """From where the arm is: up to SAFE's height, then joint steps to SAFE."""
         safe = np.asarray(self.config.safe_p_base_m, dtype=float)
-        for p in lift_path(forward(self.arm.joints(), self.geometry), lift_z_m=float(safe[2])):
+        for p in lift_path(forward(self.channel.joints(), self.geometry), lift_z_m=float(safe[2])):
             self.move_to(p)
-        for q in joint_path(self.arm.joints(), inverse(safe, self.geometry)):
+        for q in joint_path(self.channel.joints(), inverse(safe, self.geometry)):
             self.send(q)
 
     def descend(self, xy: np.ndarray) -> None:
@@ -208,7 +210,7 @@ class _Search:
     def back_off_and_lift(self) -> None:
         """Back off the object along the last force (if it says the probe touches) by
         `forcetrace.parking.BACK_OFF_M` and lift to SAFE's height (`forcetrace.parking.park_path`)."""
-        here = forward(self.arm.joints(), self.geometry)
+        here = forward(self.channel.joints(), self.geometry)
         f_base = self.f_last if touching(self.f_last, self.config.f_contact_min_n) else None
         for point in park_path(here, f_base, lift_z_m=float(self.config.safe_p_base_m[2])):
             self.move_to(point)
@@ -277,7 +279,7 @@ def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m:
                             NOTHING_FOUND, faults=dict(search.faults))
     except (_Stopped, ForcetraceError) as error:
         reason = "search aborted by the user" if isinstance(error, _Stopped) else f"search stopped: {error}"
-        where = "the arm is at SAFE" if _park(search, arm) else "the arm was reset where it stopped"
+        where = "the arm is at SAFE" if _park(search) else "the arm was reset where it stopped"
         return SearchResult(None, None, count, search.moves, clock.now() - t0, search.max_force_n,
                             f"{reason}; {where}", aborted=True, faults=dict(search.faults))
 
@@ -291,21 +293,21 @@ def _back_m(pattern: SearchPattern, config: TraceConfig) -> float:
     return steps * config.approach_step_m
 
 
-def _park(search: _Search, arm: Arm) -> bool:
+def _park(search: _Search) -> bool:
     """Reset, read the force, back off along it, lift and go to SAFE (True); if a move fails,
     reset where it is (False).
 
     These set points are the stop itself: the abort poll is no longer asked."""
     search.should_abort = lambda: False
     try:
-        arm.reset()
+        search.channel.reset()
         search.force_xy()  # the force now (after a jam: the wall the probe is pressed against)
         search.back_off_and_lift()
         search.to_safe()
         return True
     except ForcetraceError:
         try:
-            arm.reset()
+            search.channel.reset()
         except ForcetraceError:
             pass
         return False

@@ -3,8 +3,7 @@
 The MuJoCo simulator (`forcetrace.sim.Workstation`), the serial devices
 (`forcetrace.hardware.serial_workstation.SerialWorkstation`), the wrappers that inject faults
 (`forcetrace.sim.faults.FaultyWorkstation`), guard every set point
-(`forcetrace.safety.guard.GuardedWorkstation`) or break long moves into steps
-(`forcetrace.shell.stepped.SteppedWorkstation`), and the tests' fake all conform to it, by
+(`forcetrace.safety.guard.GuardedWorkstation`), and the tests' fake all conform to it, by
 explicit attributes (no attribute forwarding). Code above this layer takes a `Workstation`
 and never probes for attributes: the MuJoCo scene, where there is one, is ``scene``.
 """

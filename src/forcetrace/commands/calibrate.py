@@ -49,12 +49,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _aborted(args: argparse.Namespace, ws, interrupts: Interrupts) -> int:
     """A calibration stopped by SIGINT/SIGTERM/SIGHUP: nothing stored, the JSON line, exit 1."""
-    from forcetrace.safety.stop import is_parked
+    from forcetrace.channel import MotionChannel
     from forcetrace.trace import PAPER_CONFIG
 
     summary = {"calibration_id": None, "status": "aborted", "interrupted_by": interrupts.name,
-               "stopped_safely": is_parked(ws.arm, ws.sensor, ws.nominal_geometry,
-                                           lift_z_m=PAPER_CONFIG.safe_p_base_m[2])}
+               "stopped_safely": MotionChannel.of(ws).is_parked(lift_z_m=PAPER_CONFIG.safe_p_base_m[2])}
     if args.json:
         sys.stdout.write(dumps(summary) + "\n")
     else:

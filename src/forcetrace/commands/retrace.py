@@ -28,8 +28,8 @@ from forcetrace.kinematics import inverse, tool_pose
 from forcetrace.parking import park_path
 from forcetrace.progress import CountProgress, add_quiet_option
 from forcetrace.retrace import RetraceResult, retrace
-from forcetrace.safety import GuardedWorkstation, find_guard
-from forcetrace.safety.stop import ForceWatch, stop_safely
+from forcetrace.channel import MotionChannel
+from forcetrace.safety import GuardedWorkstation, check_path
 from forcetrace.strictjson import dumps
 from forcetrace.units import newtons_to_ozf
 
@@ -81,27 +81,6 @@ def run(args: argparse.Namespace) -> int:
     return 0 if summary["completed"] else 1
 
 
-class _Counted:
-    """An arm whose every move (after it is done) calls `then`, e.g. a progress step; joints and
-    reset are the wrapped arm's."""
-
-    def __init__(self, arm, then):
-        self._arm, self._then = arm, then
-
-    def move(self, q) -> None:
-        """Move, then report."""
-        self._arm.move(q)
-        self._then()
-
-    def joints(self):
-        """The wrapped arm's joint reading [rad]."""
-        return self._arm.joints()
-
-    def reset(self) -> None:
-        """Reset the wrapped arm."""
-        self._arm.reset()
-
-
 def replay_stored(ws, contour: Contour, *, safe_p_base_m, should_abort=None,
                   progress: CountProgress | None = None) -> dict:
     """Check the whole path, bias the sensor at the safe height, replay watched, stop safely.
@@ -122,52 +101,51 @@ def replay_stored(ws, contour: Contour, *, safe_p_base_m, should_abort=None,
     """
     from forcetrace.session import retrace_waypoints
 
-    guard = find_guard(ws.arm)
+    channel = MotionChannel(ws.arm, ws.sensor, geometry=ws.nominal_geometry)
     g, safe_z = ws.nominal_geometry, float(safe_p_base_m[2])
-    lift = _lift_first(ws, safe_z)
-    paths = retrace_waypoints(contour, safe_p_base_m, g, lift[-1] if len(lift) else ws.arm.joints())
+    lift = _lift_first(channel, safe_z)
+    paths = retrace_waypoints(contour, safe_p_base_m, g, lift[-1] if len(lift) else channel.joints())
     path = np.vstack([lift, paths["approach_q_rad"], contour.q_rad, paths["lift_q_rad"]])
-    if guard is not None:
-        guard.check_path(path)  # the whole replay, full tool pose, before anything moves
+    check_path(ws.arm, path)  # the whole replay, full tool pose, before anything moves
     for q in lift:
-        ws.arm.move(q)
-    _bias_if_needed(ws.sensor)
-    watch = ForceWatch(ws.sensor)
-    arm = ws.arm
+        channel.send(q)
+    _bias_if_needed(channel)
+    channel.peak_n = 0.0
+    on_move = None
     if progress is not None:
         progress.total = len(path) - len(lift)
-        arm = _Counted(ws.arm, lambda: progress.step(t_s=ws.clock.now()))
-    result = retrace(arm, ws.clock, contour, should_abort=should_abort, watch=watch,
-                     watch_every=CONTOUR_WATCH_EVERY, **paths)
-    peak_oz = float(newtons_to_ozf(watch.peak_n))
+        on_move = lambda: progress.step(t_s=ws.clock.now())  # noqa: E731
+    result = retrace(channel, ws.clock, contour, should_abort=should_abort, watched=True,
+                     watch_every=CONTOUR_WATCH_EVERY, on_move=on_move, **paths)
+    peak_oz = float(newtons_to_ozf(channel.peak_n))
     summary = {"moves": result.moves, "sim_time_s": result.sim_time_s,
                "completed": result.completed, "stopped_safely": False,
                "message": result.message or "completed", "max_force_oz": peak_oz}
     if not result.completed:
-        summary.update(_stopped(ws, result, safe_z, peak_oz=peak_oz))
+        summary.update(_stopped(channel, result, safe_z, peak_oz=peak_oz))
     return summary
 
 
-def _lift_first(ws, safe_z_m: float) -> np.ndarray:
+def _lift_first(channel: MotionChannel, safe_z_m: float) -> np.ndarray:
     """Set points straight up to the safe height if the probe is below it (the sensor is then
     biased with nothing on the probe), shape (k, 5) [rad]; none if it is already up there."""
-    tip = tool_pose(ws.arm.joints(), ws.nominal_geometry).tip_m
+    tip = tool_pose(channel.joints(), channel.geometry).tip_m
     if tip[2] >= safe_z_m - 1e-3:
         return np.zeros((0, 5))
-    return inverse(park_path(tip, None, lift_z_m=safe_z_m), ws.nominal_geometry)
+    return inverse(park_path(tip, None, lift_z_m=safe_z_m), channel.geometry)
 
 
-def _bias_if_needed(sensor) -> None:
+def _bias_if_needed(channel: MotionChannel) -> None:
     """Initialise and bias the sensor unless it already reads (the probe is at the safe height)."""
-    if not ForceWatch(sensor).armed:
-        sensor.initialise()
-        sensor.bias()
+    if not channel.watch_armed:
+        channel.sensor.initialise()
+        channel.sensor.bias()
 
 
-def _stopped(ws, result: RetraceResult, safe_z_m: float, *, peak_oz: float) -> dict:
+def _stopped(channel: MotionChannel, result: RetraceResult, safe_z_m: float, *,
+             peak_oz: float) -> dict:
     """Stop safely after an early end; what to add to the summary."""
-    report = stop_safely(ws.arm, ws.sensor, ws.nominal_geometry, lift_z_m=safe_z_m,
-                         f_hint_n=result.f_stop_n)
+    report = channel.stop_safely(lift_z_m=safe_z_m, f_hint_n=result.f_stop_n)
     print(f"retrace stopped: {result.message}; {report.text}", file=sys.stderr)
     return {"stopped_safely": report.parked,
             "message": f"{result.message}; {report.text}",

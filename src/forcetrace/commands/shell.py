@@ -52,7 +52,6 @@ def run(args: argparse.Namespace) -> int:
     """Open the workstation and run the command loop until QUIT or Ctrl-D."""
     from forcetrace.safety import GuardedWorkstation
     from forcetrace.shell import ShellContext, run_shell
-    from forcetrace.shell.stepped import SteppedWorkstation
 
     from functools import partial
 
@@ -68,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed))
         viewer = stack.enter_context(_viewer(ws)) if args.view else None
         truth = resolve_truth(known, ws.table_origin_m)
-        return run_shell(ShellContext(ws=SteppedWorkstation(GuardedWorkstation(ws)), shape=shape,
+        return run_shell(ShellContext(ws=GuardedWorkstation(ws), shape=shape,
                                       profile=args.profile, seed=args.seed, db=args.db,
                                       viewer=viewer, truth=truth, algorithm=args.algorithm.spec,
                                       arm_key=arm_key_for(args.robot, args.profile, args.seed),

@@ -19,8 +19,9 @@ one every accuracy figure is null. Exit 0: the trace closed; 1: it ran but did n
 Stores the contour in the part library (every point committed as it is recorded) and prints a
 summary; with --json one strict JSON object on the last stdout line. --faults injects faults into
 the simulated workstation (`forcetrace.sim.faults`, seeded by --seed); --progress prints one JSON
-line {"progress": {...}} on stdout, flushed, after each point is committed to the library; if
-stdout is closed (``trace --progress | head -1``) the trace is aborted, the arm backed off and
+line {"progress": {...}} on stdout, flushed, after each point is committed to the library,
+written by a thread of its own (a reader that stalls never holds the probe on the part: past
+4096 waiting lines new ones are dropped and the count is said on stderr); if stdout is closed (``trace --progress | head -1``) the trace is aborted, the arm backed off and
 lifted, and the command ends quietly. On a terminal a live progress line is drawn on stderr
 (`forcetrace.progress`; --quiet leaves it out). --camera and --size set the view of --video
 (default: the close-up, following the probe) and of --view (default: the overview).
@@ -45,7 +46,7 @@ from forcetrace.commands.render import add_camera_options
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import TraceFailed, UsageError
 from forcetrace.interrupts import Interrupts
-from forcetrace.progress import TraceProgress, add_quiet_option
+from forcetrace.progress import LineWriter, TraceProgress, add_quiet_option
 from forcetrace.sim.part import load_placed_shape
 from forcetrace.strictjson import dumps
 
@@ -144,13 +145,14 @@ def run(args: argparse.Namespace) -> int:
         watchers, video = _watchers(stack, ws, args)
         label = shape.name if shape is not None else "the part on the table"
         progress = stack.enter_context(TraceProgress(f"trace {label}", quiet=args.quiet))
+        lines = stack.enter_context(LineWriter(stdout.write)) if args.progress else None
         try:
             outcome = trace_and_store(
                 ws, library, approach=approach, algorithm=algorithm, config=config, profile=args.profile,
                 probe=args.probe, seed=args.seed,
                 shape=shape.name if shape is not None else (truth.name if truth else None),
                 outline_table_m=truth.vertices_table_m() if truth else None,
-                on_point=_sinks(_progress(args, stdout), progress.on_point), on_recorded=watchers,
+                on_point=_sinks(_progress(lines), progress.on_point), on_recorded=watchers,
                 should_abort=lambda: interrupts.should_abort() or stdout.is_closed(),
                 measure=partial(score_outcome, truth=truth, probe_radius_m=ws.probe_radius_m),
                 faults_injected=injected if args.faults else None,
@@ -158,6 +160,9 @@ def run(args: argparse.Namespace) -> int:
         except TraceFailed as error:
             return _trace_failed(args, error, ws, config)
         _check_stop(outcome, ws, config, interrupts)
+    if lines is not None and lines.dropped:
+        print(f"forcetrace: warning: {lines.dropped} progress lines dropped (stdout's reader fell "
+              "behind)", file=sys.stderr)
     if video is not None and video.written is not None:
         wrote(video.written, f"video of trace {outcome.trace_id}, {video.frames} frames")
     outcome.metrics["algorithm"] = algorithm.name
@@ -194,9 +199,9 @@ def _check_stop(outcome: TraceOutcome, ws, config, interrupts: Interrupts) -> No
 
 def _parked(ws, config) -> bool:
     """Whether the arm now answers, stands at SAFE's height and nothing presses on the probe."""
-    from forcetrace.safety.stop import is_parked
+    from forcetrace.channel import MotionChannel
 
-    return is_parked(ws.arm, ws.sensor, ws.nominal_geometry, lift_z_m=config.safe_p_base_m[2])
+    return MotionChannel.of(ws).is_parked(lift_z_m=config.safe_p_base_m[2])
 
 
 def _with_faults(stack: ExitStack, ws, args):
@@ -206,17 +211,18 @@ def _with_faults(stack: ExitStack, ws, args):
     return stack.enter_context(with_faults(ws, args.faults, seed=args.seed))
 
 
-def _progress(args, stdout: StdoutWatch) -> Callable | None:
-    """With --progress, a point sink printing {"progress": {...}} per committed point, flushed
-    (through `stdout`, which notes a closed pipe instead of raising)."""
-    if not args.progress:
+def _progress(lines: LineWriter | None) -> Callable | None:
+    """With --progress, a point sink printing {"progress": {...}} per committed point, flushed,
+    by the writer thread of `lines` (a stalled reader never holds the arm on the part; the
+    writer's `StdoutWatch` notes a closed pipe instead of raising)."""
+    if lines is None:
         return None
     count = iter(range(1, 1 << 62))
 
     def report(point) -> None:
         line = {"point": next(count), "t_s": float(point.t_s),
                 "p_base_m": [float(v) for v in point.p_base_m]}
-        stdout.write(dumps({"progress": line}) + "\n")
+        lines.put(dumps({"progress": line}) + "\n")
     return report
 
 

@@ -12,7 +12,7 @@ shortcut of `forward`, so a wrist turned away from pointing down is seen where i
       the set point and along the segment (the turret and the base are a cylinder round it);
     * workspace: horizontal distance of the ball centre from the waist axis and its height;
     * step length: tip displacement from the previous set point. Long moves must be broken up
-      by the caller (`forcetrace.motion`, `forcetrace.shell.stepped`).
+      by the caller (`forcetrace.motion`, `forcetrace.channel`).
 
 A segment that starts outside the clearance (after a power-up, say) may still rise out of it:
 only going lower than both the clearance and the segment's start is refused.

@@ -37,9 +37,13 @@ def move(ctx: ShellContext, rest: str) -> None:
     """MOVE: prompt for x y z [m] (fixed-point formatted input) and move the tip there."""
     text = ask("x y z [m]: ", rest)
     p = np.asarray(tenths_mm_to_metres(parse_point_tenths_mm(text)), dtype=float)
-    q = inverse(p, ctx.geometry)  # Unreachable: an error line, nothing moves
-    if _travel(ctx, q, "MOVE"):
-        print(f"moved to {fmt_point(p)} m")
+    inverse(p, ctx.geometry)  # Unreachable: an error line, nothing moves
+    with ctx.abort:  # up to the safe height, across, straight down: never through the part
+        arrived = motion.move_to(ctx, p, should_abort=ctx.abort.pressed)
+    if not arrived:
+        print("MOVE aborted (Ctrl-X): the arm stopped on the way")
+        return
+    print(f"moved to {fmt_point(p)} m")
 
 
 def _travel(ctx: ShellContext, q: np.ndarray, command: str) -> bool:
@@ -78,9 +82,9 @@ def force(ctx: ShellContext, rest: str) -> None:
     The bias is taken only with the probe at the safe height: biased while it presses on the
     part, the sensor would read that force as zero. Below it, FORCE offers to lift first.
     """
-    sensor = ctx.ws.sensor
+    sensor, link = ctx.ws.sensor, motion.channel(ctx)
     try:
-        reading = sensor.read()
+        reading = link.read()
     except SensorNotInitialised:
         if not ask_yes_no("Initialise the force controller (OP, FT)? [y/n] "):
             print("force controller not initialised; FORCE needs it")
@@ -90,7 +94,7 @@ def force(ctx: ShellContext, rest: str) -> None:
         sensor.initialise()
         sensor.bias()
         print("force controller initialised and biased")
-        reading = sensor.read()
+        reading = link.read()
     _print_reading(reading)
 
 
@@ -167,6 +171,10 @@ def trace(ctx: ShellContext, rest: str) -> None:
         from forcetrace.runner import check_tall_enough
 
         check_tall_enough(ctx.shape.height_m, ctx.ws.probe_radius_m, config=ctx.config)
+    if ctx.stopped_at_m is not None:
+        raise UsageError(f"the last motion was stopped by contact at {fmt_point(ctx.stopped_at_m)} m "
+                         "and the probe was lifted there, over or against the part: MOVE it beside "
+                         "the part (clear of it) before TRACE")
     with Library.open(ctx.db) as library:  # a bad library is an error before any question
         approach = _approach_from_here(ctx, ask(TRACE_DIRECTION_PROMPT, rest))
         outcome = _run_trace(ctx, library, approach)
@@ -253,20 +261,19 @@ def _replay(ctx: ShellContext, contour):
     Returns the RetraceResult, or None if aborted before the replay began.
 
     The descent ends beside the first point (`forcetrace.session.beside_point`), against its
-    recorded force, so the probe comes down clear of the object; the replay's first move goes
-    into contact.
+    recorded force, so the probe comes down clear of the object (in short watched steps: a
+    contour made at another placement meets the part's top, and is stopped there, lifted,
+    before the drives saturate); the replay's first move goes into contact.
     """
     beside = beside_point(contour.points[0], ctx.geometry)
-    above = np.array([beside[0], beside[1], ctx.config.safe_p_base_m[2]])
     abort = ctx.abort.pressed
     if not (motion.go_safe(ctx, should_abort=abort)
-            and motion.travel(ctx, inverse(above, ctx.geometry), should_abort=abort)
-            and motion.line_to(ctx, beside, should_abort=abort)):
+            and motion.move_to(ctx, beside, should_abort=abort)):
         motion.retreat(ctx)
         return None
-    watch = motion.arm_watch(ctx)  # at the safe height: biased now if it was not
-    result = replay(ctx.ws.arm, ctx.ws.clock, contour, should_abort=abort, watch=watch,
-                    watch_every=2)
+    watched = motion.arm_watch(ctx)
+    result = replay(motion.channel(ctx), ctx.ws.clock, contour, should_abort=abort,
+                    watched=watched, watch_every=2)
     if not result.completed and result.message and not result.message.startswith("aborted"):
         report = motion.stop(ctx, f_hint_n=result.f_stop_n)
         print(f"RETRACE stopped: {result.message}; {report.text}")

@@ -42,6 +42,8 @@ class ShellContext:
         algorithm: TRACE's algorithm (shell --algorithm): a name or a plug-in spec
             (`forcetrace.algorithms`), built afresh for each TRACE with the arm's calibration.
         arm_key: The arm's key in the part library (its calibrations).
+        stopped_at_m: Where the last shell motion was stopped by contact (force watch or
+            jam), (3,) [m], until a motion completes; TRACE refuses to start from there.
     """
 
     ws: Workstation
@@ -57,6 +59,7 @@ class ShellContext:
     measure: Callable[[Any], None] | None = None
     algorithm: str = "paper"
     arm_key: str = ""
+    stopped_at_m: Any = None
 
     @property
     def geometry(self) -> ArmGeometry:

@@ -6,6 +6,7 @@ import signal
 import sys
 
 from forcetrace.errors import ForcetraceError
+from forcetrace.shell import motion
 from forcetrace.shell.commands import COMMANDS
 from forcetrace.shell.context import ShellContext
 from forcetrace.shell.io import PROMPT, read_line, split_command
@@ -17,7 +18,8 @@ def run_shell(ctx: ShellContext) -> int:
     No error ends the session: a ForcetraceError (bad input, unreachable point, unreadable
     library, ...) or any other exception is printed as one line and the prompt returns, and so
     does Ctrl-C. SIGTERM and SIGHUP leave through the normal exit path, so the terminal and the
-    workstation are always restored and closed.
+    workstation are always restored and closed; however the session ends (QUIT, Ctrl-D,
+    SIGTERM, SIGHUP, an error), the arm is parked first (`park_on_leaving`).
     """
     _enable_line_editing()
     previous = {s: signal.signal(s, _exit_on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
@@ -28,10 +30,23 @@ def run_shell(ctx: ShellContext) -> int:
         while _one_command(ctx):
             pass
     finally:
-        ctx.abort.restore()
-        for number, handler in previous.items():
-            signal.signal(number, handler)
+        for number in previous:  # a second SIGTERM must not cut the park short
+            signal.signal(number, signal.SIG_IGN)
+        try:
+            _park(ctx)
+        finally:
+            ctx.abort.restore()
+            for number, handler in previous.items():
+                signal.signal(number, handler)
     return 0
+
+
+def _park(ctx: ShellContext) -> None:
+    """Back off and lift before leaving, and say so (nothing to say if it was already up)."""
+    was_parked = motion.channel(ctx).is_parked(lift_z_m=float(ctx.config.safe_p_base_m[2]))
+    report = motion.park_on_leaving(ctx)
+    if not was_parked or not report.parked:
+        print(("leaving: " if report.parked else "warning: leaving, ") + report.text, flush=True)
 
 
 def _one_command(ctx: ShellContext) -> bool:

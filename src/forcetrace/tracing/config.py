@@ -66,8 +66,9 @@ class TraceConfig:
         return 0.5 * (self.f_jam_n + self.f_contact_min_n)
 
     def is_jam(self, f_now_n: float, f_before_n: float) -> bool:
-        """Whether a controller lock-up with |F_xy| = f_now_n [N] after the reset, where the last
-        reading before it was f_before_n [N], is a jam (the probe pressed into something: the
+        """Whether a controller lock-up with |F| = f_now_n [N] (all three axes: pressing down on a
+        part's top is a jam too) after the reset, where the last reading before it was
+        f_before_n [N], is a jam (the probe pressed into something: the
         force past contact and risen by more than half the band) rather than a plain lock-up."""
         return f_now_n > self.f_contact_min_n and f_now_n - f_before_n > 0.5 * (self.f_jam_n - self.f_contact_min_n)
 

@@ -1,7 +1,10 @@
 """`TraceIO`: the only way a trace touches the workstation.
 
-Moves go through the algorithm's `Kinematics` to the arm (which the run puts behind the safety
-envelope); reads go through the `ForceMonitor` (fault detection) and then the force watchdog;
+Moves go through the algorithm's `Kinematics` to the trace's motion channel
+(`forcetrace.channel.MotionChannel`, round the arm the run puts behind the safety envelope);
+a move in or near contact longer than the channel's bound (`MotionChannel.bounded`) is sent in
+sub-steps with the force watched after each, whatever length the algorithm asked for; reads
+go through the `ForceMonitor` (fault detection) and then the force watchdog;
 every event is counted and passed to the sink; every recorded point is measured by the
 algorithm's kinematics and passed to the point sink (the part library commits it). Lock-ups and
 watchdog trips are handed to the `FaultHandler` (`forcetrace.tracing.recovery.Recovery`).
@@ -16,10 +19,11 @@ from typing import NoReturn, Protocol
 
 import numpy as np
 
+from forcetrace.channel import MotionChannel
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.errors import ControllerLocked
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.safety.monitor import ForceMonitor
+from forcetrace.safety.monitor import DEFAULT_WATCHDOG_N, ForceMonitor
 from forcetrace.tracing.config import TraceConfig
 from forcetrace.tracing.result import TraceResult, TraceStopped
 from forcetrace.tracing.strategies import JointSensing, Kinematics, ReadJoints
@@ -66,6 +70,7 @@ class TraceIO:
             True ends the trace as aborted (then backed off and lifted by the loop).
 
     Attributes:
+        channel: The trace's motion channel (every set point and reading goes through it).
         result: The result being built.
         p_xy: Current set point of the probe centre, (2,) [m] in the base frame.
         p_last_good: The last set point the arm reached, (3,) [m], or None.
@@ -83,6 +88,8 @@ class TraceIO:
         self.sensing: JointSensing = sensing or ReadJoints()
         self.arm, self.sensor, self.clock = self.sensing.attach(arm), sensor, clock
         self.config, self.kinematics = config, kinematics
+        self.channel = MotionChannel(self.arm, sensor, geometry=None, kinematics=kinematics,
+                                     watch_limit_n=monitor.f_watchdog_n if monitor else DEFAULT_WATCHDOG_N)
         self.on_point, self.on_event = on_point, on_event
         self.should_abort = should_abort or (lambda: False)
         self.result = TraceResult(Contour())
@@ -132,23 +139,41 @@ class TraceIO:
             try:
                 if attempt:
                     self.check_abort()
-                self.arm.move(q_rad)
+                self.channel.send(q_rad)
                 return
             except ControllerLocked as error:
                 self._handler().recover_from_lockup(error)
         self.stop_safely(f"the controller locked up {self.config.max_lockup_retries + 1} times "
                          "on one set point")
 
-    def move_to(self, p_base_m: np.ndarray) -> None:
-        """Send the set point for the probe centre p (3,) [m] through the kinematics."""
-        self.move_joints(self.kinematics.command(p_base_m))
-        self.p_last_good = np.asarray(p_base_m, dtype=float)
+    def move_to(self, p_base_m: np.ndarray) -> np.ndarray:
+        """Send the set point for the probe centre p (3,) [m] through the kinematics; returns
+        where the move ended, (3,) [m]: p, or, for a move in or near contact longer than the
+        channel's bound, the sub-step at which the force watch stopped it (`sub_stepped`)."""
+        target = np.asarray(p_base_m, dtype=float)
+        near_contact = self.f_contact is not None and self.p_last_good is not None
+        steps = list(self.channel.bounded(self.p_last_good if near_contact else None, target))
+        for i, p in enumerate(steps):
+            self.move_joints(self.kinematics.command(p))
+            self.p_last_good = np.asarray(p, dtype=float)
+            if i < len(steps) - 1 and self.sub_stepped(p):
+                return self.p_last_good
+        return target
+
+    def sub_stepped(self, p_base_m: np.ndarray) -> bool:
+        """After a sub-step of a long move in contact (to p (3,) [m]): True if the force (3-D,
+        one raw reading) is over the watch's limit, so the move ends here."""
+        self.event("sub_step", f"long move in contact split at {1e3 * p_base_m[0]:.1f}, "
+                   f"{1e3 * p_base_m[1]:.1f} mm")
+        f = self.channel.force_base_n()
+        return f is not None and float(np.linalg.norm(f)) > self.channel.watch_limit_n
 
     def move_xy(self, p_xy: np.ndarray) -> None:
-        """Move the probe centre to p_xy (2,) [m] at the tracing height and remember it."""
+        """Move the probe centre to p_xy (2,) [m] at the tracing height and remember where it
+        ended (p_xy, or short of it: `move_to`)."""
         self.xy_moves += 1
-        self.move_to(np.array([p_xy[0], p_xy[1], self.config.z_m]))
-        self.p_xy = np.asarray(p_xy, dtype=float)
+        reached = self.move_to(np.array([p_xy[0], p_xy[1], self.config.z_m]))
+        self.p_xy = reached[:2].copy()
 
     # -- reads and records ------------------------------------------------------------------
 
@@ -158,15 +183,15 @@ class TraceIO:
         The force watchdog acts on it first: above the limit the probe backs off and
         re-approaches, or the trace stops safely (the handler).
         """
-        reading = self.monitor.read(self.sensor, position_m=self.p_xy)
-        f_base = self.sensor.R_base_sensor @ reading.force
+        reading = self.channel.read_monitored(self.monitor, position_m=self.p_xy)
+        f_base = self.channel.to_base(reading)
         if self.monitor.over_limit(f_base):
             return self._handler().watchdog(f_base)
         self.f_last = f_base
         magnitude = float(np.hypot(f_base[0], f_base[1]))
         if magnitude > self.config.f_contact_min_n:
             self.f_contact = f_base
-        self.result.max_force_n = max(self.result.max_force_n, magnitude)
+        self.result.max_force_n = max(self.result.max_force_n, float(np.linalg.norm(f_base)))
         if self.result.events["contact"]:
             self.result.readings += 1
             self.result.readings_in_band += self.config.f_band_low_n < magnitude < self.config.f_jam_n

@@ -21,6 +21,7 @@ from forcetrace.contour import TraceStatus
 from forcetrace.errors import SafetyViolation, SensorFault, Unreachable
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.motion import line_path
+from forcetrace.parking import lift_path
 from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.tracing.io import EventSink, PointSink, TraceIO
 from forcetrace.tracing.recovery import Recovery
@@ -50,8 +51,9 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
         The contour (status complete, aborted or failed), event counts, moves, max force, time.
 
     Raises:
-        Exception: what a sink raised (e.g. the `StoreError` of a point the library could not
-            commit), once the arm is backed off and lifted (`Recovery.park`).
+        BaseException: what a sink or a strategy raised (e.g. the `StoreError` of a point the
+            library could not commit, `SystemExit`, `KeyboardInterrupt`), once the arm is backed
+            off and lifted (`Recovery.park`).
     """
     io = TraceIO(arm, sensor, clock, config=algorithm.config, kinematics=algorithm.kinematics,
                  sensing=algorithm.sensing, monitor=monitor, on_point=on_point, on_event=on_event, should_abort=should_abort)
@@ -74,7 +76,7 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
         io.result.stopped_safely = True
         io.result.contour.status = TraceStatus.ABORTED
         io.result.message = f"stopped safely: {error}"
-    except Exception:  # a sink's (the library could not commit a point, ...): never left pressing
+    except BaseException:  # a sink's, SystemExit, KeyboardInterrupt, a signal: never left pressing
         recovery.park()
         raise
     io.result.sim_time_s = clock.now() - t0
@@ -88,11 +90,15 @@ def initialise(io: TraceIO, algorithm: Algorithm, start_xy: np.ndarray) -> None:
     """SAFE position, sensor initialise + bias, then down to the start point (Figure 7).
 
     The long moves go as the algorithm's setup moves say (the paper's: short joint steps to
-    SAFE, 5 mm line steps over to above the start); the descent beside the part always goes in
-    short straight-line steps (`forcetrace.motion`).
+    SAFE, 5 mm line steps over to above the start); a probe below SAFE's height first rises
+    straight up to it (`lift_first`), so no setup move crosses the table low; the descent beside
+    the part always goes in short straight-line steps (`forcetrace.motion`).
     """
     safe = np.asarray(io.config.safe_p_base_m, dtype=float)
-    for q in algorithm.setup.to_safe(io.arm.joints(), io.kinematics.command(safe)):
+    q_now = io.arm.joints()
+    if lift_first(io, q_now, float(safe[2])):
+        q_now = io.arm.joints()
+    for q in algorithm.setup.to_safe(q_now, io.kinematics.command(safe)):
         io.move_joints(q)
     io.p_last_good = safe
     io.sensor.initialise()
@@ -102,6 +108,19 @@ def initialise(io: TraceIO, algorithm: Algorithm, start_xy: np.ndarray) -> None:
     for p in np.vstack([algorithm.setup.over(safe, above), line_path(above, start)]):
         io.move_to(p)
     io.p_xy = np.asarray(start_xy, dtype=float)
+
+
+def lift_first(io: TraceIO, q_now_rad: np.ndarray, safe_z_m: float) -> bool:
+    """Straight up to safe_z_m [m] in short line steps if the probe (at joints q_now (5,)
+    [rad]) is below it, before the sensor is biased (nothing to read yet, but nothing crosses
+    the part either); True if it moved. Nothing at or above that height (the power-on pose,
+    SAFE)."""
+    here = io.kinematics.measure(q_now_rad)
+    if float(here[2]) >= safe_z_m - 1e-4:
+        return False
+    for p in lift_path(here, lift_z_m=safe_z_m):
+        io.move_to(p)
+    return True
 
 
 def approach(io: TraceIO, direction_xy: np.ndarray) -> np.ndarray:

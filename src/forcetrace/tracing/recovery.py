@@ -46,28 +46,19 @@ class Recovery:
     # -- lock-ups ---------------------------------------------------------------------------
 
     def recover_from_lockup(self, error: ControllerLocked) -> None:
-        """Reset; a jam (force risen past contact) ends the trace, a plain lock-up is counted."""
-        io, c = self.io, self.io.config
-        io.arm.reset()
-        f_now = self._force_after_reset()
+        """Reset; a jam (the full force risen past contact: `MotionChannel.unlock`) ends the
+        trace, a plain lock-up is counted."""
+        io = self.io
+        jam, f = io.channel.unlock(io.f_last, config=io.config, monitor=io.monitor)
+        f_now = 0.0 if f is None else float(np.linalg.norm(f))
         io.result.max_force_n = max(io.result.max_force_n, f_now)  # a jam reports its force
-        f_before = 0.0 if io.f_last is None else float(np.hypot(io.f_last[0], io.f_last[1]))
-        if c.is_jam(f_now, f_before):
-            io.event("jam", str(error))
+        if jam:
+            io.event("jam", f"{error} (|F| = {f_now / OZ_N:.1f} oz after the reset)")
             self.recover_from_jam()
             raise TraceStopped(TraceStatus.FAILED, f"controller locked up (jam): {error}") from error
         io.event("fault:lockup", f"controller stopped answering ({error}); reset, back to the "
                  "last good set point, sent again")
         self.recover_from_jam()
-
-    def _force_after_reset(self) -> float:
-        """|F_xy| now [N], 0 if the sensor cannot say (not yet initialised, or failing)."""
-        io = self.io
-        try:
-            f = io.sensor.R_base_sensor @ io.monitor.read(io.sensor).force
-        except ForcetraceError:
-            return 0.0
-        return float(np.hypot(f[0], f[1]))
 
     def recover_from_jam(self) -> None:
         """Reset the locked controller and go back to the last set point it reached, commanded
@@ -77,13 +68,13 @@ class Recovery:
         object. If even that fails, the arm is left reset where it stalled.
         """
         io = self.io
-        io.arm.reset()
+        io.channel.reset()
         if io.p_last_good is not None:
             try:
-                io.arm.move(io.kinematics.command(io.p_last_good))
+                io.channel.send(io.kinematics.command(io.p_last_good))
                 io.result.moves += 1
             except ControllerLocked:
-                io.arm.reset()
+                io.channel.reset()
 
     # -- the force watchdog and re-approaches -----------------------------------------------
 
@@ -171,19 +162,19 @@ class Recovery:
         """Unlock, back off along -F if in contact, lift straight up to SAFE's height
         (`forcetrace.parking`), every set point through the algorithm's kinematics.
 
-        Uses the arm directly, not the lock-up retries (each set point still passes the safety
-        envelope); if a move fails the controller is reset and the arm left where it is.
+        Sends through the channel directly, not the lock-up retries (each set point still passes
+        the safety envelope); if a move fails the controller is reset and the arm left where it is.
         """
         io = self.io
         try:
-            io.arm.reset()
-            here = io.kinematics.measure(io.arm.joints())
+            io.channel.reset()
+            here = io.kinematics.measure(io.channel.joints())
             f_xy = io.f_last if touching(io.f_last, io.config.f_contact_min_n) else None
             for point in park_path(here, f_xy, lift_z_m=io.config.safe_p_base_m[2]):
-                io.arm.move(io.kinematics.command(point))
+                io.channel.send(io.kinematics.command(point))
                 io.result.moves += 1
         except ForcetraceError:
             try:
-                io.arm.reset()
+                io.channel.reset()
             except ForcetraceError:
                 pass

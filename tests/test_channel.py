@@ -1,0 +1,224 @@
+"""The motion channel: the only component that moves the arm and reads the force sensor.
+
+A source scan (the AST of every module of src/forcetrace) enforces that nothing but
+`forcetrace.channel` calls `Arm.move`, `Arm.reset` or `ForceSensor.read`: the drivers and the
+simulator implement them (exempt), and a wrapper of the interfaces (`GuardedArm`, `EchoArm`,
+`PeakLog`, the fault injectors) may pass its own `move`/`reset`/`read` on to the device it
+wraps. Behaviour tests of the channel follow.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fakes import FakeWorkstation
+from forcetrace.channel import CONTACT_STEP_M, WATCH_STEP_M, MotionChannel
+from forcetrace.errors import ControllerLocked, ForceLimit
+from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
+from forcetrace.safety import GuardedWorkstation
+from forcetrace.shapes import load_shape
+from forcetrace.tracing.config import PAPER_CONFIG
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "forcetrace"
+
+DEVICE_METHODS = {"move", "reset", "read"}
+"""`Arm.move`, `Arm.reset`, `ForceSensor.read`."""
+
+EXEMPT_PACKAGES = ("channel", "sim", "hardware")
+"""The channel itself; the simulator and the drivers, which implement the interfaces."""
+
+EXEMPT_MODULES = {"safety/monitor.py"}
+"""The fault monitor: the reading component the channel composes (`read_monitored`)."""
+
+NOT_DEVICES = {"tracer", "io", "os", "regulator", "channel", "link"}
+"""Receivers whose move/reset/read are not the devices': the tracer protocol (its reads go
+through the channel), `os.read`, a force regulator's state, the channel itself."""
+
+DEVICE_BASES = {"Arm", "ForceSensor"}
+
+
+def _receiver(node: ast.Attribute) -> str:
+    value = node.value
+    while isinstance(value, ast.Attribute):
+        return value.attr
+    return value.id if isinstance(value, ast.Name) else type(value).__name__
+
+
+def device_calls_outside_the_channel() -> list[str]:
+    """`file:line receiver.method` of every move/reset/read call that is not allowed."""
+    found = []
+    for path in sorted(SRC.rglob("*.py")):
+        relative = path.relative_to(SRC).as_posix()
+        if relative.split("/")[0] in EXEMPT_PACKAGES or relative in EXEMPT_MODULES:
+            continue
+        tree = ast.parse(path.read_text(), filename=str(path))
+        found += _DeviceCalls(relative).visit_all(tree)
+    return found
+
+
+class _DeviceCalls(ast.NodeVisitor):
+    """Collects the disallowed calls of one module (see `device_calls_outside_the_channel`)."""
+
+    def __init__(self, relative: str) -> None:
+        self.relative = relative
+        self.classes: list[ast.ClassDef] = []
+        self.functions: list[str] = []
+        self.found: list[str] = []
+
+    def visit_all(self, tree: ast.AST) -> list[str]:
+        self.visit(tree)
+        return self.found
+
+    def visit_ClassDef(self, node: ast.ClassDef) -> None:
+        self.classes.append(node)
+        self.generic_visit(node)
+        self.classes.pop()
+
+    def visit_FunctionDef(self, node: ast.FunctionDef) -> None:
+        self.functions.append(node.name)
+        self.generic_visit(node)
+        self.functions.pop()
+
+    def visit_Call(self, node: ast.Call) -> None:
+        func = node.func
+        if isinstance(func, ast.Attribute) and func.attr in DEVICE_METHODS:
+            receiver = _receiver(func)
+            if receiver not in NOT_DEVICES and not self._delegating(func.attr):
+                self.found.append(f"{self.relative}:{node.lineno} {receiver}.{func.attr}")
+        self.generic_visit(node)
+
+    def _delegating(self, method: str) -> bool:
+        """Inside a wrapper's own `method` (a class deriving from Arm or ForceSensor)."""
+        if not self.classes or not self.functions or self.functions[-1] != method:
+            return False
+        bases = {b.id if isinstance(b, ast.Name) else getattr(b, "attr", "") for b in self.classes[-1].bases}
+        return bool(bases & DEVICE_BASES)
+
+
+def test_only_the_channel_moves_the_arm_and_reads_the_sensor():
+    assert device_calls_outside_the_channel() == []
+
+
+def test_the_scan_finds_a_direct_move(tmp_path):
+    """The scan is not blind: a module that moves the arm itself is reported."""
+    source = ("class Search:\n    def step(self, q):\n        self.arm.move(q)\n"
+              "        self.sensor.read()\n        ws.arm.reset()\n")
+    found = _DeviceCalls("x.py").visit_all(ast.parse(source))
+    assert found == ["x.py:3 arm.move", "x.py:4 sensor.read", "x.py:5 arm.reset"]
+
+
+def test_a_wrapper_may_pass_its_own_move_on_but_not_another_method():
+    source = ("class Wrapped(Arm):\n    def move(self, q):\n        self.inner.move(q)\n"
+              "    def joints(self):\n        self.inner.move(0)\n")
+    assert _DeviceCalls("x.py").visit_all(ast.parse(source)) == ["x.py:5 inner.move"]
+
+
+# --- watched motion ------------------------------------------------------------------------
+
+
+def _channel(ws) -> MotionChannel:
+    guarded = GuardedWorkstation(ws)
+    return MotionChannel(guarded.arm, guarded.sensor, geometry=guarded.nominal_geometry)
+
+
+def _ready(ws) -> MotionChannel:
+    channel = _channel(ws)
+    ws.sensor.initialise()
+    ws.sensor.bias()
+    return channel
+
+
+SQUARE_AT = (0.30, 0.0)
+
+
+def test_go_over_rises_crosses_and_comes_down_beside_the_part():
+    """From the power-on pose to a point beside the part: every set point of the path is at
+    the safe height until straight above the target (fake workstation: a jam would raise)."""
+    ws = FakeWorkstation(load_shape("square").placed(SQUARE_AT))
+    channel = _ready(ws)
+    target = np.array([0.30 - 0.025 - 0.006, 0.008, 0.02])
+    sent = []
+    send = channel.send
+    channel.send = lambda q: (sent.append(forward(q, channel.geometry)), send(q))[1]  # type: ignore[method-assign]
+    assert channel.go_over(target, safe_z_m=0.09)
+    path = np.array(sent)
+    low = path[:, 2] < 0.09 - 1e-6
+    assert np.allclose(path[low, :2], target[:2], atol=1e-9)  # below the safe height: only above the target
+    assert np.allclose(path[-1], target, atol=1e-9)
+    steps = np.linalg.norm(np.diff(path[low], axis=0), axis=1)
+    assert steps.max() <= WATCH_STEP_M + 1e-9
+
+
+def test_a_watched_motion_into_the_part_stops_within_a_short_step():
+    """Sideways into the part's wall at tracing height: the free-motion watch (3-D, 5 oz)
+    stops it within one short step, before the drives saturate; then it is parked."""
+    ws = FakeWorkstation(load_shape("square").placed(SQUARE_AT))
+    channel = _ready(ws)
+    assert channel.go_over(np.array([0.26, 0.0, 0.02]), safe_z_m=0.09)
+    with pytest.raises(ForceLimit):
+        channel.line_to(np.array([0.29, 0.0, 0.02]), safe_z_m=0.09)
+    assert np.linalg.norm(ws.force_base()) < ws.f_jam_max_n and not ws.locked
+    report = channel.stop_safely(lift_z_m=0.09)
+    assert report.parked, report.text
+
+
+def test_a_long_move_in_contact_is_sent_in_bounded_sub_steps():
+    channel = _channel(FakeWorkstation(load_shape("square").placed(SQUARE_AT)))
+    steps = list(channel.bounded(np.zeros(3), np.array([0.035, 0.0, 0.0])))
+    assert len(steps) == int(np.ceil(0.035 / CONTACT_STEP_M))
+    assert np.allclose(steps[-1], [0.035, 0.0, 0.0])
+    assert max(np.linalg.norm(np.diff(np.vstack([np.zeros(3), steps]), axis=0), axis=1)) <= CONTACT_STEP_M + 1e-12
+    assert [list(p) for p in channel.bounded(np.zeros(3), np.array([0.001, 0, 0]))] == [[0.001, 0, 0]]
+
+
+def test_a_lock_up_pressing_down_is_a_jam_on_the_full_force():
+    """|F_xy| near zero but |F_z| large after the reset: the jam rule looks at all three axes."""
+
+    class Pressed:
+        R_base_sensor = np.eye(3)
+
+        def read(self):
+            from forcetrace.hardware.interfaces import ForceReading
+
+            return ForceReading(np.array([0.1, 0.0, 7.6, 0, 0, 0]), np.zeros(6, dtype=np.int16), 0.0)
+
+    class Locked:
+        resets = 0
+
+        def reset(self):
+            self.resets += 1
+
+    channel = MotionChannel(Locked(), Pressed(), geometry=DEFAULT_GEOMETRY)  # type: ignore[arg-type]
+    jam, f = channel.unlock(np.zeros(3), config=PAPER_CONFIG)
+    assert jam and f is not None and abs(f[2]) > 7.0
+    assert not channel.unlock(np.array([0.0, 0.0, 7.0]), config=PAPER_CONFIG)[0]  # it was pressing before
+
+
+def test_a_controller_that_does_not_answer_is_said_to_be_waited_for(monkeypatch):
+    import threading
+
+    import forcetrace.channel.channel as module
+
+    monkeypatch.setattr(module, "WAITING_AFTER_S", 0.05)
+    said, release = [], threading.Event()
+
+    class Slow:
+        def move(self, q):
+            release.wait(2.0)
+
+    channel = MotionChannel(Slow(), None, geometry=DEFAULT_GEOMETRY,  # type: ignore[arg-type]
+                            on_waiting=lambda text: (said.append(text), release.set()))
+    channel.send(np.zeros(5))
+    assert said and "waiting" in said[0]
+
+
+def test_a_jam_during_a_watched_motion_raises_for_the_caller_to_stop_safely():
+    ws = FakeWorkstation(load_shape("square").placed(SQUARE_AT))
+    channel = MotionChannel(ws.arm, ws.sensor, geometry=ws.nominal_geometry)  # sensor not biased: no watch
+    channel.go_over(np.array([0.30, 0.0, 0.06]), safe_z_m=0.09)
+    with pytest.raises((ControllerLocked, ForceLimit)):
+        channel.line_to(np.array([0.30, 0.0, 0.0]), safe_z_m=0.09)
