@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from fakes import FakeWorkstation
-from forcetrace.channel import CONTACT_STEP_M, WATCH_STEP_M, MotionChannel
+from forcetrace.channel import CONTACT_STEP_M, CONTACT_SUB_STEP_M, WATCH_STEP_M, MotionChannel
 from forcetrace.errors import ControllerLocked, ForceLimit
 from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
 from forcetrace.safety import GuardedWorkstation
@@ -169,9 +169,10 @@ def test_a_watched_motion_into_the_part_stops_within_a_short_step():
 def test_a_long_move_in_contact_is_sent_in_bounded_sub_steps():
     channel = _channel(FakeWorkstation(load_shape("square").placed(SQUARE_AT)))
     steps = list(channel.bounded(np.zeros(3), np.array([0.035, 0.0, 0.0])))
-    assert len(steps) == int(np.ceil(0.035 / CONTACT_STEP_M))
+    assert len(steps) == int(np.ceil(0.035 / CONTACT_SUB_STEP_M))
     assert np.allclose(steps[-1], [0.035, 0.0, 0.0])
-    assert max(np.linalg.norm(np.diff(np.vstack([np.zeros(3), steps]), axis=0), axis=1)) <= CONTACT_STEP_M + 1e-12
+    assert max(np.linalg.norm(np.diff(np.vstack([np.zeros(3), steps]), axis=0), axis=1)) <= CONTACT_SUB_STEP_M + 1e-12
+    assert len(list(channel.bounded(np.zeros(3), np.array([CONTACT_STEP_M, 0, 0])))) == 1
     assert [list(p) for p in channel.bounded(np.zeros(3), np.array([0.001, 0, 0]))] == [[0.001, 0, 0]]
 
 
@@ -222,3 +223,116 @@ def test_a_jam_during_a_watched_motion_raises_for_the_caller_to_stop_safely():
     channel.go_over(np.array([0.30, 0.0, 0.06]), safe_z_m=0.09)
     with pytest.raises((ControllerLocked, ForceLimit)):
         channel.line_to(np.array([0.30, 0.0, 0.0]), safe_z_m=0.09)
+
+
+# --- on the simulator ----------------------------------------------------------------------
+
+import json  # noqa: E402
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+RAM = '''
+from dataclasses import replace
+import numpy as np
+from forcetrace.tracing.paper import paper_algorithm
+
+class Ram:
+    """After the first contact, one 35 mm move straight into the part."""
+
+    def step(self, tracer, f_base_n):
+        unit = f_base_n[:2] / np.hypot(f_base_n[0], f_base_n[1])
+        tracer.move_xy(tracer.p_xy + 0.035 * unit)
+        return tracer.read()
+
+def make_algorithm(setup):
+    return replace(paper_algorithm(), stepper=Ram(), name="ram")
+'''
+
+
+def _trace_json(tmp_path, *args: str) -> tuple[int, dict]:
+    env = {**os.environ, "PYTHONPATH": str(SRC.parent)}
+    done = subprocess.run([sys.executable, "-m", "forcetrace.cli", "trace", "--json", "--db",
+                           str(tmp_path / "lib.db"), *args], env=env, capture_output=True,
+                          text=True, timeout=600)
+    return done.returncode, json.loads(done.stdout.splitlines()[-1])
+
+
+def test_a_start_over_the_parts_top_ends_parked_with_the_contact_counted_as_a_jam(tmp_path):
+    """`trace --start 0.29,0` over the square's top: the descent presses down (|F| mostly in z),
+    the controller locks up; that is a jam (not three plain lock-ups with max_force_oz near
+    zero), and the trace ends failed, backed off and lifted."""
+    code, summary = _trace_json(tmp_path, "--shape", "square", "--profile", "paper", "--start", "0.29,0")
+    assert code == 1 and summary["status"] == "failed"
+    assert summary["jams"] == 1 and "lockup" not in summary["faults_detected"], summary
+    assert summary["max_force_oz"] > 15.0  # the press on the top, |F| in 3-D
+    assert summary["stopped_safely"] is True
+
+
+def test_a_plugin_that_rams_35_mm_into_the_part_is_sub_stepped_and_stopped(tmp_path):
+    """A plug-in's one 35 mm move in contact goes in channel-bounded sub-steps, each watched:
+    the force stays below the drives' saturation (40 oz), never the 66 oz of the whole move."""
+    plugin = tmp_path / "ram.py"
+    plugin.write_text(RAM)
+    code, summary = _trace_json(tmp_path, "--shape", "square", "--profile", "paper",
+                                "--algorithm", f"{plugin}:make_algorithm")
+    assert code == 1 and summary["points"] >= 1
+    assert summary["max_force_oz"] < 40.0, summary
+    assert summary["stopped_safely"] is True
+
+
+def test_a_sensor_frozen_with_zero_torque_is_flagged_stuck():
+    """Counts repeated exactly while the probe moved are a stuck sensor, a torque or not
+    (a force of 40 counts in x, zero torque); all zeros (noise-free, out of contact) are not."""
+    from forcetrace.hardware.interfaces import ForceReading
+    from forcetrace.safety.monitor import ForceMonitor
+
+    class Frozen:
+        R_base_sensor = np.eye(3)
+        resyncs = missing_frames = 0
+        reinitialised = 0
+
+        def __init__(self, counts):
+            self.counts = np.array(counts, dtype=np.int16)
+
+        def read(self):
+            return ForceReading(self.counts * 0.01, self.counts.copy(), 0.0)
+
+        def reinitialise(self):
+            self.reinitialised += 1
+
+    faults = []
+    monitor = ForceMonitor.for_config(PAPER_CONFIG, on_fault=lambda kind, detail: faults.append(kind))
+    frozen = Frozen([40, 0, 0, 0, 0, 0])
+    monitor.read(frozen, position_m=np.array([0.27, 0.0]))  # type: ignore[arg-type]
+    with pytest.raises(Exception, match="stuck"):
+        monitor.read(frozen, position_m=np.array([0.2704, 0.0]))  # type: ignore[arg-type]
+    assert faults == ["stuck"] and frozen.reinitialised == 1
+    quiet = ForceMonitor.for_config(PAPER_CONFIG)
+    zeros = Frozen([0] * 6)
+    for x in (0.27, 0.2704, 0.2708):
+        quiet.read(zeros, position_m=np.array([x, 0.0]))  # type: ignore[arg-type]
+
+
+def test_a_trace_started_with_the_probe_beside_the_part_lifts_before_it_crosses():
+    """The probe left touching the square's near face at tracing height (as another program
+    may leave it on a serial workstation), then `trace --start 0.26,0`: the setup rises
+    straight up before it goes to SAFE, so nothing jams and the trace closes."""
+    from forcetrace.approach import approach_from
+    from forcetrace.runner import run_trace
+    from forcetrace.sim.workstation import Workstation
+
+    with Workstation.from_profile("paper", shape=load_shape("square")) as ws:
+        MotionChannel.of(ws).go_over(np.array([0.2722, 0.0, 0.02]), safe_z_m=0.09)
+        sent = []
+        guarded = GuardedWorkstation(ws)
+        move = guarded.arm.move
+        guarded.arm.move = lambda q: (sent.append(forward(q, ws.nominal_geometry)), move(q))[1]  # type: ignore[method-assign]
+        outcome = run_trace(guarded.arm, ws.sensor, ws.clock, probe_radius_m=ws.probe_radius_m,
+                            approach=approach_from((0.26, 0.0), None, table_origin_m=ws.table_origin_m),
+                            geometry=ws.nominal_geometry)
+    first = np.array(sent[:20])
+    rising = first[: np.argmax(first[:, 2] >= 0.09 - 1e-9) + 1]
+    assert len(rising) > 1 and np.allclose(rising[:, :2], rising[0, :2], atol=1e-9)  # straight up first
+    assert np.allclose(rising[0, :2], [0.2722, 0.0], atol=2e-4)  # from where the probe stood
+    assert outcome.metrics["jams"] == 0 and outcome.metrics["closed"], outcome.metrics

@@ -323,3 +323,76 @@ def test_here_fits_80_columns_and_prints_no_negative_zero(tmp_path):
     assert all(len(line) <= 80 for line in lines), lines
     assert "-0.00" not in text and "theta5" in text
     assert quit_shell(child) == 0
+
+
+# --- the motion channel in the shell ----------------------------------------------------------
+
+
+def test_move_from_the_power_on_pose_to_beside_the_part_does_not_jam(tmp_path):
+    """MOVE rises to the safe height, crosses and comes straight down: from the power-on pose to
+    2 mm beside the square's face at tracing height it arrives, nothing pressed on the way."""
+    child = spawn_shell("--db", str(tmp_path / "lib.db"), "--profile", "paper")
+    out = run(child, "m 0.27 0.008 0.02", r"moved to x 0\.2700  y 0\.0080  z 0\.0200 m")
+    assert "stopped" not in out and "jam" not in out
+    assert np.allclose(hand_position(child), [0.27, 0.008, 0.02], atol=3e-4)
+    out = run(child, "FORCE", r"oz" + r"\s+(-?\d+\.\d\d)" * 6)
+    assert np.linalg.norm([float(v) for v in child.last.groups()[:3]]) < 2.5  # nothing presses
+    assert quit_shell(child) == 0
+
+
+def test_a_move_onto_the_part_stops_lifted_and_trace_will_not_start_there(tmp_path):
+    """MOVE straight onto the square's top: stopped by the force watch within a short step (no
+    jam), lifted; TRACE from there (above the part) is refused until a MOVE clears it."""
+    child = spawn_shell("--db", str(tmp_path / "lib.db"))
+    out = run(child, "m 0.30 0 0.02", r"motion stopped on the way to x 300\.0, y 0\.0, z 20\.0 mm: "
+              r"the probe pressed on something")
+    assert "jammed" not in out
+    assert hand_position(child)[2] > SAFE_Z_M - 1e-3
+    run(child, "t", r"error: the last motion was stopped by contact .* MOVE it beside the part")
+    run(child, "m 0.264 0 0.06", r"moved to")
+    run(child, "t zz", r"error: 'zz' is not a direction")  # past the refusal: allowed again
+    assert quit_shell(child) == 0
+
+
+def _press_on_the_square(arm_port: str) -> np.ndarray:
+    """Another program leaves the probe pressed on the square's near face (about 12 oz), with
+    the force controller never biased; returns where the probe centre is, (3,) [m]."""
+    from forcetrace.channel import MotionChannel
+    from forcetrace.hardware.serial_arm import SerialArm
+
+    pressed = np.array([0.2725, 0.0, 0.02])
+    with SerialArm.from_url(arm_port, geometry=DEFAULT_GEOMETRY) as arm:
+        channel = MotionChannel(arm, None, geometry=DEFAULT_GEOMETRY)  # type: ignore[arg-type]
+        here = forward(arm.joints())
+        corners = [here, [0.270, 0.0, here[2]], [0.270, 0.0, 0.02], pressed]
+        for a, b in zip(corners, corners[1:]):
+            line = channel.watched_line(np.asarray(a), np.asarray(b), safe_z_m=SAFE_Z_M)
+            channel.follow(inverse(line), watched=False)  # the other program watches nothing
+    return pressed
+
+
+def test_quit_over_the_emulator_parks_a_pressed_probe_first(tmp_path):
+    """The probe pressed on the part, then a shell over the emulator QUITs: a second shell's
+    HERE shows the arm backed off (against the contact force) and lifted to the safe height."""
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    emulator = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", "--shape",
+                                 "square", "--json"], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        ports = json.loads(emulator.stdout.readline())
+        serial = ("--robot", f"serial:{ports['arm_port']}", "--sensor", f"serial:{ports['sensor_port']}")
+        pressed = _press_on_the_square(ports["arm_port"])
+        first = spawn_shell(*serial, "--db", str(tmp_path / "l.db"))
+        assert np.allclose(hand_position(first), pressed, atol=5e-4)
+        first.sendline("QUIT")
+        first.expect(r"leaving: the controller was reset, the probe backed off 3 mm and lifted")
+        first.expect(pexpect.EOF)
+        first.close()
+        assert first.exitstatus == 0
+        second = spawn_shell(*serial, "--db", str(tmp_path / "l.db"))
+        here = hand_position(second)
+        assert abs(here[2] - SAFE_Z_M) < 1e-3  # lifted
+        assert here[0] < pressed[0] - 0.0025  # backed off the near face (-x), then lifted
+        assert quit_shell(second) == 0
+    finally:
+        emulator.terminate()
+        emulator.wait(timeout=30)

@@ -277,7 +277,10 @@ def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m:
         search.to_safe()
         return SearchResult(None, None, count, search.moves, clock.now() - t0, search.max_force_n,
                             NOTHING_FOUND, faults=dict(search.faults))
-    except (_Stopped, ForcetraceError) as error:
+    except BaseException as error:  # SystemExit, KeyboardInterrupt, a defect: parked, then raised
+        if not isinstance(error, (_Stopped, ForcetraceError)):
+            _park(search)
+            raise
         reason = "search aborted by the user" if isinstance(error, _Stopped) else f"search stopped: {error}"
         where = "the arm is at SAFE" if _park(search) else "the arm was reset where it stopped"
         return SearchResult(None, None, count, search.moves, clock.now() - t0, search.max_force_n,

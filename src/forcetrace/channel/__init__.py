@@ -5,8 +5,8 @@
     >>> channel.go_over(p_target, safe_z_m=0.09)  # doctest: +SKIP
 """
 
-from forcetrace.channel.channel import (CONTACT_STEP_M, FREE_LIMIT_N, LIFT_TOLERANCE_M, UNLOADED_N, WAITING_AFTER_S,
+from forcetrace.channel.channel import (CONTACT_STEP_M, CONTACT_SUB_STEP_M, FREE_LIMIT_N, LIFT_TOLERANCE_M, UNLOADED_N, WAITING_AFTER_S,
                                         WATCH_STEP_M, MotionChannel, StopReport, stopped_text)
 
-__all__ = ["CONTACT_STEP_M", "FREE_LIMIT_N", "LIFT_TOLERANCE_M", "UNLOADED_N", "WAITING_AFTER_S", "WATCH_STEP_M",
+__all__ = ["CONTACT_STEP_M", "CONTACT_SUB_STEP_M", "FREE_LIMIT_N", "LIFT_TOLERANCE_M", "UNLOADED_N", "WAITING_AFTER_S", "WATCH_STEP_M",
            "MotionChannel", "StopReport", "stopped_text"]

@@ -62,7 +62,12 @@ contour) may meet [N]: F_contact_min (eq 70); any more means it touched somethin
 
 CONTACT_STEP_M = 0.002
 """Longest tracing move in or near contact the channel sends as one set point [m]; a longer one
-is sent in sub-steps with the force read after each (the paper's moves are at most 1.5 mm)."""
+is sent in sub-steps of CONTACT_SUB_STEP_M with the force read after each (the paper's moves
+are at most 1.5 mm, so its traces are never sub-stepped)."""
+
+CONTACT_SUB_STEP_M = 0.0005
+"""Sub-step of a long move in contact [m]: half a millimetre into the part adds about 12 oz on
+the simulated compliant probe, so a watch at 27 oz stops it before the drives saturate (40 oz)."""
 
 UNLOADED_N = float(ozf_to_newtons(2.5))
 """|F| below which the probe counts as not pressing on anything [N] (2.5 oz: half of
@@ -369,12 +374,12 @@ class MotionChannel:
     def bounded(self, p_from_m: np.ndarray | None, p_to_m: np.ndarray) -> Iterator[np.ndarray]:
         """The set points (3,) [m] a tracing move from p_from to p_to is sent as: p_to alone
         if it is at most CONTACT_STEP_M long (or p_from is unknown), else equal sub-steps of at
-        most CONTACT_STEP_M ending at p_to (the caller reads the force between them)."""
+        most CONTACT_SUB_STEP_M ending at p_to (the caller reads the force between them)."""
         p_to_m = np.asarray(p_to_m, dtype=float)
         if p_from_m is None or float(np.linalg.norm(p_to_m - p_from_m)) <= CONTACT_STEP_M:
             yield p_to_m
             return
-        yield from line_path(np.asarray(p_from_m, dtype=float), p_to_m, max_step_m=CONTACT_STEP_M)
+        yield from line_path(np.asarray(p_from_m, dtype=float), p_to_m, max_step_m=CONTACT_SUB_STEP_M)
 
     # -- stopping ---------------------------------------------------------------------------
 

@@ -176,5 +176,31 @@ def retreat(ctx: ShellContext, *, f_xy_hint: np.ndarray | None = None) -> None:
 def park_on_leaving(ctx: ShellContext) -> StopReport:
     """Before the session ends (QUIT, Ctrl-D, SIGTERM, SIGHUP): back off along -F if the probe
     presses on something, lift to the safe height (`MotionChannel.stop_safely`); no motion if
-    it is already up there and unloaded. Never raises."""
-    return stop(ctx)
+    it is already up there and unloaded. Never raises.
+
+    A probe found low with the force controller not initialised (the session never biased it,
+    or another program left the probe pressed) is judged by an unbiased reading: the table's
+    weight is vertical, so its xy is the contact's direction. Once lifted (nothing on the
+    probe) the sensor is biased, so the check that it is unloaded is honest.
+    """
+    link = channel(ctx)
+    unbiased = not link.watch_armed and _low(ctx)
+    if unbiased:
+        try:
+            ctx.ws.sensor.initialise()
+        except ForcetraceError:
+            unbiased = False
+    report = link.stop_safely(lift_z_m=_safe_z(ctx))
+    if not unbiased or report.tip_m is None:
+        return report
+    try:
+        ctx.ws.sensor.bias()
+    except ForcetraceError:
+        return report
+    return StopReport(link.is_parked(lift_z_m=_safe_z(ctx)), report.force_n, report.tip_m, report.text)
+
+
+def _low(ctx: ShellContext) -> bool:
+    """True if the probe is below the safe height (False if the arm cannot say)."""
+    tip = channel(ctx).tip_m()
+    return tip is not None and float(tip[2]) < _safe_z(ctx) - 1e-3
