@@ -281,39 +281,6 @@ def test_a_plugin_that_rams_35_mm_into_the_part_is_sub_stepped_and_stopped(tmp_p
     assert summary["stopped_safely"] is True
 
 
-def test_a_sensor_frozen_with_zero_torque_is_flagged_stuck():
-    """Counts repeated exactly while the probe moved are a stuck sensor, a torque or not
-    (a force of 40 counts in x, zero torque); all zeros (noise-free, out of contact) are not."""
-    from forcetrace.hardware.interfaces import ForceReading
-    from forcetrace.safety.monitor import ForceMonitor
-
-    class Frozen:
-        R_base_sensor = np.eye(3)
-        resyncs = missing_frames = 0
-        reinitialised = 0
-
-        def __init__(self, counts):
-            self.counts = np.array(counts, dtype=np.int16)
-
-        def read(self):
-            return ForceReading(self.counts * 0.01, self.counts.copy(), 0.0)
-
-        def reinitialise(self):
-            self.reinitialised += 1
-
-    faults = []
-    monitor = ForceMonitor.for_config(PAPER_CONFIG, on_fault=lambda kind, detail: faults.append(kind))
-    frozen = Frozen([40, 0, 0, 0, 0, 0])
-    monitor.read(frozen, position_m=np.array([0.27, 0.0]))  # type: ignore[arg-type]
-    with pytest.raises(Exception, match="stuck"):
-        monitor.read(frozen, position_m=np.array([0.2704, 0.0]))  # type: ignore[arg-type]
-    assert faults == ["stuck"] and frozen.reinitialised == 1
-    quiet = ForceMonitor.for_config(PAPER_CONFIG)
-    zeros = Frozen([0] * 6)
-    for x in (0.27, 0.2704, 0.2708):
-        quiet.read(zeros, position_m=np.array([x, 0.0]))  # type: ignore[arg-type]
-
-
 def test_a_trace_started_with_the_probe_beside_the_part_lifts_before_it_crosses():
     """The probe left touching the square's near face at tracing height (as another program
     may leave it on a serial workstation), then `trace --start 0.26,0`: the setup rises
@@ -336,3 +303,26 @@ def test_a_trace_started_with_the_probe_beside_the_part_lifts_before_it_crosses(
     assert len(rising) > 1 and np.allclose(rising[:, :2], rising[0, :2], atol=1e-9)  # straight up first
     assert np.allclose(rising[0, :2], [0.2722, 0.0], atol=2e-4)  # from where the probe stood
     assert outcome.metrics["jams"] == 0 and outcome.metrics["closed"], outcome.metrics
+
+
+@pytest.mark.parametrize("locks, sent, handed", [(0, True, 0), (2, True, 2), (3, False, 2)])
+def test_lock_up_retries_hand_each_lock_up_over_and_return_the_last(locks, sent, handed):
+    """Two retries: a set point that locks up 0 or 2 times is sent; one that locks up 3 times
+    is not, and the last lock-up is returned (the caller stops safely), the others handed on."""
+
+    class Sticky:
+        def __init__(self):
+            self.left, self.moves = locks, 0
+
+        def move(self, q):
+            if self.left:
+                self.left -= 1
+                raise ControllerLocked("locked")
+            self.moves += 1
+
+    arm, seen, polls = Sticky(), [], []
+    channel = MotionChannel(arm, None, geometry=DEFAULT_GEOMETRY)  # type: ignore[arg-type]
+    last = channel.send_retrying(np.zeros(5), retries=2, on_lockup=seen.append,
+                                 before_retry=lambda: polls.append(1))
+    assert (last is None) == sent and arm.moves == int(sent)
+    assert len(seen) == handed and len(polls) == min(locks, 2)

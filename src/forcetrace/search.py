@@ -145,11 +145,9 @@ class _Search:
         after a plain lock-up, reset and send them once more (`_unlock`)."""
         if self.should_abort():
             raise _Stopped
-        try:
-            self.channel.send(q_rad)
-        except ControllerLocked:
-            self._unlock()
-            self.channel.send(q_rad)  # locked again: the search ends (parked)
+        locked = self.channel.send_retrying(q_rad, retries=1, on_lockup=lambda error: self._unlock())
+        if locked is not None:
+            raise locked  # locked again: the search ends (parked)
         self.moves += 1
 
     def _unlock(self) -> None:

@@ -251,6 +251,30 @@ class MotionChannel:
 
     # -- lock-ups and the jam rule ----------------------------------------------------------
 
+    def send_retrying(self, q_rad: np.ndarray, *, retries: int,
+                      on_lockup: Callable[[ControllerLocked], None],
+                      before_retry: Callable[[], None] | None = None) -> ControllerLocked | None:
+        """The lock-up retries: send q (5,) [rad]; after a lock-up hand it to on_lockup (which
+        resets and judges it, `unlock`, and raises to end the job on a jam), then send q again,
+        up to `retries` times (`before_retry` is called before each, e.g. the abort poll).
+
+        Returns:
+            None once q was sent; the last lock-up if the controller locked up retries + 1
+            times (on_lockup was called for all but that one).
+        """
+        attempt = 0
+        while True:
+            try:
+                self.send(q_rad)
+                return None
+            except ControllerLocked as error:
+                if attempt == retries:
+                    return error
+                on_lockup(error)
+            attempt += 1
+            if before_retry is not None:
+                before_retry()
+
     def unlock(self, f_before_n: np.ndarray | None, *, config: TraceConfig,
                monitor: ForceMonitor | None = None) -> tuple[bool, np.ndarray | None]:
         """Reset after a lock-up and judge it: (jam?, the force now (3,) [N] in the base frame,

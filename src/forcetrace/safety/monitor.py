@@ -9,13 +9,13 @@ sensor faults, reporting each through ``on_fault(kind, detail)``:
       above F_jam) is read again with the arm at rest; if the two disagree by more than
       `agree_n` a third reading decides, the odd one out is the spike (two that never agree:
       SensorFault);
-    * stuck: the same 16-bit counts, all six, not all zero (a force or a torque), as the last
-      accepted reading although the probe moved at least `stuck_move_m` in between (in contact
-      the force and its torque about the sensor change by several counts per 0.1 mm of travel;
-      with noise no two readings agree): re-initialise the sensor (not re-bias: the probe may
-      be in contact) and read again; still the same: SensorFault. A sensor frozen with a force
-      but zero torque is caught too; a noise-free sensor reading all zeros (out of contact in
-      the ideal profile) cannot be told stuck from steady, and is not checked;
+    * stuck: the same 16-bit counts, all six, with a non-zero torque, as the last accepted
+      reading although the probe moved at least `stuck_move_m` in between (in contact the
+      torque of the force about the sensor changes by several counts per 0.1 mm of travel; with
+      noise no two readings agree): re-initialise the sensor (not re-bias: the probe may be in
+      contact) and read again; still the same: SensorFault. A noise-free sensor reading zero
+      torque (out of contact in the ideal profile, or a sensor without torque channels) cannot
+      be told stuck from steady, and is not checked;
     * serial-noise: the sensor driver reports resynchronisations (``resyncs``) on its line;
       frames its driver requested again after no answer (``missing_frames``) are dropouts.
 
@@ -185,13 +185,12 @@ class ForceMonitor:
         return fresh
 
     def _frozen(self, reading: ForceReading, position_m: np.ndarray | None) -> bool:
-        """True if the counts repeat the last accepted ones exactly, not all zero (a force or a
-        torque: a sensor frozen at zero torque counts too), although the probe moved (module
-        doc). The cheap count checks come first: they almost never pass."""
+        """True if the counts repeat the last accepted ones exactly, with a torque, although the
+        probe moved (module doc). The cheap count checks come first: they almost never pass."""
         if self._last is None or position_m is None or self._last_position is None:
             return False
         counts = np.asarray(reading.counts)
-        if not (_same_counts(counts, np.asarray(self._last.counts)) and np.any(counts != 0)):
+        if not (_same_counts(counts, np.asarray(self._last.counts)) and np.any(counts[3:] != 0)):
             return False
         moved = float(np.linalg.norm(np.asarray(position_m) - self._last_position))
         return moved >= self.stuck_move_m

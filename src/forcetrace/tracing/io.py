@@ -135,14 +135,12 @@ class TraceIO:
         """
         self.check_abort()
         self.result.moves += 1
-        for attempt in range(self.config.max_lockup_retries + 1):
-            try:
-                if attempt:
-                    self.check_abort()
-                self.channel.send(q_rad)
-                return
-            except ControllerLocked as error:
-                self._handler().recover_from_lockup(error)
+        locked = self.channel.send_retrying(
+            q_rad, retries=self.config.max_lockup_retries, before_retry=self.check_abort,
+            on_lockup=lambda error: self._handler().recover_from_lockup(error))
+        if locked is None:
+            return
+        self._handler().recover_from_lockup(locked)
         self.stop_safely(f"the controller locked up {self.config.max_lockup_retries + 1} times "
                          "on one set point")
 
