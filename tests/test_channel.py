@@ -326,3 +326,38 @@ def test_lock_up_retries_hand_each_lock_up_over_and_return_the_last(locks, sent,
                                  before_retry=lambda: polls.append(1))
     assert (last is None) == sent and arm.moves == int(sent)
     assert len(seen) == handed and len(polls) == min(locks, 2)
+
+
+def test_a_sensor_frozen_with_zero_torque_is_flagged_stuck_when_the_probe_moves_along_the_force():
+    """Counts repeated exactly (a force of 40 counts in x, zero torque) while the probe moved
+    0.4 mm along that force: stuck. The same along a flat wall (across the force) or all zeros
+    (noise-free, out of contact) cannot be told from steady and pass."""
+    from forcetrace.errors import SensorFault
+    from forcetrace.hardware.interfaces import ForceReading
+    from forcetrace.safety.monitor import ForceMonitor
+
+    class Frozen:
+        R_base_sensor = np.eye(3)
+        resyncs = missing_frames = 0
+
+        def __init__(self, counts):
+            self.counts, self.reinitialised = np.array(counts, dtype=np.int16), 0
+
+        def read(self):
+            return ForceReading(self.counts * 0.01, self.counts.copy(), 0.0)
+
+        def reinitialise(self):
+            self.reinitialised += 1
+
+    def readings(counts, path):
+        faults: list[str] = []
+        monitor = ForceMonitor.for_config(PAPER_CONFIG, on_fault=lambda kind, detail: faults.append(kind))
+        sensor = Frozen(counts)
+        for xy in path:
+            monitor.read(sensor, position_m=np.array(xy))  # type: ignore[arg-type]
+        return faults
+
+    with pytest.raises(SensorFault, match="stuck"):
+        readings([40, 0, 0, 0, 0, 0], [(0.27, 0.0), (0.2704, 0.0)])
+    assert readings([40, 0, 0, 0, 0, 0], [(0.27, 0.0), (0.27, 0.0004), (0.27, 0.0008)]) == []
+    assert readings([0] * 6, [(0.27, 0.0), (0.2704, 0.0), (0.2708, 0.0)]) == []

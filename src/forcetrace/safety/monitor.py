@@ -15,7 +15,8 @@ sensor faults, reporting each through ``on_fault(kind, detail)``:
       noise no two readings agree): re-initialise the sensor (not re-bias: the probe may be in
       contact) and read again; still the same: SensorFault. A noise-free sensor reading zero
       torque (out of contact in the ideal profile, or a sensor without torque channels) cannot
-      be told stuck from steady, and is not checked;
+      be told stuck from steady, and is not checked, except that a force that repeats itself
+      exactly while the probe moved at least `stuck_move_m` along it (deeper or out) is stuck;
     * serial-noise: the sensor driver reports resynchronisations (``resyncs``) on its line;
       frames its driver requested again after no answer (``missing_frames``) are dropouts.
 
@@ -173,7 +174,7 @@ class ForceMonitor:
     def _unstuck(self, sensor: ForceSensor, reading: ForceReading,
                  position_m: np.ndarray | None) -> ForceReading:
         """`reading`, or a fresh one after re-initialising a sensor that repeats itself."""
-        if not self._frozen(reading, position_m):
+        if not self._frozen(reading, position_m, sensor.R_base_sensor):
             return reading
         self.on_fault("stuck", f"counts {np.asarray(reading.counts).tolist()} repeated exactly while "
                       f"the probe moved; sensor re-initialised")
@@ -184,16 +185,24 @@ class ForceMonitor:
                               "(stuck)")
         return fresh
 
-    def _frozen(self, reading: ForceReading, position_m: np.ndarray | None) -> bool:
-        """True if the counts repeat the last accepted ones exactly, with a torque, although the
-        probe moved (module doc). The cheap count checks come first: they almost never pass."""
+    def _frozen(self, reading: ForceReading, position_m: np.ndarray | None,
+                r_base_sensor: np.ndarray) -> bool:
+        """True if the counts repeat the last accepted ones exactly although the probe moved
+        (module doc): with a torque, any move; with a force but zero torque, a move along the
+        force (deeper into the contact or out of it must change it; along a flat wall a
+        noise-free sensor without torque may repeat itself). The cheap count checks come first:
+        they almost never pass."""
         if self._last is None or position_m is None or self._last_position is None:
             return False
         counts = np.asarray(reading.counts)
-        if not (_same_counts(counts, np.asarray(self._last.counts)) and np.any(counts[3:] != 0)):
+        if not (_same_counts(counts, np.asarray(self._last.counts)) and np.any(counts != 0)):
             return False
-        moved = float(np.linalg.norm(np.asarray(position_m) - self._last_position))
-        return moved >= self.stuck_move_m
+        step = np.asarray(position_m, dtype=float)[:2] - self._last_position[:2]
+        if np.any(counts[3:] != 0):
+            return float(np.linalg.norm(step)) >= self.stuck_move_m
+        f_xy = (np.asarray(r_base_sensor, dtype=float) @ np.asarray(reading.force, dtype=float))[:2]
+        magnitude = float(np.hypot(f_xy[0], f_xy[1]))
+        return magnitude > 0 and abs(float(step @ f_xy)) / magnitude >= self.stuck_move_m
 
     def _check_line(self, sensor: ForceSensor) -> None:
         """Report what a serial sensor driver survived on its own: resynchronisations after
