@@ -6,6 +6,7 @@ tests check the commands' safety rules on the plain reference workstation (tests
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import termios
@@ -371,9 +372,11 @@ def _press_on_the_square(arm_port: str) -> np.ndarray:
     return pressed
 
 
-def test_quit_over_the_emulator_parks_a_pressed_probe_first(tmp_path):
-    """The probe pressed on the part, then a shell over the emulator QUITs: a second shell's
-    HERE shows the arm backed off (against the contact force) and lifted to the safe height."""
+@pytest.mark.parametrize("leave", ["QUIT", "Ctrl-D", "SIGTERM"])
+def test_leaving_a_shell_over_the_emulator_parks_a_pressed_probe_first(tmp_path, leave):
+    """The probe pressed on the part, then a shell over the emulator ends (QUIT, Ctrl-D, or
+    SIGTERM at the prompt): a second shell's HERE shows the arm backed off (against the contact
+    force) and lifted to the safe height."""
     env = {**os.environ, "PYTHONPATH": str(SRC)}
     emulator = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", "--shape",
                                  "square", "--json"], stdout=subprocess.PIPE, text=True, env=env)
@@ -383,11 +386,16 @@ def test_quit_over_the_emulator_parks_a_pressed_probe_first(tmp_path):
         pressed = _press_on_the_square(ports["arm_port"])
         first = spawn_shell(*serial, "--db", str(tmp_path / "l.db"))
         assert np.allclose(hand_position(first), pressed, atol=5e-4)
-        first.sendline("QUIT")
+        if leave == "QUIT":
+            first.sendline("QUIT")
+        elif leave == "Ctrl-D":
+            first.sendeof()
+        else:
+            first.kill(signal.SIGTERM)
         first.expect(r"leaving: the controller was reset, the probe backed off 3 mm and lifted")
         first.expect(pexpect.EOF)
         first.close()
-        assert first.exitstatus == 0
+        assert first.exitstatus == (128 + signal.SIGTERM if leave == "SIGTERM" else 0)
         second = spawn_shell(*serial, "--db", str(tmp_path / "l.db"))
         here = hand_position(second)
         assert abs(here[2] - SAFE_Z_M) < 1e-3  # lifted
