@@ -2,7 +2,7 @@
 
 Moves go through the algorithm's `Kinematics` to the trace's motion channel
 (`forcetrace.channel.MotionChannel`, round the arm the run puts behind the safety envelope);
-a move in or near contact longer than the channel's bound (`MotionChannel.bounded`) is sent in
+a move at the tracing height longer than the channel's bound (`MotionChannel.bounded`) is sent in
 sub-steps with the force watched after each, whatever length the algorithm asked for; reads
 go through the `ForceMonitor` (fault detection) and then the force watchdog;
 every event is counted and passed to the sink; every recorded point is measured by the
@@ -144,13 +144,14 @@ class TraceIO:
         self.stop_safely(f"the controller locked up {self.config.max_lockup_retries + 1} times "
                          "on one set point")
 
-    def move_to(self, p_base_m: np.ndarray) -> np.ndarray:
+    def move_to(self, p_base_m: np.ndarray, *, near_part: bool = False) -> np.ndarray:
         """Send the set point for the probe centre p (3,) [m] through the kinematics; returns
-        where the move ended, (3,) [m]: p, or, for a move in or near contact longer than the
-        channel's bound, the sub-step at which the force watch stopped it (`sub_stepped`)."""
+        where the move ended, (3,) [m]: p, or, for a move near the part (`near_part`, or after
+        the first contact) longer than the channel's bound, the sub-step at which the force
+        watch stopped it (`sub_stepped`)."""
         target = np.asarray(p_base_m, dtype=float)
-        near_contact = self.f_contact is not None and self.p_last_good is not None
-        steps = list(self.channel.bounded(self.p_last_good if near_contact else None, target))
+        near = near_part or self.f_contact is not None
+        steps = list(self.channel.bounded(self.p_last_good if near else None, target))
         for i, p in enumerate(steps):
             self.move_joints(self.kinematics.command(p))
             self.p_last_good = np.asarray(p, dtype=float)
@@ -159,18 +160,18 @@ class TraceIO:
         return target
 
     def sub_stepped(self, p_base_m: np.ndarray) -> bool:
-        """After a sub-step of a long move in contact (to p (3,) [m]): True if the force (3-D,
-        one raw reading) is over the watch's limit, so the move ends here."""
-        self.event("sub_step", f"long move in contact split at {1e3 * p_base_m[0]:.1f}, "
+        """After a sub-step of a long move near the part (to p (3,) [m]): True if the force
+        (3-D, one raw reading) is over the watch's limit, so the move ends here."""
+        self.event("sub_step", f"long move near the part split at {1e3 * p_base_m[0]:.1f}, "
                    f"{1e3 * p_base_m[1]:.1f} mm")
         f = self.channel.force_base_n()
         return f is not None and float(np.linalg.norm(f)) > self.channel.watch_limit_n
 
     def move_xy(self, p_xy: np.ndarray) -> None:
-        """Move the probe centre to p_xy (2,) [m] at the tracing height and remember where it
-        ended (p_xy, or short of it: `move_to`)."""
+        """Move the probe centre to p_xy (2,) [m] at the tracing height (near the part: a long
+        move is sub-stepped, `move_to`) and remember where it ended (p_xy, or short of it)."""
         self.xy_moves += 1
-        reached = self.move_to(np.array([p_xy[0], p_xy[1], self.config.z_m]))
+        reached = self.move_to(np.array([p_xy[0], p_xy[1], self.config.z_m]), near_part=True)
         self.p_xy = reached[:2].copy()
 
     # -- reads and records ------------------------------------------------------------------
