@@ -51,3 +51,15 @@ def assert_like_the_in_process_trace(served: dict, served_db: Path, *, shape: st
         p_served, p_direct = a.contour(served["trace_id"]).p_base_m, b.contour(direct["trace_id"]).p_base_m
     assert len(p_served) == len(p_direct)
     assert np.sqrt(np.mean(np.sum((p_served - p_direct) ** 2, axis=1))) < 1e-4  # within 0.1 mm rms
+
+
+def gl_problem() -> str | None:
+    """None when an offscreen OpenGL context can be made here, else why not."""
+    from forcetrace.errors import RenderError
+    from forcetrace.render import gl
+
+    try:
+        gl.open_context(16, 16).free()
+    except RenderError as error:
+        return str(error)
+    return None

@@ -29,22 +29,14 @@ from forcetrace.render.scene import Overlay
 from forcetrace.render.video import VideoRecorder
 from forcetrace.shapes import load_shape
 from forcetrace.evaluation import probe_centre_path
+from processes import gl_problem
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 Z_TRACE_M = 0.02  # tracing height of the probe centre above the table top [m]
 SIZE = (240, 180)
 
 
-def _gl_problem() -> str | None:
-    """None when an offscreen context can be made here, else why not."""
-    try:
-        gl.open_context(16, 16).free()
-    except RenderError as error:
-        return str(error)
-    return None
-
-
-needs_gl = pytest.mark.skipif(_gl_problem() is not None, reason=f"no OpenGL: {_gl_problem()}")
+needs_gl = pytest.mark.skipif(gl_problem() is not None, reason=f"no OpenGL: {gl_problem()}")
 
 
 @pytest.fixture(scope="module")
