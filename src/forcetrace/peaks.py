@@ -47,7 +47,8 @@ class PeakLog(ForceSensor):
             excursion ends (a reading at or below the threshold) or on `flush`.
     """
 
-    def __init__(self, sensor, *, threshold_n: float, on_peak: Callable[[float, float], None]):
+    def __init__(self, sensor: ForceSensor, *, threshold_n: float,
+                 on_peak: Callable[[float, float], None]) -> None:
         self._sensor = sensor
         self.threshold_n = float(threshold_n)
         self.on_peak = on_peak
