@@ -41,6 +41,13 @@ through the channel), `os.read`, a force regulator's state, the channel itself."
 DEVICE_BASES = {"Arm", "ForceSensor"}
 
 
+def _on_super(node: ast.Attribute) -> bool:
+    """`super().reset(...)` and the like: a class's own base method (e.g. gymnasium.Env.reset),
+    never a device."""
+    value = node.value
+    return isinstance(value, ast.Call) and isinstance(value.func, ast.Name) and value.func.id == "super"
+
+
 def _receiver(node: ast.Attribute) -> str:
     value = node.value
     while isinstance(value, ast.Attribute):
@@ -85,7 +92,7 @@ class _DeviceCalls(ast.NodeVisitor):
 
     def visit_Call(self, node: ast.Call) -> None:
         func = node.func
-        if isinstance(func, ast.Attribute) and func.attr in DEVICE_METHODS:
+        if isinstance(func, ast.Attribute) and func.attr in DEVICE_METHODS and not _on_super(func):
             receiver = _receiver(func)
             if receiver not in NOT_DEVICES and not self._delegating(func.attr):
                 self.found.append(f"{self.relative}:{node.lineno} {receiver}.{func.attr}")
@@ -107,7 +114,7 @@ def test_the_scan_finds_a_direct_move(tmp_path):
     """The scan is not blind: a module that moves the arm itself is reported."""
     source = ("class Search:\n    def step(self, q):\n        self.arm.move(q)\n"
               "        self.sensor.read()\n        ws.arm.reset()\n")
-    found = _DeviceCalls("x.py").visit_all(ast.parse(source))
+    found = _DeviceCalls("x.py").visit_all(ast.parse(source + "        super().reset()\n"))
     assert found == ["x.py:3 arm.move", "x.py:4 sensor.read", "x.py:5 arm.reset"]
 
 
