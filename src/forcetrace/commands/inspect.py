@@ -52,8 +52,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `inspect` subcommand."""
     parser = subparsers.add_parser(
         "inspect", help="inspect a traced part against its drawing (best fit, profile of a line)",
-        description="Best-fit a nominal outline onto a stored trace and report the deviations. "
-        "Exit 0 within tolerance, 1 outside, 2 bad input.")
+        description="Align a nominal outline with a stored trace (best fit, fixture or datums) and "
+        "report the deviations, the two-value profile, their uncertainty U (k = 2) and what the "
+        "probe ball cannot reach. Exit 0 when the part conforms (inside the zone by more than U), "
+        "1 when it does not, when that is not decidable, or for a partial trace, 2 bad input.")
     trace_id_argument(parser)
     parser.add_argument("--nominal", required=True, metavar="FILE",
                         help="the drawing: a .dxf, .svg or .json outline, or a library shape name")
@@ -183,7 +185,8 @@ def _inspect(points_table_m: np.ndarray, nominal_m: np.ndarray, args: argparse.N
     limits = Limits(plus_m=(args.tolerance_plus or half) * 1e-3, minus_m=(args.tolerance_minus or half) * 1e-3)
     place = args.nominal_place
     placement = None if place is None else RigidTransform(math.radians(place.angle_deg), place.dx_m, place.dy_m)
-    encoder_m, force_m = workstation_floors_m(record.profile)
+    # an imported trace's workstation is not known (the import names a profile it did not use)
+    encoder_m, force_m = workstation_floors_m(record.profile) if record.algorithm != "imported" else (None, None)
     try:
         return inspect_points(points_table_m, nominal_m, probe_radius_m=record.probe_radius_m,
                               limits=limits, fit=args.fit, placement=placement, datums=args.datums,

@@ -92,10 +92,24 @@ def bootstrap_fit_m(points_m: np.ndarray, fitted: RigidTransform,
 
     Returns:
         The largest, over the points, standard deviation of their deviation over the refits.
+
+    Raises:
+        AlignmentError: fewer than half the resamples could be refitted (a datum fit whose
+            datum edges hold a handful of points: a resample can leave one with too few).
     """
+    from forcetrace.alignment import AlignmentError
+
     n = len(points_m)
-    refitted = np.array([deviations(refit(points_m[rng.integers(0, n, n)], fitted)) for _ in range(samples)])
-    return float(np.max(np.std(refitted, axis=0, ddof=1)))
+    refitted = []
+    for _ in range(samples):
+        try:
+            refitted.append(deviations(refit(points_m[rng.integers(0, n, n)], fitted)))
+        except AlignmentError:  # this resample left a datum with too few points: skipped, counted below
+            continue
+    if len(refitted) < max(2, samples // 2):
+        raise AlignmentError(f"only {len(refitted)} of {samples} bootstrap resamples could be refitted; "
+                             "valid: datums with more recorded points along them")
+    return float(np.max(np.std(np.array(refitted), axis=0, ddof=1)))
 
 
 def decide(largest_out_m: float, largest_in_m: float, *, plus_m: float, minus_m: float,

@@ -39,8 +39,9 @@ def draw_deviation_map(axes: Axes, inspection: Inspection, *, title: str) -> Non
     nominal = _closed(inspection.nominal_table_m() * 1e3)
     path = _closed(inspection.probe_path_table_m() * 1e3)
     points = inspection.points_table_m * 1e3
+    placed_by = {"none": "as placed", "datum": f"datums {', '.join(inspection.datums or ())}"}
     axes.fill(nominal[:, 0], nominal[:, 1], color="0.88", ec="black", lw=1.2,
-              label="nominal (best fit)")
+              label=f"nominal ({placed_by.get(inspection.fit.method, 'best fit')})")
     axes.plot(path[:, 0], path[:, 1], "--", color="0.35", lw=0.8,
               label=f"nominal + probe radius {inspection.probe_radius_m * 1e3:.2f} mm")
     axes.plot(points[:, 0], points[:, 1], "-", color="0.6", lw=0.4, zorder=2)
