@@ -34,7 +34,7 @@ from forcetrace.alignment import (AlignmentError, Fit, RigidTransform, RingDista
                                   refine_least_squares, refine_minimum_zone, signed_distances)
 from forcetrace.metrology.coverage import covered_share
 from forcetrace.metrology.reach import Reach, unreachable
-from forcetrace.metrology.uncertainty import (CONFORMS, DOES_NOT_CONFORM, NOT_DECIDABLE, Budget,
+from forcetrace.metrology.uncertainty import (COVERAGE_FACTOR, DOES_NOT_CONFORM, NOT_DECIDABLE, Budget,
                                               bootstrap_fit_m, decide)
 
 DEFAULT_TOLERANCE_M = 0.0005
@@ -219,7 +219,7 @@ class Inspection:
             "tolerance_minus_mm": self.zone.minus_m * 1e3,
             "within_tolerance": self.within_tolerance,
             "uncertainty_mm": None if self.uncertainty_m is None else self.uncertainty_m * 1e3,
-            "uncertainty_k": 2.0,
+            "uncertainty_k": COVERAGE_FACTOR,
             "uncertainty_terms_mm": None if self.budget is None else self.budget.as_json(),
             "decision": self.decision,
             "verdict": self.verdict,
