@@ -404,3 +404,18 @@ def test_leaving_a_shell_over_the_emulator_parks_a_pressed_probe_first(tmp_path,
     finally:
         emulator.terminate()
         emulator.wait(timeout=30)
+
+
+def test_retrace_of_a_trace_made_at_another_placement_does_not_jam_on_the_way_down(tmp_path):
+    """A square traced where it stood, then moved 10 mm towards the robot: the first point's
+    'beside' now lies over its top. RETRACE comes down outside the table area and across at
+    tracing height, so it meets the part's side: stopped by the force watch, lifted, no jam."""
+    db = tmp_path / "lib.db"
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    subprocess.run([sys.executable, "-m", "forcetrace.cli", "trace", "--shape", "square", "--db",
+                    str(db), "--json"], env=env, check=True, capture_output=True, timeout=600)
+    child = spawn_shell("--shape", "square", "--place=-0.01,0,0", "--db", str(db))
+    out = run(child, "r 1", r"motion stopped on the way to .*: the probe pressed on something")
+    assert "jammed" not in out and "Traceback" not in out
+    assert abs(hand_position(child)[2] - SAFE_Z_M) < 1e-3
+    assert quit_shell(child) == 0

@@ -12,7 +12,7 @@ import numpy as np
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import SensorNotInitialised, Unreachable, UsageError
 from forcetrace.fixedpoint import format_fixed, parse_point_tenths_mm
-from forcetrace.kinematics import check_limits, correct, inverse, wrist_error_rad
+from forcetrace.kinematics import check_limits, correct, forward, inverse, wrist_error_rad
 from forcetrace.retrace import retrace as replay
 from forcetrace.session import beside_point, trace_and_store
 from forcetrace.shell import motion
@@ -260,15 +260,20 @@ def _replay(ctx: ShellContext, contour):
 
     Returns the RetraceResult, or None if aborted before the replay began.
 
-    The descent ends beside the first point (`forcetrace.session.beside_point`), against its
-    recorded force, so the probe comes down clear of the object (in short watched steps: a
-    contour made at another placement meets the part's top, and is stopped there, lifted,
-    before the drives saturate); the replay's first move goes into contact.
+    The way down ends beside the first point (`forcetrace.session.beside_point`), against its
+    recorded force: the probe comes down outside the area parts lie in, on the far side of that
+    point from the part (`motion.outside_the_table`), and goes across to it at the tracing
+    height in short watched steps, so a part placed elsewhere than when the contour was made is
+    met on its side and the watch stops the probe there (its top, where the probe is stiff,
+    would jam the drives within 0.1 mm); the replay's first move goes into contact.
     """
-    beside = beside_point(contour.points[0], ctx.geometry)
+    first = contour.points[0]
+    beside = beside_point(first, ctx.geometry)
+    outside = motion.outside_the_table(ctx, beside, beside[:2] - forward(first.q_rad, ctx.geometry)[:2])
     abort = ctx.abort.pressed
     if not (motion.go_safe(ctx, should_abort=abort)
-            and motion.move_to(ctx, beside, should_abort=abort)):
+            and motion.move_to(ctx, outside, should_abort=abort)
+            and motion.line_to(ctx, beside, should_abort=abort)):
         motion.retreat(ctx)
         return None
     watched = motion.arm_watch(ctx)

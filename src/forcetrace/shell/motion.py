@@ -20,6 +20,7 @@ from forcetrace.channel import MotionChannel, StopReport, stopped_text
 from forcetrace.errors import ControllerLocked, ForceLimit, ForcetraceError
 from forcetrace.kinematics import forward, inverse
 from forcetrace.parking import backed_off, touching
+from forcetrace.search import DEFAULT_PATTERN
 from forcetrace.shell.context import ShellContext
 
 Abort = Callable[[], bool]
@@ -105,6 +106,22 @@ def line_to(ctx: ShellContext, p_target: np.ndarray, *, should_abort: Abort = _n
     """
     p = np.asarray(p_target, dtype=float)
     return _watched(ctx, p, lambda link: link.line_to(p, safe_z_m=_safe_z(ctx), should_abort=should_abort))
+
+
+def outside_the_table(ctx: ShellContext, p_base_m: np.ndarray, away_xy: np.ndarray) -> np.ndarray:
+    """Where the ray from p (3,) [m] along away_xy (2,) leaves the area parts lie in (the table
+    search's: `forcetrace.search.DEFAULT_PATTERN` round the force-table origin, plus the probe
+    radius), at p's height, (3,) [m]; p itself if it is outside already. Coming down there and
+    then across to p at that height meets a part, if it stands in the way, on its side (where
+    the probe is compliant and the watch stops it), never on its top."""
+    pattern = DEFAULT_PATTERN
+    reach = pattern.half_width_m + ctx.ws.probe_radius_m + pattern.clearance_m
+    p = np.asarray(p_base_m, dtype=float)
+    offset = p[:2] - np.asarray(ctx.ws.table_origin_m, dtype=float)[:2]
+    unit = np.asarray(away_xy, dtype=float)[:2] / max(float(np.hypot(*away_xy[:2])), 1e-12)
+    exits = [(np.sign(u) * reach - d) / u for u, d in zip(unit, offset) if abs(u) > 1e-12]
+    distance = max(0.0, min(exits)) if exits else 0.0
+    return np.array([*(p[:2] + distance * unit), p[2]])
 
 
 def arm_watch(ctx: ShellContext, link: MotionChannel | None = None) -> bool:
