@@ -361,3 +361,24 @@ def test_a_sensor_frozen_with_zero_torque_is_flagged_stuck_when_the_probe_moves_
         readings([40, 0, 0, 0, 0, 0], [(0.27, 0.0), (0.2704, 0.0)])
     assert readings([40, 0, 0, 0, 0, 0], [(0.27, 0.0), (0.27, 0.0004), (0.27, 0.0008)]) == []
     assert readings([0] * 6, [(0.27, 0.0), (0.2704, 0.0), (0.2708, 0.0)]) == []
+
+
+def test_joint_travel_is_watched_within_short_tip_steps_below_the_safe_height():
+    """A joint move (CORRECT, ZERO) whose tip path dips below the safe height: the tip moves at
+    most WATCH_STEP_M between two readings there, LINE_STEP_M above (5 degree joint steps
+    alone sweep the tip tens of mm)."""
+    from forcetrace.kinematics import inverse
+    from forcetrace.motion import LINE_STEP_M
+
+    ws = FakeWorkstation(load_shape("square").placed(SQUARE_AT))
+    channel = _ready(ws)
+    ws.q = inverse(np.array([0.22, 0.0, 0.09]))
+    tips = [forward(ws.q)]
+    send = channel.send
+    channel.send = lambda q: (tips.append(forward(q)), send(q))[1]  # type: ignore[method-assign]
+    assert channel.travel(inverse(np.array([0.40, 0.10, 0.03])), safe_z_m=0.09)
+    tips_m = np.array(tips)
+    steps = np.linalg.norm(np.diff(tips_m, axis=0), axis=1)
+    low = np.minimum(tips_m[:-1, 2], tips_m[1:, 2]) < 0.09 - 1e-4
+    assert low.any() and steps[low].max() <= WATCH_STEP_M + 1e-9
+    assert steps.max() <= LINE_STEP_M + 1e-9

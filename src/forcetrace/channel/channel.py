@@ -361,17 +361,41 @@ class MotionChannel:
         path = self.watched_line(here, np.asarray(p_to_m, dtype=float), safe_z_m=safe_z_m)
         return self.follow(inverse(path, self.geometry), should_abort=should_abort)
 
-    def travel(self, q_target: np.ndarray, *, should_abort: Abort | None = None) -> bool:
-        """Joint-space steps of at most MAX_JOINT_STEP_RAD to q (5,) [rad], watched (for moves
-        that stay at or above the safe height: `go_over` is the way across the table).
+    def travel(self, q_target: np.ndarray, *, safe_z_m: float,
+               should_abort: Abort | None = None) -> bool:
+        """Joint-space steps to q (5,) [rad], watched (`go_over` is the way across the table):
+        at most MAX_JOINT_STEP_RAD each, and short enough that the tip moves at most
+        LINE_STEP_M between two readings at or above safe_z_m [m], WATCH_STEP_M below it.
 
         Raises:
             Unreachable: q is outside the joint limits (nothing moved).
         """
         q_target = np.asarray(q_target, dtype=float)
         check_limits(q_target, self.geometry)
-        return self.follow(joint_path(self.joints(), q_target, max_step_rad=MAX_JOINT_STEP_RAD),
-                           should_abort=should_abort)
+        q_path = joint_path(self.joints(), q_target, max_step_rad=MAX_JOINT_STEP_RAD)
+        return self.follow(self._watched_joint_path(q_path, safe_z_m), should_abort=should_abort)
+
+    def _watched_joint_path(self, q_path: np.ndarray, safe_z_m: float) -> np.ndarray:
+        """q_path (k, 5) [rad] from where the arm is, each step split into equal joint steps
+        until the tip moves at most LINE_STEP_M per step where the step starts and ends at or
+        above safe_z_m, WATCH_STEP_M otherwise (the tip's path between set points is not
+        straight, so the split is checked, and doubled until it holds)."""
+        q_prev = self.joints()
+        out: list[np.ndarray] = []
+        for q in np.atleast_2d(q_path):
+            ends = forward(np.vstack([q_prev, q]), self.geometry)
+            high = float(np.min(ends[:, 2])) >= safe_z_m - 1e-4
+            limit = LINE_STEP_M if high else WATCH_STEP_M
+            n = max(1, int(np.ceil(float(np.linalg.norm(ends[1] - ends[0])) / limit)))
+            while True:
+                pieces = q_prev + np.outer(np.arange(1, n + 1) / n, q - q_prev)
+                tips = forward(np.vstack([q_prev, pieces]), self.geometry)
+                if float(np.max(np.linalg.norm(np.diff(tips, axis=0), axis=1))) <= limit or n > 4096:
+                    break
+                n *= 2
+            out.extend(pieces)
+            q_prev = q
+        return np.array(out)
 
     def go_over(self, p_to_m: np.ndarray, *, safe_z_m: float,
                 should_abort: Abort | None = None) -> bool:

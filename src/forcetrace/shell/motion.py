@@ -94,7 +94,7 @@ def travel(ctx: ShellContext, q_target: np.ndarray, *, should_abort: Abort = _ne
     """
     q = np.asarray(q_target, dtype=float)
     return _watched(ctx, forward(q, ctx.geometry),
-                    lambda link: link.travel(q, should_abort=should_abort))
+                    lambda link: link.travel(q, safe_z_m=_safe_z(ctx), should_abort=should_abort))
 
 
 def line_to(ctx: ShellContext, p_target: np.ndarray, *, should_abort: Abort = _never) -> bool:
