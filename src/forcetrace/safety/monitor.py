@@ -174,7 +174,7 @@ class ForceMonitor:
     def _unstuck(self, sensor: ForceSensor, reading: ForceReading,
                  position_m: np.ndarray | None) -> ForceReading:
         """`reading`, or a fresh one after re-initialising a sensor that repeats itself."""
-        if not self._frozen(reading, position_m, sensor.R_base_sensor):
+        if not self._frozen(reading, position_m, sensor):
             return reading
         self.on_fault("stuck", f"counts {np.asarray(reading.counts).tolist()} repeated exactly while "
                       f"the probe moved; sensor re-initialised")
@@ -186,7 +186,7 @@ class ForceMonitor:
         return fresh
 
     def _frozen(self, reading: ForceReading, position_m: np.ndarray | None,
-                r_base_sensor: np.ndarray) -> bool:
+                sensor: ForceSensor) -> bool:
         """True if the counts repeat the last accepted ones exactly although the probe moved
         (module doc): with a torque, any move; with a force but zero torque, a move along the
         force (deeper into the contact or out of it must change it; along a flat wall a
@@ -200,7 +200,7 @@ class ForceMonitor:
         step = np.asarray(position_m, dtype=float)[:2] - self._last_position[:2]
         if np.any(counts[3:] != 0):
             return float(np.linalg.norm(step)) >= self.stuck_move_m
-        f_xy = (np.asarray(r_base_sensor, dtype=float) @ np.asarray(reading.force, dtype=float))[:2]
+        f_xy = (np.asarray(sensor.R_base_sensor, dtype=float) @ np.asarray(reading.force, dtype=float))[:2]
         magnitude = float(np.hypot(f_xy[0], f_xy[1]))
         return magnitude > 0 and abs(float(step @ f_xy)) / magnitude >= self.stuck_move_m
 

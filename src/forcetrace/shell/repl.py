@@ -42,9 +42,14 @@ def run_shell(ctx: ShellContext) -> int:
 
 
 def _park(ctx: ShellContext) -> None:
-    """Back off and lift before leaving, and say so (nothing to say if it was already up)."""
-    was_parked = motion.channel(ctx).is_parked(lift_z_m=float(ctx.config.safe_p_base_m[2]))
-    report = motion.park_on_leaving(ctx)
+    """Back off and lift before leaving, and say so (nothing to say if it was already up); a
+    workstation that fails here (its link gone) is said in one line, never a traceback."""
+    try:
+        was_parked = motion.channel(ctx).is_parked(lift_z_m=float(ctx.config.safe_p_base_m[2]))
+        report = motion.park_on_leaving(ctx)
+    except Exception as error:  # the session ends anyway: say what is known
+        print(f"warning: leaving without parking the arm: {_one_line(error)}", flush=True)
+        return
     if not was_parked or not report.parked:
         print(("leaving: " if report.parked else "warning: leaving, ") + report.text, flush=True)
 
