@@ -38,6 +38,22 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def _parse_optional(self, arg_string):
+        """A comma list starting with a negative number (``--place -0.01,0.005,10``) is a
+        value, not an option: every comma-list option takes it after a space as after '='."""
+        from forcetrace.inputs.numeric import looks_like_number_list
+
+        if looks_like_number_list(arg_string):
+            return None
+        return super()._parse_optional(arg_string)
+
+    def _get_values(self, action, arg_strings):
+        """``--seed=--`` is no value (argparse drops the '--' and would hand on an empty list,
+        unconverted): a one-line usage error like ``--seed`` alone."""
+        if action.option_strings and action.nargs is None and arg_strings in (["--"], []):
+            self.error(f"argument {'/'.join(action.option_strings)}: expected one argument")
+        return super()._get_values(action, arg_strings)
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every subcommand registered."""

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from forcetrace.errors import UsageError
+from forcetrace.inputs.numeric import DIRECTION_COMPONENT, Range, parse_number, parse_numbers
 
 if TYPE_CHECKING:
     from forcetrace.algorithms import AlgorithmChoice
@@ -20,14 +21,15 @@ MAX_INT = 2**63 - 1
 
 
 def non_negative_int(text: str) -> int:
-    """argparse type: an integer from 0 to MAX_INT."""
+    """argparse type: an integer from 0 to MAX_INT (`forcetrace.inputs.numeric`)."""
+    return int(_read_option(text, Range(0, MAX_INT, integer=True)))
+
+
+def _read_option(text: str, allowed: Range) -> float:
     try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if not 0 <= value <= MAX_INT:
-        raise argparse.ArgumentTypeError(f"{text} is out of range; give a whole number from 0 to {MAX_INT}")
-    return value
+        return parse_number(text, allowed=allowed)
+    except UsageError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def output_file(*suffixes: str):
@@ -49,11 +51,8 @@ def output_file(*suffixes: str):
 
 
 def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    value = non_negative_int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError("give a whole number >= 1")
-    return value
+    """argparse type: an integer from 1 to MAX_INT."""
+    return int(_read_option(text, Range(1, MAX_INT, integer=True)))
 
 
 def add_profile_options(parser: argparse.ArgumentParser, *, default: str = "ideal") -> None:
@@ -91,17 +90,28 @@ SHAPE_OVER_SERIAL = ("the object on a real table is not named; use --truth to me
 """The exit-2 message of --shape with serial devices (issue 12's contract, exact)."""
 
 
-def xy_pair(text: str) -> tuple[float, float]:
-    """argparse type: "X,Y", two finite numbers (a point [m] or a direction)."""
-    import math
+MAX_POSITION_M = 2.0
+"""Largest |X| or |Y| of a point typed in the base frame [m] (the arm reaches under 1 m)."""
 
-    parts = str(text).split(",")
+def xy_pair(text: str) -> tuple[float, float]:
+    """argparse type: "X,Y", a point [m] in the base frame, |X|, |Y| <= MAX_POSITION_M."""
+    where = Range(-MAX_POSITION_M, MAX_POSITION_M, unit="m")
+    return _read_pair(text, (where, where), ("X", "Y"))
+
+
+def xy_direction(text: str) -> tuple[float, float]:
+    """argparse type: "DX,DY", a direction (components up to 1e6 in size, not both zero)."""
+    dx, dy = _read_pair(text, (DIRECTION_COMPONENT, DIRECTION_COMPONENT), ("DX", "DY"))
+    if dx == 0.0 and dy == 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a direction; valid: DX,DY, not both 0")
+    return dx, dy
+
+
+def _read_pair(text: str, allowed: tuple[Range, Range], names: tuple[str, str]) -> tuple[float, float]:
     try:
-        x, y = (float(p) for p in parts) if len(parts) == 2 else (math.nan, math.nan)
-    except ValueError:
-        x = y = math.nan
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise argparse.ArgumentTypeError(f"{text!r} is not valid; valid: X,Y, two numbers")
+        x, y = parse_numbers(text, allowed=allowed, names=names)
+    except UsageError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
     return x, y
 
 

@@ -28,13 +28,9 @@ from forcetrace.strictjson import dumps
 
 
 def _port_number(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
-    if not 1 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"{value} is not a port number: give 1 to 65535")
-    return value
+    from forcetrace.inputs.numeric import Range, number_option
+
+    return int(number_option(Range(1, 65535, unit="(a TCP port)", integer=True))(text))
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

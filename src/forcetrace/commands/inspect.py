@@ -13,7 +13,6 @@ Exit 0 within the profile tolerance, 1 outside it (the JSON line is printed eith
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -58,14 +57,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _millimetres(text: str) -> float:
-    """argparse type: a positive, finite length in mm."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of mm") from None
-    if not (math.isfinite(value) and 0.0 < value <= 100.0):
-        raise argparse.ArgumentTypeError(f"{text} is not valid; give a width in mm, 0 < t <= 100")
-    return value
+    """argparse type: a positive, finite length in mm (0 < t <= 100)."""
+    from forcetrace.inputs.numeric import Range, number_option
+
+    return number_option(Range(0.0, 100.0, unit="mm", low_open=True))(text)
 
 
 def run(args: argparse.Namespace) -> int:

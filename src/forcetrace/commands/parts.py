@@ -34,11 +34,12 @@ def trace_id_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def parse_trace_id(text: str) -> int:
-    """A trace id typed by the user: a positive whole number."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise UsageError(f"trace id must be a whole number like 3, got {text!r}") from None
+    """A trace id typed by the user: a positive whole number (`forcetrace.inputs.numeric`)."""
+    from forcetrace.inputs.numeric import whole_number
+
+    value = whole_number(text.strip()) if isinstance(text, str) and len(text) <= 64 else None
+    if value is None:
+        raise UsageError(f"trace id must be a whole number like 3, got {text!r}")
     if not 1 <= value <= MAX_INT:
         raise UsageError(f"trace id must be from 1 to {MAX_INT}, got {text}")
     return value
@@ -150,13 +151,9 @@ def add_dxf_export_options(export: argparse.ArgumentParser) -> None:
 
 
 def _tolerance_mm(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of mm") from None
-    if not 0.0 < value <= 10.0:
-        raise argparse.ArgumentTypeError(f"{text} is not valid; give a tolerance in mm, 0 < TOL <= 10")
-    return value
+    from forcetrace.inputs.numeric import Range, number_option
+
+    return number_option(Range(0.0, 10.0, unit="mm", low_open=True))(text)
 
 
 def estimated_outline_base(contour: Contour, probe_radius_m: float) -> Polygon | None:

@@ -14,8 +14,12 @@ import argparse
 from forcetrace.commands.common import add_db_option, wrote
 from forcetrace.commands.parts import open_existing, parse_trace_id, trace_id_argument
 from forcetrace.errors import UsageError
+from forcetrace.inputs.numeric import Range, number_option
 from forcetrace.plot.kinds import KINDS
 from forcetrace.units import newtons_to_ozf
+
+DPI_RANGE = Range(10, 600, unit="dpi", integer=True)
+"""--dpi accepted (a 12 x 9 in figure at 600 dpi is 7200 x 5400 px, about 155 MB to draw)."""
 
 PAPER_BAND_OZ = {"f_contact_min": 5.0, "f_jam": 15.0}
 """F_contact_min and F_jam of the paper (eqs 70-71) [oz], used when the trace did not store them."""
@@ -34,7 +38,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_db_option(parser)
     parser.add_argument("-o", "--output", required=True, help="image file to write (.png, .svg, .pdf)")
     parser.add_argument("--kind", choices=KINDS, default="all", help="which plot (default all)")
-    parser.add_argument("--dpi", type=int, default=120, help="resolution of raster output (default 120)")
+    parser.add_argument("--dpi", type=number_option(DPI_RANGE), default=120,
+                        help=f"resolution of raster output, {DPI_RANGE.describe()} (default 120)")
     parser.set_defaults(run=run)
 
 

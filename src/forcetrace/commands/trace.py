@@ -40,7 +40,7 @@ from forcetrace.commands.common import (StdoutWatch, add_algorithm_option, add_d
                                         add_workstation_options, check_object_options,
                                         open_workstation, output_file,
                                         positive_int, print_summary, refuse_overwrites,
-                                        resolve_truth, truth_shape, wrote, xy_pair)
+                                        resolve_truth, truth_shape, wrote, xy_direction, xy_pair)
 from forcetrace.commands.render import add_camera_options
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import TraceFailed, UsageError
@@ -64,7 +64,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--start", type=xy_pair, default=None, metavar="X,Y",
                         help="start the approach here, base frame [m], at tracing height "
                         "(default: search the force table)")
-    parser.add_argument("--toward", type=xy_pair, default=None, metavar="DX,DY",
+    parser.add_argument("--toward", type=xy_direction, default=None, metavar="DX,DY",
                         help="approach direction with --start (default: towards the table origin)")
     add_truth_options(parser)
     add_profile_options(parser)

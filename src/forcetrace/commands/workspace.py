@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 
 from forcetrace.commands.common import add_place_option, output_file, wrote
+from forcetrace.inputs.numeric import Range, number_option
 from forcetrace.kinematics import DEFAULT_GEOMETRY
 
 
@@ -17,7 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("workspace", help="plot the arm's reachable workspace")
     parser.add_argument("-o", "--output", required=True, type=output_file(".png", ".svg", ".pdf"),
                         help="image file to write (.png, .svg, .pdf)")
-    parser.add_argument("--z", type=float, default=0.02,
+    parser.add_argument("--z", type=number_option(Range(-1.0, 1.0, unit="m")), default=0.02,
                         help="tracing height above the table top [m] (default 0.02)")
     parser.add_argument("--shape", help="draw this part on the table (a named shape or a file)")
     add_place_option(parser)

@@ -139,9 +139,13 @@ def check_size(width: int, height: int) -> None:
 
 def parse_size(text: str) -> tuple[int, int]:
     """Parse "WxH" (pixels) as (width, height); raises RenderError naming the valid form."""
-    parts = text.lower().split("x")
-    if len(parts) != 2 or not all(part.strip().isdigit() for part in parts):
-        raise RenderError(f"size {text!r} is not WxH in pixels, e.g. 640x480")
-    width, height = (int(part) for part in parts)
-    check_size(width, height)
-    return width, height
+    from forcetrace.errors import UsageError
+    from forcetrace.inputs.numeric import Range, parse_numbers, shown
+
+    pixels = Range(16, MAX_SIZE, unit="px", integer=True)
+    try:
+        width, height = parse_numbers(str(text).lower().replace("x", ","), allowed=(pixels, pixels),
+                                      names=("W", "H"), what="size")
+    except UsageError as error:
+        raise RenderError(f"size {shown(str(text))} is not WxH in pixels, e.g. 640x480 ({error})") from None
+    return int(width), int(height)

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcetrace.errors import ShapeError, Unreachable
+from forcetrace.errors import ShapeError, Unreachable, UsageError
+from forcetrace.inputs.numeric import Range, parse_numbers
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, inverse
 from forcetrace.shapes.shape import Shape, shape_from_outline
 
@@ -30,6 +31,9 @@ TRACE_HEIGHT_M = 0.02
 
 MAX_SHIFT_M = 1.0
 """Largest |DX|, |DY| accepted by the parser [m]; the table check is the real limit."""
+
+MAX_TURN_DEG = 3600.0
+"""Largest |DEG| of a placement [deg] (ten turns: any angle, and cos/sin stay exact enough)."""
 
 
 @dataclass(frozen=True)
@@ -71,17 +75,13 @@ def parse_placement(text: str) -> Placement:
     Raises:
         ShapeError: not three finite numbers, or a shift beyond MAX_SHIFT_M.
     """
-    parts = [p.strip() for p in str(text).split(",")]
+    shift = Range(-MAX_SHIFT_M, MAX_SHIFT_M, unit="m")
     try:
-        dx, dy, deg = (float(p) for p in parts) if len(parts) == 3 else (math.nan,) * 3
-    except ValueError:
-        dx = dy = deg = math.nan
-    if not all(math.isfinite(v) for v in (dx, dy, deg)):
-        raise ShapeError(f"placement {text!r} is not valid; valid: DX,DY,DEG, three numbers "
-                         "(shift in m along the table's x and y, rotation in degrees CCW)")
-    if max(abs(dx), abs(dy)) > MAX_SHIFT_M:
-        raise ShapeError(f"placement {text!r} shifts the shape {max(abs(dx), abs(dy)):g} m; valid: "
-                         f"|DX|, |DY| <= {MAX_SHIFT_M:g} m (and the shape must stay on the table)")
+        dx, dy, deg = parse_numbers(str(text), allowed=(shift, shift, Range(-MAX_TURN_DEG, MAX_TURN_DEG, unit="deg")),
+                                    names=("DX", "DY", "DEG"), what="placement")
+    except UsageError as error:
+        raise ShapeError(f"{error} (DX, DY: shift in m along the table's x and y, DEG: rotation "
+                         "in degrees CCW; the shape must stay on the table)") from None
     return Placement(dx, dy, deg)
 
 

@@ -185,16 +185,17 @@ def _approach_from_here(ctx: ShellContext, text: str):
     """The approach from the tip's xy now, along "dx dy" (blank: towards the table centre)."""
     from forcetrace.approach import approach_from
 
+    from forcetrace.inputs.numeric import DIRECTION_COMPONENT, parse_numbers
+
     words = text.replace(",", " ").split()
     toward = None
     if words:
         try:
-            toward = [float(w) for w in words]
-        except ValueError:
-            toward = []
-        if len(toward) != 2 or not np.all(np.isfinite(toward)):
-            raise UsageError(f"{text!r} is not a direction; give dx dy (two numbers, base frame) "
-                             "or return for towards the table centre")
+            toward = parse_numbers(",".join(words), allowed=(DIRECTION_COMPONENT,) * 2,
+                                   names=("dx", "dy"))
+        except UsageError as error:
+            raise UsageError(f"{text!r} is not a direction ({error}); give dx dy (two numbers, "
+                             "base frame) or return for towards the table centre") from None
     return approach_from(motion.tip_position(ctx)[:2], toward, table_origin_m=ctx.ws.table_origin_m)
 
 

@@ -1,0 +1,119 @@
+"""The adversarial suite: every hostile input found so far, through the real command line.
+
+Numbers that overflow or are no numbers, comma lists with a leading '-', DXF bombs, shapes at
+the vertex budget, names MjSpec cannot take, FIFOs and devices as shape files, outputs onto
+the library through symlinks and hard links. Each case: exit 2, one line on stderr, never a
+traceback, within the time stated (a generous multiple of what it takes: the machine is shared).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from forcetrace.errors import UsageError
+from forcetrace.inputs.numeric import Range, looks_like_number_list, parse_number, parse_numbers
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+ENV = {**os.environ, "PYTHONPATH": str(SRC)}
+
+
+def forcetrace(*args: object, cwd: Path | None = None, timeout: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "forcetrace.cli", *map(str, args)], env=ENV,
+                          capture_output=True, text=True, timeout=timeout, cwd=cwd)
+
+
+def refused(result: subprocess.CompletedProcess, mentions: str = "") -> None:
+    """Exit 2, one line on stderr naming `mentions`, no traceback."""
+    assert "Traceback" not in result.stderr + result.stdout, result.stderr
+    assert result.returncode == 2, (result.returncode, result.stderr[-2000:])
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert mentions.lower() in lines[0].lower(), lines[0]
+
+
+# --- numbers -------------------------------------------------------------------------------------
+
+BAD_NUMBERS = {
+    "start overflows": (["trace", "--shape", "square", "--start=1e308,0"], "out of range"),
+    "seed is --": (["trace", "--shape", "square", "--seed", "--"], "expected one argument"),
+    "seed= is --": (["trace", "--shape", "square", "--seed=--"], "expected one argument"),
+    "toward overflows": (["trace", "--shape", "square", "--start", "0.26,0",
+                          "--toward=1e308,1.7e308"], "out of range"),
+    "toward nan": (["trace", "--shape", "square", "--start", "0.26,0", "--toward", "nan,1"], "finite"),
+    "dpi huge": (["plot", "1", "-o", "x.png", "--dpi", "100000"], "out of range"),
+    "dpi not a number": (["plot", "1", "-o", "x.png", "--dpi", "1e3"], "whole number"),
+    "size huge": (["render", "-o", "x.png", "--size", "100000x100000"], "out of range"),
+    "size 5000 digits": (["render", "-o", "x.png", "--size", "9" * 5000 + "x10"], "not valid"),
+    "size superscript": (["render", "-o", "x.png", "--size", "1x\u00b2"], "whole number"),
+    "place degrees overflow": (["trace", "--shape", "square", "--place=0,0,1e308"], "out of range"),
+    "place inf": (["model", "--mjcf", "m.xml", "--place", "-inf,0,0"], "finite"),
+    "z overflow": (["workspace", "-o", "w.png", "--z", "1e308"], "out of range"),
+    "tolerance nan": (["inspect", "1", "--nominal", "square", "--tolerance", "nan"], "finite"),
+    "port float": (["emulate", "--shape", "square", "--netft-port", "1e3"], "whole number"),
+    "seed lone surrogate": (["trace", "--shape", "square", "--seed", "\udcff"], "whole number"),
+    "seed 5000 digits": (["trace", "--shape", "square", "--seed", "9" * 5000], "not a number"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_NUMBERS))
+def test_a_bad_number_is_one_line_and_exit_2(tmp_path, case):
+    args, mentions = BAD_NUMBERS[case]
+    started = time.monotonic()
+    refused(forcetrace(*args, cwd=tmp_path), mentions)
+    assert time.monotonic() - started < 20  # a command line refused at parse time (about 1 s)
+
+
+def test_a_comma_list_may_start_with_minus_after_a_space(tmp_path):
+    result = forcetrace("model", "--mjcf", tmp_path / "m.xml", "--place", "-0.01,0.005,10")
+    assert result.returncode == 0, result.stderr
+    result = forcetrace("trace", "--shape", "square", "--place", "-0.01,0.005,10", "--start",
+                        "-3,0", "--db", tmp_path / "lib.db")
+    refused(result, "--start")  # parsed as the value of --start (then refused: out of reach)
+
+
+def test_looks_like_number_list_only_for_values():
+    assert looks_like_number_list("-0.01,0.005,10") and looks_like_number_list("-1,2")
+    assert not looks_like_number_list("-o") and not looks_like_number_list("--place")
+    assert not looks_like_number_list("-dropout,spike") and not looks_like_number_list("-1")
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(max_size=80))
+def test_parse_number_returns_a_value_in_range_or_a_usage_error(text):
+    allowed = Range(-2.0, 2.0, unit="m")
+    try:
+        value = parse_number(text, allowed=allowed, what="--x")
+    except UsageError as error:
+        assert "\n" not in str(error) and "valid:" in str(error)
+    else:
+        assert -2.0 <= value <= 2.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers()),
+       st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers()))
+def test_parse_numbers_of_any_two_numbers(x, y):
+    allowed = (Range(-2.0, 2.0), Range(-2.0, 2.0))
+    try:
+        got = parse_numbers(f"{x},{y}", allowed=allowed, names=("X", "Y"))
+    except UsageError:
+        assert not all(abs(v) <= 2.0 for v in (x, y))  # NaN compares False: refused too
+    else:
+        assert got == (float(x), float(y))
+
+
+def test_whole_numbers_refuse_points_and_exponents():
+    whole = Range(0, 10, integer=True)
+    assert parse_number(" 7 ", allowed=whole) == 7
+    for text in ("7.0", "1e1", "0x7", "7_0", "", "--", None):
+        with pytest.raises(UsageError):
+            parse_number(text, allowed=whole)
