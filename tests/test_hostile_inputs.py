@@ -56,7 +56,7 @@ BAD_NUMBERS = {
     "size superscript": (["render", "-o", "x.png", "--size", "1x\u00b2"], "whole number"),
     "place degrees overflow": (["trace", "--shape", "square", "--place=0,0,1e308"], "out of range"),
     "place inf": (["model", "--mjcf", "m.xml", "--place", "-inf,0,0"], "finite"),
-    "z overflow": (["workspace", "-o", "w.png", "--z", "1e308"], "out of range"),
+    "z overflow": (["workspace", "-o", "w.png", "--z", "1e308"], "outside the arm's range"),
     "tolerance nan": (["inspect", "1", "--nominal", "square", "--tolerance", "nan"], "finite"),
     "port float": (["emulate", "--shape", "square", "--netft-port", "1e3"], "whole number"),
     "seed lone surrogate": (["trace", "--shape", "square", "--seed", "\udcff"], "whole number"),
@@ -117,3 +117,64 @@ def test_whole_numbers_refuse_points_and_exponents():
     for text in ("7.0", "1e1", "0x7", "7_0", "", "--", None):
         with pytest.raises(UsageError):
             parse_number(text, allowed=whole)
+
+
+# --- the corpus of benchmarks/hostile_inputs.py: files, outputs, libraries -----------------------
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import hostile_inputs  # noqa: E402  (the benchmark's corpus: the suite replays the same cases)
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("corpus")
+    hostile_inputs.build_corpus(folder)
+    return folder
+
+
+@pytest.mark.parametrize("case", hostile_inputs.CASES, ids=lambda case: case.label)
+def test_hostile_corpus_case(corpus, case):
+    outcome = hostile_inputs.run_case(case, corpus, limit_s=60)
+    assert not outcome.hang and not outcome.traceback and not outcome.wrong, (outcome, case)
+    assert outcome.seconds < 30  # the goal is under 10 s on a loaded machine (the benchmark)
+
+
+def test_the_corpus_builds_what_it_names(corpus):
+    import ezdxf
+
+    assert len(json.loads((corpus / "dense.json").read_text())["outline"]) == 19_500
+    nested = ezdxf.readfile(corpus / "bomb.dxf")
+    assert [len(nested.blocks.get(f"B{i}")) for i in (1, 2, 3)] == [60, 60, 60]
+    assert (corpus / "link.png").resolve() == (corpus / "lib.db").resolve()
+    assert os.path.samefile(corpus / "hard.png", corpus / "lib.db")
+    assert (corpus / "fifo.json").is_fifo()
+
+
+def test_a_version_1_library_with_nan_upgrades_says_so_and_traces(tmp_path):
+    import sqlite3
+
+    from forcetrace.store.schema import SCHEMA_V1
+
+    path = tmp_path / "v1.db"
+    raw = sqlite3.connect(path)
+    raw.executescript(SCHEMA_V1)  # the file as the release before schema 2 wrote it
+    for metrics, parameters in (('{"rms_error_mm": NaN, "closed": true}', "{}"), ("{}", "[1, 2")):
+        raw.execute("INSERT INTO traces (shape, outline_table_m, table_origin_x_m, table_origin_y_m,"
+                    " probe_radius_m, profile, algorithm, parameters, seed, status, started_utc,"
+                    " metrics) VALUES ('square', '[]', 0.3, 0, 0.005, 'ideal', 'paper', ?, 0,"
+                    " 'complete', '2026-01-01T00:00:00+00:00', ?)", (parameters, metrics))
+    raw.commit()
+    raw.close()
+    listing = forcetrace("parts", "list", "--db", path, "--json")
+    assert listing.returncode == 0, listing.stderr
+    assert "upgraded part library" in listing.stderr and "NaN" in listing.stderr
+    assert "trace(s) 2 is not JSON" in listing.stderr
+    records = json.loads(listing.stdout.splitlines()[-1], parse_constant=lambda c: pytest.fail(c))
+    assert records[0]["metrics"] == {"rms_error_mm": None, "closed": True} and not records[0]["damage"]
+    assert records[1]["damage"]
+    assert forcetrace("parts", "delete", "2", "--db", path, "--yes").returncode == 0
+    again = forcetrace("parts", "list", "--db", path, "--json")
+    assert "upgraded" not in again.stderr and len(json.loads(again.stdout.splitlines()[-1])) == 1
+    traced = forcetrace("trace", "--shape", "square", "--db", path, "--json", timeout=300)
+    assert traced.returncode == 0, traced.stderr
+    assert json.loads(traced.stdout.splitlines()[-1])["trace_id"] == 3  # ids never given out twice

@@ -9,12 +9,11 @@ from typing import TYPE_CHECKING
 
 from forcetrace.errors import UsageError
 from forcetrace.inputs.numeric import DIRECTION_COMPONENT, Range, parse_number, parse_numbers
+from forcetrace.inputs.outputs import DEFAULT_DB, library_files, refuse_overwrites  # noqa: F401 (re-exported)
+
 
 if TYPE_CHECKING:
     from forcetrace.algorithms import AlgorithmChoice
-
-DEFAULT_DB = "forcetrace.db"
-
 
 MAX_INT = 2**63 - 1
 """Largest id or seed accepted (SQLite's INTEGER)."""
@@ -246,51 +245,6 @@ def printable(text: object) -> str:
     so a stored name can never drive the terminal: "a\\x1b[2Jb" prints as a\\x1b[2Jb."""
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
                    for c in str(text))
-
-
-def library_files(db: str | os.PathLike) -> list[Path]:
-    """The part library and the files SQLite keeps beside it (-wal, -shm, -journal)."""
-    path = Path(db)
-    return [path] + [path.with_name(path.name + suffix) for suffix in ("-wal", "-shm", "-journal")]
-
-
-def refuse_overwrites(outputs: dict[str, str | None], *, db: str | None = None,
-                      inputs: dict[str, str | None] | None = None) -> None:
-    """Raise UsageError, before anything moves or is written, if an output path is the part
-    library (or its -wal/-shm/-journal file), an input file, or another output.
-
-    Args:
-        outputs: Option name -> path to be written (None: not given).
-        db: The part library path, or None if the command has none.
-        inputs: Option name -> path read by the command (None or a non-file: not checked).
-    """
-    from forcetrace.errors import UsageError
-
-    taken: list[tuple[str, Path]] = []
-    if db is not None:
-        taken += [("--db" if p == Path(db) else f"the library's {p.name[len(Path(db).name):]} "
-                   "file", p) for p in library_files(db)]
-    for option, path in (inputs or {}).items():
-        if path and Path(path).is_file():
-            taken.append((option, Path(path)))
-    for option, path in outputs.items():
-        if not path:
-            continue
-        for owner, other in taken:
-            if _same_file(Path(path), other):
-                raise UsageError(f"{option} {path!r} would overwrite {owner} ({other}); give "
-                                 "another file name")
-        taken.append((option, Path(path)))
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    """True if the two paths name one file (resolved; hard links and case folding too)."""
-    try:
-        if a.exists() and b.exists():
-            return os.path.samefile(a, b)
-    except OSError:
-        pass
-    return a.resolve() == b.resolve()
 
 
 def wrote(path, what: str = "") -> None:

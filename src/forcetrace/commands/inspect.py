@@ -95,14 +95,17 @@ def nominal_outline(spec: str, *, layer: str | None) -> np.ndarray:
     from shapely.geometry import Polygon
 
     from forcetrace.errors import ShapeError
+    from forcetrace.shapes.shape import check_part_detail
 
     if Path(spec).suffix.lower() != ".dxf":
         from forcetrace.shapes import load_shape
 
-        return load_shape(spec, layer=layer).vertices_m
+        return check_part_detail(load_shape(spec, layer=layer).vertices_m, f"--nominal {spec!r}",
+                                 use="for an inspection")
     from forcetrace.shapes.dxf import read_dxf_outline
 
-    vertices = read_dxf_outline(spec, layer=layer).vertices_m
+    vertices = check_part_detail(read_dxf_outline(spec, layer=layer).vertices_m,
+                                 f"--nominal {spec!r}", use="for an inspection")
     if not Polygon(vertices).is_valid:
         raise ShapeError(f"the outline in {spec!r} crosses itself; valid: a simple closed outline")
     return vertices

@@ -31,8 +31,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Build the model's MjSpec for the shape and profile, compile it, write it as MJCF."""
+    from forcetrace.inputs.outputs import DEFAULT_DB, refuse_overwrites
     from forcetrace.sim import Workstation
 
+    refuse_overwrites({"--mjcf": args.mjcf}, db=DEFAULT_DB, inputs={"--shape": args.shape})
     shape = load_placed_shape(args.shape, args.place, profile=args.profile, probe=args.probe)
     ws = Workstation.from_profile(args.profile, shape=shape, seed=args.seed, probe=args.probe)
     spec = ws.spec()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from forcetrace.commands.common import add_db_option, wrote
+from forcetrace.inputs.outputs import refuse_overwrites
 from forcetrace.commands.parts import open_existing, parse_trace_id, trace_id_argument
 from forcetrace.errors import UsageError
 from forcetrace.inputs.numeric import Range, number_option
@@ -55,6 +56,7 @@ def band_oz(parameters: dict) -> dict[str, float]:
 def run(args: argparse.Namespace) -> int:
     """Read the trace, build the figure, write it."""
     trace_id = parse_trace_id(args.trace_id)
+    refuse_overwrites({"-o": args.output}, db=args.db)
     with open_existing(args.db) as library:
         figure = stored_figure(library, trace_id, args.kind)
     try:

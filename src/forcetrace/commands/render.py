@@ -73,9 +73,11 @@ def _size(text: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Build the workstation, pose it, draw it, write the picture."""
+    from forcetrace.inputs.outputs import refuse_overwrites
     from forcetrace.render.offscreen import parse_size
 
     size = parse_size(args.size)
+    refuse_overwrites({"-o": args.output}, db=args.db, inputs={"--shape": args.shape})
     if args.trace is not None:
         rgb = _render_trace(args, size)
     else:

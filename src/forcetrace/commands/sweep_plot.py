@@ -28,10 +28,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Read the table, draw, write."""
+    from forcetrace.inputs.outputs import DEFAULT_DB, refuse_overwrites
     from forcetrace.sweep.table import read_rows
 
-    if Path(args.output).resolve() == Path(args.table).resolve():
-        raise UsageError(f"-o {args.output!r} is the input table; give another file")
+    refuse_overwrites({"-o": args.output}, db=DEFAULT_DB, inputs={"FILE": args.table})
     if args.table.lower().endswith(".parquet"):
         from forcetrace.sweep import require_sweep_extra
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 from forcetrace.commands.common import add_place_option, output_file, wrote
-from forcetrace.inputs.numeric import Range, number_option
+from forcetrace.inputs.outputs import DEFAULT_DB, refuse_overwrites
 from forcetrace.kinematics import DEFAULT_GEOMETRY
 
 
@@ -18,7 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("workspace", help="plot the arm's reachable workspace")
     parser.add_argument("-o", "--output", required=True, type=output_file(".png", ".svg", ".pdf"),
                         help="image file to write (.png, .svg, .pdf)")
-    parser.add_argument("--z", type=number_option(Range(-1.0, 1.0, unit="m")), default=0.02,
+    parser.add_argument("--z", type=float, default=0.02,  # check_height: finite, in reach
                         help="tracing height above the table top [m] (default 0.02)")
     parser.add_argument("--shape", help="draw this part on the table (a named shape or a file)")
     add_place_option(parser)
@@ -34,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M
     from forcetrace.sim.profile import Profile
 
+    refuse_overwrites({"-o": args.output}, db=DEFAULT_DB, inputs={"--shape": args.shape})
     check_height(args.z, DEFAULT_GEOMETRY)
     table = TableView(origin_xy_m=(float(DEFAULT_TABLE_ORIGIN_M[0]), float(DEFAULT_TABLE_ORIGIN_M[1])),
                       half_size_m=Profile.named("ideal").plate_half_size_m)

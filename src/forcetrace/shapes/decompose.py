@@ -51,6 +51,11 @@ def is_convex(vertices: np.ndarray) -> bool:
     return bool(np.all(bulges_m(np.asarray(vertices, dtype=float)) >= -_REFLEX_TOLERANCE_M))
 
 
+def reflex_count(vertices: np.ndarray) -> int:
+    """How many vertices of the CCW polygon `vertices` (shape (n, 2), [m]) are reflex."""
+    return int(np.sum(bulges_m(np.asarray(vertices, dtype=float)) < -_REFLEX_TOLERANCE_M))
+
+
 def convex_pieces(outline: Polygon) -> list[np.ndarray]:
     """Split a simple CCW polygon into few non-overlapping convex pieces covering it exactly.
 

@@ -51,6 +51,14 @@ SOLIDS_3D = ("3DFACE", "3DSOLID", "MESH", "BODY", "REGION", "SURFACE", "EXTRUDED
 MAX_BLOCK_DEPTH = 4
 """Block references (INSERT) are followed this many levels deep."""
 
+MAX_ENTITIES = 20_000
+"""Most entities read from a drawing, a block reference (INSERT, or a MINSERT array) counted as
+everything it draws: a few kB of nested blocks can draw millions ("a DXF bomb"), refused before
+one is expanded."""
+
+MAX_DXF_FILE_BYTES = 8 << 20
+"""Largest DXF file read [bytes] (a part drawing with its title block is well under 1 MB)."""
+
 _CLOSE_FRACTION = 1e-6
 """A curve is closed when its ends meet within this fraction of its size."""
 
@@ -104,7 +112,9 @@ def read_dxf_outline(path: str | Path, *, layer: str | None = None) -> DxfOutlin
     where = str(path)
     doc = _read(where)
     scale_m = _unit_m(doc, where)
-    entity = _choose(_exploded(list(doc.modelspace()), where), layer=layer, where=where)
+    entities = list(doc.modelspace())
+    _check_budget(entities, where)
+    entity = _choose(_exploded(entities, where), layer=layer, where=where)
     xyz = _flattened(entity, scale_m, where)
     return DxfOutline(vertices_m=xyz[:, :2] * scale_m, entity=entity.dxftype(),
                       layer=str(entity.dxf.layer), units=UNIT_NAMES[_units_code(doc)])
@@ -114,8 +124,9 @@ def _read(where: str) -> Any:
     """The ezdxf document, or a one-line ShapeError."""
     import ezdxf
 
-    if not Path(where).is_file():
-        raise ShapeError(f"DXF file {where!r} does not exist; valid: a path to a .dxf file")
+    from forcetrace.shapes.filecheck import check_shape_file
+
+    check_shape_file(where, max_bytes=MAX_DXF_FILE_BYTES, kind="DXF")
     try:
         return ezdxf.readfile(where)
     except ezdxf.DXFError as error:
@@ -160,6 +171,43 @@ def _exploded(entities: list[Any], where: str, depth: int = 0) -> list[Any]:
                 part.dxf.layer = entity.dxf.layer
         out.extend(_exploded(parts, where, depth + 1))
     return out
+
+
+def _check_budget(entities: list[Any], where: str) -> None:
+    """Refuse a drawing that draws more than MAX_ENTITIES entities, block references counted as
+    what they draw (counted from the block definitions, before anything is expanded)."""
+    drawn: dict[str, int] = {}
+
+    def count(items: Any, depth: int) -> int:
+        total = 0
+        for entity in items:
+            total += _references(entity) * block(entity, depth) if entity.dxftype() == "INSERT" else 1
+            if total > MAX_ENTITIES:
+                break
+        return total
+
+    def block(reference: Any, depth: int) -> int:
+        name = str(reference.dxf.get("name", ""))
+        if name not in drawn:
+            if depth >= MAX_BLOCK_DEPTH:
+                raise ShapeError(f"DXF file {where!r} nests blocks deeper than {MAX_BLOCK_DEPTH} levels")
+            layout = reference.block()
+            drawn[name] = 0 if layout is None else count(layout, depth + 1)
+        return drawn[name]
+
+    total = count(entities, 0)
+    if total > MAX_ENTITIES:
+        raise ShapeError(f"DXF file {where!r} draws more than {MAX_ENTITIES} entities (block "
+                         "references counted as what they draw); valid: a drawing of one part, "
+                         f"at most {MAX_ENTITIES} entities")
+
+
+def _references(insert: Any) -> int:
+    """How many copies a block reference draws (a MINSERT array: rows x columns)."""
+    try:
+        return max(1, int(insert.dxf.get("row_count", 1))) * max(1, int(insert.dxf.get("column_count", 1)))
+    except (TypeError, ValueError, OverflowError):
+        return 1
 
 
 def _choose(entities: list[Any], *, layer: str | None, where: str) -> Any:

@@ -70,10 +70,10 @@ MAX_SHAPE_FILE_BYTES = 4 << 20
 
 
 def _load_file(path: Path) -> Shape:
+    from forcetrace.shapes.filecheck import check_shape_file
+
+    check_shape_file(path, max_bytes=MAX_SHAPE_FILE_BYTES)
     try:
-        if path.is_file() and path.stat().st_size > MAX_SHAPE_FILE_BYTES:
-            raise ShapeError(f"shape file {str(path)!r} is {path.stat().st_size} bytes; valid: at "
-                             f"most {MAX_SHAPE_FILE_BYTES >> 20} MB")
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ShapeError(f"shape file {str(path)!r} does not exist; {_valid_specs()}") from None

@@ -30,6 +30,12 @@ MAX_VERTICES = 20000
 """Most outline vertices accepted: a 60 mm circle needs about 120 for 0.01 mm chord error;
 more only slows the convex decomposition and the simulator down."""
 
+MAX_PART_VERTICES = 2000
+"""Most outline vertices of a part a command computes with (the simulated part, whose convex
+pieces become MuJoCo meshes every contact test walks; an inspection's nominal): a 120 mm
+circle needs about 250 at the readers' 0.005-0.01 mm chord error; 19,500 made `model`, `trace`
+and `inspect` run for minutes."""
+
 MIN_EXTENT_M = 0.005
 """Smallest bounding-box side of an outline [m]: below it a 3 mm probe cannot trace a contour."""
 
@@ -68,6 +74,7 @@ class Shape:
 
     def __post_init__(self) -> None:
         _check_name(self.name)
+        object.__setattr__(self, "name", safe_name(self.name))
         _check_height(self.height_m)
         _check_polygon(self.outline)
 
@@ -253,9 +260,40 @@ def _check_name(name: str) -> None:
         raise ShapeError(f"shape name must be a non-empty string, got {name!r}")
 
 
+MAX_NAME_CHARS = 120
+"""Longest shape name kept [characters] (a longer one is cut, with "...")."""
+
+
+def safe_name(name: str) -> str:
+    """`name` as every consumer can hold it (MjSpec, SQLite, a terminal, JSON): a lone surrogate
+    (from a JSON escape or an undecodable file name) and control characters shown escaped
+    ("a\\udc80b"), at most MAX_NAME_CHARS characters."""
+    escaped = "".join(c if c.isprintable() and not 0xD800 <= ord(c) <= 0xDFFF
+                      else c.encode("unicode_escape").decode("ascii") for c in name)
+    return escaped if len(escaped) <= MAX_NAME_CHARS else escaped[:MAX_NAME_CHARS - 3] + "..."
+
+
 def _check_height(height_m: float) -> None:
     valid = isinstance(height_m, (int, float)) and not isinstance(height_m, bool)
     if not valid or not (0.0 < height_m <= MAX_HEIGHT_M):
         raise ShapeError(
             f"shape height {height_m!r} m is not valid; valid: 0 < height_m <= {MAX_HEIGHT_M} m"
         )
+
+
+def check_part_detail(vertices: np.ndarray, what: str, *, use: str) -> np.ndarray:
+    """`vertices` (shape (n, 2)) if there are at most MAX_PART_VERTICES of them.
+
+    Args:
+        vertices: The outline's vertices, shape (n, 2), [m].
+        what: The outline, for the message ("shape 'gear'").
+        use: Where it is used, for the message ("on the simulated table").
+
+    Raises:
+        ShapeError: More than MAX_PART_VERTICES vertices.
+    """
+    if len(vertices) > MAX_PART_VERTICES:
+        raise ShapeError(f"{what} has {len(vertices)} vertices; valid {use}: at most "
+                         f"{MAX_PART_VERTICES} (simplify the outline to a chord error of about "
+                         "0.01 mm)")
+    return vertices

@@ -13,6 +13,10 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from forcetrace.shapes import Placement, Shape
 
+MAX_PART_REFLEX = 200
+"""Most reflex (inward) vertices of a simulated part: each one costs the convex decomposition
+about one more piece and a pass over the outline (200: about 2 s)."""
+
 
 def load_placed_shape(spec: str, placement: Placement, *, profile: str, probe: str | None = None,
                       table_origin_m: Any = None, layer: str | None = None) -> Shape:
@@ -35,6 +39,28 @@ def load_placed_shape(spec: str, placement: Placement, *, profile: str, probe: s
     from forcetrace.sim.profile import Profile
 
     shape = place(load_shape(spec, layer=layer), placement)
+    check_simulable(shape)
     origin = DEFAULT_TABLE_ORIGIN_M if table_origin_m is None else table_origin_m
     check_reach(shape, origin, Profile.named(profile).with_probe(probe).probe_radius_m)
     return shape
+
+
+def check_simulable(shape: Shape) -> None:
+    """Refuse, in milliseconds, a shape too detailed to simulate (before its decomposition
+    into convex pieces, which grows with vertices x reflex vertices).
+
+    Raises:
+        ShapeError: more than `forcetrace.shapes.shape.MAX_PART_VERTICES` vertices or
+            MAX_PART_REFLEX reflex ones.
+    """
+    import numpy as np
+
+    from forcetrace.errors import ShapeError
+    from forcetrace.shapes.decompose import reflex_count
+    from forcetrace.shapes.shape import check_part_detail
+
+    vertices = check_part_detail(shape.vertices_m, f"shape {shape.name!r}", use="on the simulated table")
+    reflex = reflex_count(np.asarray(vertices))
+    if reflex > MAX_PART_REFLEX:
+        raise ShapeError(f"shape {shape.name!r} has {reflex} inward (reflex) corners; valid on the "
+                         f"simulated table: at most {MAX_PART_REFLEX}")

@@ -14,6 +14,7 @@ folder can still be read.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import socket
@@ -39,6 +40,10 @@ FROM traces t LEFT JOIN parts p ON p.id = t.part_id
 """
 
 
+_LOG = logging.getLogger("forcetrace.store")
+"""Says (on stderr, unless configured otherwise) what an upgrade of an older file changed."""
+
+
 def utc_now() -> str:
     """The current time, ISO 8601 in UTC with milliseconds."""
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
@@ -52,6 +57,7 @@ class Library:
         self.readonly = readonly
         self.timeout_s = timeout_s
         self._connection: sqlite3.Connection | None = None
+        self.upgrade_notes: list[str] = []
 
     @classmethod
     def open(cls, path: str | Path, *, readonly: bool = False, timeout_s: float = 5.0) -> Library:
@@ -148,12 +154,24 @@ class Library:
         found = schema.version(self._conn)
         if found < schema.SCHEMA_VERSION and found in schema.MIGRATIONS:
             if self.readonly:
-                return  # read as it is: the newer columns read as missing
-            self._migrate()
+                if not self._upgrade_beside():
+                    return  # cannot be written: read as it is (the newer columns read as missing)
+            else:
+                self._migrate()
             found = schema.version(self._conn)
         if found != schema.SCHEMA_VERSION:
             raise StoreError(f"{self.path}: part library schema version {found}; this forcetrace "
                              f"reads version {schema.SCHEMA_VERSION}")
+
+    def _upgrade_beside(self) -> bool:
+        """Upgrade an older file that a read-only open found, through a writable connection of
+        its own (a reader of an old file gets what a writer would); False if the file or its
+        folder cannot be written (then it is read as it is)."""
+        if not (os.access(self.path, os.W_OK) and os.access(self.path.parent.resolve(), os.W_OK)):
+            return False
+        with Library.open(self.path, timeout_s=self.timeout_s) as writer:
+            self.upgrade_notes = writer.upgrade_notes
+        return True
 
     def _migrate(self) -> None:
         """Bring an older file up to SCHEMA_VERSION, one committed step per version."""
@@ -161,8 +179,11 @@ class Library:
         connection.execute("PRAGMA foreign_keys = OFF")  # a table rebuild must not cascade
         try:
             with self._write("upgrade the part library's schema"):
-                found = schema.version(connection)
+                first = found = schema.version(connection)
+                repairs: list[str] = []
                 while found in schema.MIGRATIONS:
+                    if found == 1:
+                        repairs += _repair_v1_json(connection)
                     for statement in schema.MIGRATIONS[found]:
                         connection.execute(statement)
                     found = schema.version(connection)
@@ -172,6 +193,9 @@ class Library:
                                      "references; the file is unchanged")
         finally:
             connection.execute("PRAGMA foreign_keys = ON")
+        self.upgrade_notes = [f"upgraded part library {self.path} from schema version {first} to "
+                              f"{found}" + (f": {'; '.join(repairs)}" if repairs else "")]
+        _LOG.warning("forcetrace: %s", self.upgrade_notes[0])
 
     # --- plumbing --------------------------------------------------------------------------
 
@@ -618,3 +642,36 @@ def _is_outline(value: list) -> bool:
     return all(isinstance(p, list) and len(p) == 2 and all(
         isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in p)
         for p in value)
+
+
+def _repair_v1_json(connection: sqlite3.Connection) -> list[str]:
+    """Make every JSON column of a version-1 traces table strict JSON, before version 2's checks
+    copy it: NaN and infinities (which version 1 stored) become null; text that is no JSON at all
+    is kept as a JSON string (nothing lost; the trace then lists as damaged and can be deleted).
+
+    Returns:
+        What was changed, in words (empty: nothing).
+    """
+    repaired: dict[str, list[int]] = {}
+    kept: dict[str, list[int]] = {}
+    for column in schema.JSON_COLUMNS_V1:
+        rows = connection.execute(f"SELECT id, {column} FROM traces WHERE NOT json_valid({column})"
+                                  f" OR {column} IS NULL").fetchall()
+        for trace_id, text in rows:
+            try:
+                fixed = dumps(json.loads(text))  # Python's reader takes NaN/Infinity; dumps: null
+                repaired.setdefault(column, []).append(trace_id)
+            except (TypeError, ValueError, RecursionError):
+                fixed = json.dumps("" if text is None else str(text))
+                kept.setdefault(column, []).append(trace_id)
+            connection.execute(f"UPDATE traces SET {column} = ? WHERE id = ?", (fixed, trace_id))
+    notes = [f"{column} of trace(s) {_ids(ids)}: NaN/Infinity stored as null"
+             for column, ids in repaired.items()]
+    notes += [f"{column} of trace(s) {_ids(ids)} is not JSON: kept as text, the trace is listed as "
+              "damaged (`forcetrace parts delete ID` removes it)" for column, ids in kept.items()]
+    return notes
+
+
+def _ids(ids: list[int]) -> str:
+    shown = ", ".join(str(i) for i in ids[:10])
+    return shown + (f" and {len(ids) - 10} more" if len(ids) > 10 else "")
