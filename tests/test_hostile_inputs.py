@@ -178,3 +178,40 @@ def test_a_version_1_library_with_nan_upgrades_says_so_and_traces(tmp_path):
     traced = forcetrace("trace", "--shape", "square", "--db", path, "--json", timeout=300)
     assert traced.returncode == 0, traced.stderr
     assert json.loads(traced.stdout.splitlines()[-1])["trace_id"] == 3  # ids never given out twice
+
+
+# --- a dying peer ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kill_after", [1, 2, 25])
+def test_the_emulator_dying_mid_trace_is_exit_1_with_the_json_line_naming_the_trace(tmp_path, kill_after):
+    """SIGKILL of `forcetrace emulate` after the trace's Nth committed point: exit 1, the strict
+    JSON line with the aborted trace's id, one sentence naming it on stderr, never pyserial's
+    own message with exit 2 (which the sensor's frame reads let through, 2 runs in 11)."""
+    import signal
+
+    emulator = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "emulate", "--shape", "square",
+                                 "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    try:
+        ports = json.loads(emulator.stdout.readline())
+        trace = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "trace", "--robot",
+                                  f"serial:{ports['arm_port']}", "--sensor", f"serial:{ports['sensor_port']}",
+                                  "--db", str(tmp_path / "lib.db"), "--json", "--progress", "--quiet"],
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        committed = 0
+        for line in trace.stdout:
+            committed += line.startswith('{"progress"')
+            if committed == kill_after:
+                emulator.send_signal(signal.SIGKILL)
+                break
+        out, err = trace.communicate(timeout=120)
+    finally:
+        emulator.kill()
+        emulator.wait()
+    assert trace.returncode == 1, err
+    summary = json.loads(out.strip().splitlines()[-1], parse_constant=lambda c: pytest.fail(c))
+    assert summary["status"] == "aborted" and summary["points"] >= kill_after
+    assert f"trace {summary['trace_id']} stopped (aborted)" in err and "Traceback" not in err
+    from forcetrace.store import Library
+
+    with Library.open(tmp_path / "lib.db", readonly=True) as library:
+        assert library.trace(summary["trace_id"]).status == "aborted"

@@ -124,10 +124,13 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
         except StoreError:
             pass  # the library failing again must not hide what stopped the trace; it stays
             # "running" in the file, which `parts list` shows as incomplete
-        if isinstance(error, ForcetraceError) and not isinstance(error, TraceFailed):
+        if isinstance(error, (ForcetraceError, OSError)) and not isinstance(error, TraceFailed):
+            # OSError: a device or a file that failed under the trace (a dying serial peer
+            # whose driver let pyserial's own error through): the arm moved, so exit 1
             failed = RecordingFailed if isinstance(error, StoreError) else TraceFailed
-            raise failed(f"{error}; the trace stopped with {recorder.committed_points} points "
-                         "committed", trace_id=trace_id, points=recorder.committed_points) from error
+            raise failed(f"{error}; trace {trace_id} stopped (aborted) with "
+                         f"{recorder.committed_points} points committed", trace_id=trace_id,
+                         points=recorder.committed_points) from error
         raise
     finished = outcome.result.contour if outcome.result.recorded is not None else None
     library.finish_trace(trace_id, outcome.result.contour.status, outcome.metrics,

@@ -243,11 +243,13 @@ class SerialForceSensor(SerialLink, ForceSensor):
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
-            self._set_timeout(remaining)
-            data = self._port.read(1)
-            if not data:
-                break
-            frames = scanner.feed(data + self._port.read(min(self._port.in_waiting, 4 * FRAME_SIZE)))
+            with self._link_errors("read from"):  # a dying peer: SerialLinkLost, never pyserial's own
+                self._set_timeout(remaining)
+                data = self._port.read(1)
+                if not data:
+                    break
+                data += self._port.read(min(self._port.in_waiting, 4 * FRAME_SIZE))
+            frames = scanner.feed(data)
             if frames:
                 self._log_drops(scanner)
                 return frames[0]
