@@ -215,3 +215,20 @@ def test_the_emulator_dying_mid_trace_is_exit_1_with_the_json_line_naming_the_tr
 
     with Library.open(tmp_path / "lib.db", readonly=True) as library:
         assert library.trace(summary["trace_id"]).status == "aborted"
+
+
+# --- the shell's Ctrl-X at the prompt ---------------------------------------------------------------
+
+def test_ctrl_x_at_the_shell_prompt_does_not_eat_the_next_commands_first_letter(tmp_path):
+    """Readline took Ctrl-X as a prefix: Ctrl-X, then "here" read as "ere"."""
+    pexpect = pytest.importorskip("pexpect")
+    script = tmp_path / "prompt.py"
+    script.write_text("from forcetrace.shell.repl import _enable_line_editing\n"
+                      "_enable_line_editing()\nprint(repr(input('> ')))\n")
+    child = pexpect.spawn(sys.executable, [str(script)], env=ENV, encoding="utf-8", timeout=30)
+    child.expect_exact("> ")
+    child.send("\x18")
+    time.sleep(0.3)
+    child.send("here\r")
+    child.expect(pexpect.EOF)
+    assert child.before.strip().splitlines()[-1] == "'here'"

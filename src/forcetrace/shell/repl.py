@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import signal
 import sys
+from typing import Any
 
 from forcetrace.errors import ForcetraceError
 from forcetrace.shell.commands import COMMANDS
@@ -87,6 +88,18 @@ def _enable_line_editing() -> None:
     """Arrow keys and history at the prompt when the input is a terminal."""
     if sys.stdin.isatty():
         try:
-            import readline  # noqa: F401  (importing it makes input() use it)
+            import readline  # importing it makes input() use it
         except ImportError:
-            pass
+            return
+        _ctrl_x_outside_the_key_map(readline)
+
+
+def _ctrl_x_outside_the_key_map(readline: Any) -> None:
+    """Ctrl-X is the shell's abort key, read by `forcetrace.shell.abort` while a command runs;
+    at the prompt it must do nothing. Readline's emacs map makes it a prefix (C-x C-u, ...), so
+    a Ctrl-X pressed just after a command ended ate the next command's first letter: bound to
+    redrawing the line, it is a key of its own."""
+    if "libedit" in (readline.__doc__ or ""):
+        readline.parse_and_bind("bind ^X ed-redisplay")
+    else:
+        readline.parse_and_bind(r'"\C-x": redraw-current-line')
