@@ -59,3 +59,34 @@ def test_the_log_is_a_force_sensor_delegating_every_member():
     log.initialise(), log.bias(), log.clear_bias()
     assert isinstance(log, ForceSensor) and calls == ["initialise", "bias", "clear_bias"]
     assert (log.resyncs, log.missing_frames) == (7, 3) and log.R_base_sensor[0, 1] == 1.0
+
+
+def test_the_peak_force_is_one_figure_in_the_json_the_record_the_events_and_the_plot(tmp_path):
+    """max_force_oz counts every reading of the trace (the peak log's too: approach, corners,
+    parking), so no stored force_peak event exceeds it and the force plot's title gives it."""
+    import json
+    import subprocess
+    import sys
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from test_bad_input import ENV
+
+    from forcetrace.commands.plot import stored_figure
+    from forcetrace.peaks import PEAK_EVENT, parse_peak_detail
+    from forcetrace.store import Library
+    from forcetrace.units import newtons_to_ozf
+
+    db = tmp_path / "lib.db"
+    run = subprocess.run([sys.executable, "-m", "forcetrace.cli", "trace", "--shape", "l-notch",
+                          "--db", str(db), "--json"], env=ENV, capture_output=True, text=True, timeout=300)
+    summary = json.loads(run.stdout.splitlines()[-1])
+    with Library.open(db, readonly=True) as library:
+        record = library.trace(summary["trace_id"])
+        peaks_oz = [float(newtons_to_ozf(parse_peak_detail(e.detail))) for e in library.events(record.trace_id)
+                    if e.kind == PEAK_EVENT]
+        title = stored_figure(library, record.trace_id, "force").axes[0].get_title()
+    assert record.metrics["max_force_oz"] == summary["max_force_oz"]
+    assert all(peak <= summary["max_force_oz"] + 1e-4 for peak in peaks_oz)  # 6 digits stored
+    assert f"max {summary['max_force_oz']:.1f} oz" in title

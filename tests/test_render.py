@@ -206,8 +206,8 @@ def test_top_view_has_x_to_the_right_and_y_up_as_the_plots(ws):
 
 
 @needs_gl
-@pytest.mark.parametrize("n_points, every, frames", [(7, 3, 3), (8, 3, 4), (5, 1, 5)])
-def test_gif_has_one_frame_per_kth_point_and_the_last(ws, tmp_path, n_points, every, frames):
+@pytest.mark.parametrize("n_points, every, frames", [(7, 3, 4), (8, 3, 4), (5, 1, 6)])
+def test_gif_has_one_frame_per_kth_point_and_a_closing_one(ws, tmp_path, n_points, every, frames):
     from PIL import Image
 
     path = tmp_path / "trace.gif"
@@ -227,7 +227,7 @@ def test_mp4_has_the_expected_frames(ws, tmp_path):
     with VideoRecorder(ws, path, fps=10, size=(160, 112), every=2) as video:
         for point in points_of(probe_path_m(ws, 9)):
             video.on_point(point)
-    assert sum(1 for _ in iio.imiter(path, plugin="pyav" if _has("av") else None)) == 5
+    assert sum(1 for _ in iio.imiter(path, plugin="pyav" if _has("av") else None)) == 6
 
 
 def _has(module: str) -> bool:
@@ -369,3 +369,36 @@ def test_legend_names_the_contour_and_the_force_with_its_scale():
     rows = [text for text, _ in legend_lines(points=12, force_oz=10.04)]
     assert rows == ["recorded contour (12 points)", "force on the part 10.0 oz (arrow 5.6 mm/oz)"]
     assert len(legend_lines(points=3, force_oz=None)) == 1
+
+
+def test_after_contact_the_legend_says_last_contact_and_no_arrow_is_drawn():
+    from forcetrace.render.caption import legend_lines
+    from forcetrace.render.picture import contour_overlay
+
+    rows = [text for text, _ in legend_lines(points=12, force_oz=None, last_contact_oz=13.94)]
+    assert rows == ["recorded contour (12 points)", "last contact 13.9 oz (probe lifted off)"]
+    p, f = np.zeros((3, 3)), np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [3.0, 4.0, 0.0]])
+    lifted = contour_overlay(p, f, in_contact=False)
+    assert lifted.force_base_n is None and lifted.force_at_m is None
+    assert np.array_equal(lifted.last_contact_n, f[-1]) and len(lifted.contour_base_m) == 3
+
+
+@needs_gl
+def test_the_closing_frame_of_a_video_has_no_force_arrow(ws, tmp_path):
+    """The last frame: the force arrow's green nowhere, the contour's blue still there."""
+    from PIL import Image
+
+    from forcetrace.render.scene import FORCE_RGBA
+
+    path = tmp_path / "trace.gif"
+    with VideoRecorder(ws, path, fps=10, size=(320, 240), camera="top", every=100) as video:
+        for point in points_of(probe_path_m(ws, 6)):
+            video.on_point(point)
+    green = np.array([int(round(255 * c)) for c in FORCE_RGBA[:3]])
+    with Image.open(path) as gif:
+        gif.seek(0)
+        first = np.asarray(gif.convert("RGB"), dtype=int)
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB"), dtype=int)
+    near_green = lambda rgb: int(np.sum(np.all(np.abs(rgb - green) < 40, axis=-1)))  # noqa: E731
+    assert near_green(first) > 20 and near_green(last) == 0

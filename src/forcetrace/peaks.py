@@ -52,6 +52,8 @@ class PeakLog(ForceSensor):
         self.threshold_n = float(threshold_n)
         self.on_peak = on_peak
         self.peaks = 0
+        self.max_n = 0.0
+        """Largest |F_xy| of every reading passed through [N] (peaks or not)."""
         self._open: tuple[float, float] | None = None  # (t_s, |F_xy|) of the excursion so far
 
     def read(self) -> ForceReading:
@@ -59,6 +61,7 @@ class PeakLog(ForceSensor):
         reading = self._sensor.read()
         f_base = np.asarray(self._sensor.R_base_sensor, dtype=float) @ np.asarray(reading.force, dtype=float)
         magnitude = float(np.hypot(f_base[0], f_base[1]))
+        self.max_n = max(self.max_n, magnitude)
         if magnitude > self.threshold_n:
             if self._open is None or magnitude > self._open[1]:
                 self._open = (float(reading.t_s), magnitude)

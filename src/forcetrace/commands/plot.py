@@ -84,7 +84,14 @@ def stored_figure(library, trace_id: int, kind: str):
     return trace_figure(kind, contour, truth, record.probe_radius_m,
                         f_contact_min_oz=band["f_contact_min"], f_jam_oz=band["f_jam"],
                         peaks_n=peaks, lockup_oz=lockup_oz(record.profile),
-                        title=title if kind == "all" else None)
+                        title=title if kind == "all" else None,
+                        max_force_oz=_stored_max_oz(record.metrics))
+
+
+def _stored_max_oz(metrics: dict) -> float | None:
+    """The trace's stored ``max_force_oz`` [oz], or None (not stored, or not a number)."""
+    value = metrics.get("max_force_oz")
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
 
 
 def lockup_oz(profile: str) -> float | None:

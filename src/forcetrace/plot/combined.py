@@ -30,7 +30,7 @@ def plot_all(outline: OutlineData, force: ForceData, *, title: str | None = None
 def trace_figure(kind: str, contour: Contour, outline_base: Polygon | None, probe_radius_m: float, *,
                  f_contact_min_oz: float = 5.0, f_jam_oz: float = 15.0,
                  peaks_n: list[tuple[float, float]] | None = None, lockup_oz: float | None = None,
-                 title: str | None = None) -> Figure:
+                 title: str | None = None, max_force_oz: float | None = None) -> Figure:
     """The plot of one kind ("outline", "force", "error" or "all") of a recorded contour.
 
     Args:
@@ -44,11 +44,13 @@ def trace_figure(kind: str, contour: Contour, outline_base: Polygon | None, prob
         peaks_n: (t_s [s], |F_xy| [N]) of the force peaks between points (`forcetrace.peaks`).
         lockup_oz: The simulator's jam (lock-up) force [oz], or None.
         title: Figure title, or None for the default.
+        max_force_oz: The trace's stored peak force [oz] (the figure its record and JSON give),
+            or None: the largest force drawn.
     """
     if kind not in KINDS:
         raise UsageError(f"unknown plot kind {kind!r}; kinds are {', '.join(KINDS)}")
     force = ForceData.from_contour(contour, f_contact_min_oz=f_contact_min_oz, f_jam_oz=f_jam_oz,
-                                   peaks_n=peaks_n, lockup_oz=lockup_oz)
+                                   peaks_n=peaks_n, lockup_oz=lockup_oz, max_force_oz=max_force_oz)
     if kind == "force":
         return plot_force(force, title=title)
     if outline_base is None:

@@ -79,6 +79,8 @@ class ForceData:
         peak_oz: |F_xy| of each peak, shape (m,), in [oz].
         lockup_oz: The simulator's jam (lock-up) force F_jam_max [oz], where the actuators
             saturate and the controller locks up; None when unknown (not the paper's F_jam).
+        max_force_oz: The trace's own peak force (its stored ``max_force_oz``: the largest
+            reading of the whole trace, between points too) [oz], or None if not stored.
     """
 
     f_xy_oz: np.ndarray
@@ -88,11 +90,12 @@ class ForceData:
     peak_t_s: np.ndarray = field(default_factory=lambda: np.empty(0))
     peak_oz: np.ndarray = field(default_factory=lambda: np.empty(0))
     lockup_oz: float | None = None
+    max_force_oz: float | None = None
 
     @classmethod
     def from_contour(cls, contour: Contour, *, f_contact_min_oz: float = 5.0,
                      f_jam_oz: float = 15.0, peaks_n: list[tuple[float, float]] | None = None,
-                     lockup_oz: float | None = None) -> ForceData:
+                     lockup_oz: float | None = None, max_force_oz: float | None = None) -> ForceData:
         """|F_xy| in [oz] of every point of a contour, with the band limits in [oz].
 
         Args:
@@ -100,12 +103,14 @@ class ForceData:
             f_contact_min_oz, f_jam_oz: The paper's contact threshold and band top [oz].
             peaks_n: (t_s [s], |F_xy| [N]) of each peak between points, or None.
             lockup_oz: The simulator's jam (lock-up) force [oz], or None.
+            max_force_oz: The trace's stored peak force [oz], or None.
         """
         f = contour.f_base_n
         peaks = np.asarray(peaks_n or [], dtype=float).reshape(-1, 2)
         return cls(np.asarray(newtons_to_ozf(np.hypot(f[:, 0], f[:, 1])), dtype=float),
                    f_contact_min_oz, f_jam_oz, t_s=contour.t_s, peak_t_s=peaks[:, 0],
-                   peak_oz=np.asarray(newtons_to_ozf(peaks[:, 1]), dtype=float), lockup_oz=lockup_oz)
+                   peak_oz=np.asarray(newtons_to_ozf(peaks[:, 1]), dtype=float), lockup_oz=lockup_oz,
+                   max_force_oz=max_force_oz)
 
     @property
     def band_low_oz(self) -> float:
@@ -120,6 +125,8 @@ class ForceData:
 
     @property
     def max_oz(self) -> float:
-        """Largest force shown: of the recorded points and of the peaks [oz] (NaN if none)."""
-        every = np.concatenate([self.f_xy_oz, self.peak_oz])
+        """The trace's peak force [oz]: the stored ``max_force_oz`` when known (it counts every
+        reading), else the largest of the points and peaks shown (NaN if none)."""
+        stored = [] if self.max_force_oz is None else [self.max_force_oz]
+        every = np.concatenate([self.f_xy_oz, self.peak_oz, stored])
         return float(np.max(every)) if len(every) else float("nan")

@@ -79,9 +79,8 @@ class WorkstationCamera:
         rgb = self._surface.read_rgb()
         if not self.legend or overlay is None or len(overlay.contour_base_m) == 0:
             return rgb
-        force = overlay.force_base_n
-        force_oz = None if force is None else float(newtons_to_ozf(np.hypot(*np.asarray(force)[:2])))
-        return draw_legend(rgb, points=len(overlay.contour_base_m), force_oz=force_oz)
+        return draw_legend(rgb, points=len(overlay.contour_base_m), force_oz=_oz(overlay.force_base_n),
+                           last_contact_oz=_oz(overlay.last_contact_n))
 
     def geom_ids(self, overlay: Overlay | None = None) -> np.ndarray:
         """Which model geom each pixel shows, shape (height, width), int; -1 for none/overlay."""
@@ -127,17 +126,26 @@ def render_workstation(ws, *, camera: str = DEFAULT_CAMERA, size: tuple[int, int
         return view.picture(overlay)
 
 
-def contour_overlay(p_base_m: np.ndarray, f_base_n: np.ndarray) -> Overlay:
+def _oz(force_n: np.ndarray | None) -> float | None:
+    """|F_xy| [oz] of a force (3,) [N], or None."""
+    return None if force_n is None else float(newtons_to_ozf(np.hypot(*np.asarray(force_n)[:2])))
+
+
+def contour_overlay(p_base_m: np.ndarray, f_base_n: np.ndarray, *, in_contact: bool = True) -> Overlay:
     """The contour so far and the last point's force as an overlay.
 
     Args:
         p_base_m: Recorded tip centres, shape (n, 3), in [m] in the base frame.
         f_base_n: Recorded forces, shape (n, 3), in [N] in the base frame.
+        in_contact: The probe is at the last point now (its force drawn as an arrow); False
+            once it has lifted off: no arrow, the legend gives the last contact's force.
     """
     p = np.asarray(p_base_m, dtype=float).reshape(-1, 3)
     f = np.asarray(f_base_n, dtype=float).reshape(-1, 3)
     if len(p) == 0:
         return Overlay()
+    if not in_contact:
+        return Overlay(contour_base_m=p, last_contact_n=f[-1])
     return Overlay(contour_base_m=p, force_at_m=p[-1], force_base_n=f[-1])
 
 

@@ -44,11 +44,14 @@ class Overlay:
         force_base_n: Force of the probe on the object, shape (3,), in [N] in the base frame;
             drawn as an arrow along the force ending at `force_at_m` (it pushes on the object
             there, and stays outside it), ARROW_M_PER_N long per newton.
+        last_contact_n: The force of the last contact, shape (3,), in [N], when contact is gone
+            (the probe lifted off after the trace): no arrow, only the legend says it.
     """
 
     contour_base_m: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
     force_at_m: np.ndarray | None = None
     force_base_n: np.ndarray | None = None
+    last_contact_n: np.ndarray | None = None
 
 
 def add_overlay(scene: mujoco.MjvScene, overlay: Overlay) -> int:

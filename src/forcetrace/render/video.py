@@ -8,10 +8,11 @@ arrow keep their colours from frame to frame); MP4 with imageio and its ffmpeg p
 The default view is the close-up following the probe (`forcetrace.render.cameras`), with the
 legend of the contour and the force arrow in each frame (`forcetrace.render.caption`).
 
-Frames: with ``every = k`` a frame is taken at points 0, k, 2k, ... and, on `close`, at the
-last point if it was not one of those; so n points give ceil(n / k) frames, plus one when
-(n - 1) is not a multiple of k. Each frame shows the arm as it is at that moment, the contour
-recorded so far and the force of the newest point as an arrow.
+Frames: with ``every = k`` a frame is taken at points 0, k, 2k, ... and, on `close`, one
+closing frame; so n points give ceil(n / k) + 1 frames. Each frame shows the arm as it is at
+that moment, the contour recorded so far and the force of the newest point as an arrow; the
+closing frame shows the workstation as the trace left it (the probe backed off and lifted), the
+whole contour and no arrow: its legend gives the last contact's force ("last contact 13.9 oz").
 
 Example (the wiring into the tracer)::
 
@@ -87,7 +88,6 @@ class VideoRecorder:
         self._camera = WorkstationCamera(ws, camera=camera, size=size, backend=backend, follow=follow)
         self._p: list[np.ndarray] = []
         self._f: list[np.ndarray] = []
-        self._last_framed = -1
         self._sink: _GifSink | _Mp4Sink | None = None
         self.frames = 0
 
@@ -107,15 +107,17 @@ class VideoRecorder:
             self._grab()
 
     def close(self) -> Path | None:
-        """Frame the last point if needed, write the file, free the GL context.
+        """Take the closing frame (the workstation as the trace left it: the probe lifted off,
+        the contour without the force arrow, the last contact's force in the legend), write
+        the file, free the GL context.
 
         Returns:
             The file written, or None when no point was recorded (then nothing is written).
         """
         if self._sink is None:
             return None
-        if self._p and self._last_framed != len(self._p) - 1:
-            self._grab()
+        if self._p:
+            self._grab(in_contact=False)
         sink, self._sink = self._sink, None
         self._camera.__exit__(None, None, None)
         if not self.frames:
@@ -128,11 +130,11 @@ class VideoRecorder:
             progress.show(f"{self.frames} frames written", now=True)
         return self.written
 
-    def _grab(self) -> None:
+    def _grab(self, *, in_contact: bool = True) -> None:
         if self._sink is None:
             raise RenderError("the video recorder is not open; use it as `with VideoRecorder(...) as video:`")
-        self._sink.add(self._camera.picture(contour_overlay(np.array(self._p), np.array(self._f))))
-        self._last_framed = len(self._p) - 1
+        overlay = contour_overlay(np.array(self._p), np.array(self._f), in_contact=in_contact)
+        self._sink.add(self._camera.picture(overlay))
         self.frames += 1
 
 
