@@ -232,3 +232,30 @@ def test_ctrl_x_at_the_shell_prompt_does_not_eat_the_next_commands_first_letter(
     child.send("here\r")
     child.expect(pexpect.EOF)
     assert child.before.strip().splitlines()[-1] == "'here'"
+
+
+def test_an_abort_message_names_the_key_that_was_pressed(tmp_path):
+    """Ctrl-C during TRACE printed "TRACE aborted (Ctrl-X)"."""
+    import pty
+    import signal
+
+    from forcetrace.shell.abort import AbortKey
+
+    script = tmp_path / "input.txt"
+    script.write_text("")
+    with open(script) as stream:
+        key = AbortKey(stream)
+        with key:
+            os.kill(os.getpid(), signal.SIGINT)  # Interrupts takes it: the command stops
+            time.sleep(0.05)
+            assert key.pressed()
+        assert key.key == "Ctrl-C"
+    master, slave = pty.openpty()
+    with os.fdopen(slave, "r") as terminal:
+        key = AbortKey(terminal)
+        with key:
+            os.write(master, b"\x18")
+            time.sleep(0.05)
+            assert key.pressed()
+        assert key.key == "Ctrl-X"
+    os.close(master)

@@ -11,7 +11,11 @@ zero offsets, gear ratios and the tip compliance with their 1-sigma uncertaintie
 stores the calibration in the part library --db under the arm's key (in the simulator
 "sim:PROFILE:SEED": the same seed gives the same arm; over serial the --robot value). A later `trace --algorithm improved` with
 the same --db, profile and seed uses the newest one. Prints the fitted parameters and residual;
-with --json one JSON object on the last stdout line.
+with --json one JSON object on the last stdout line, every key with its unit: the fitted changes
+``l2_change_m``, ``l3_change_m``, ``zero1_change_counts`` .. ``zero3_change_counts``,
+``gear2_change_rel``, ``gear3_change_rel``; ``uncertainty`` (their 1-sigma, the same keys, and
+the compliance's ``c_rr_mm_per_n`` ...); ``compliance`` (mm/N, N/mm); ``sigma`` keeps the
+internal names (l2 [m], zero1 [counts], c_rr [m/N], ...) as documented before.
 
 --algorithm (default improved) chooses the reference trace's algorithm. Another one (the paper's,
 a plug-in) traces the reference once and the fit is the geometry only, from its joint angles and
@@ -52,9 +56,9 @@ def _aborted(args: argparse.Namespace, ws, interrupts: Interrupts) -> int:
     from forcetrace.safety.stop import is_parked
     from forcetrace.trace import PAPER_CONFIG
 
+    parked = is_parked(ws.arm, ws.sensor, ws.nominal_geometry, lift_z_m=PAPER_CONFIG.safe_p_base_m[2])
     summary = {"calibration_id": None, "status": "aborted", "interrupted_by": interrupts.name,
-               "stopped_safely": is_parked(ws.arm, ws.sensor, ws.nominal_geometry,
-                                           lift_z_m=PAPER_CONFIG.safe_p_base_m[2])}
+               "parked": parked, "stopped_safely": parked}  # ended early: stopped safely = parked
     if args.json:
         sys.stdout.write(dumps(summary) + "\n")
     else:
@@ -95,16 +99,37 @@ def run(args: argparse.Namespace) -> int:
     summary = {"calibration_id": calibration_id, "arm_key": key, "reference_shape": shape.name,
                "residual_mm": fit.residual_mm, "residual_before_mm": fit.residual_before_mm,
                "points": fit.points, "iterations": fit.iterations,
-               "sim_time_s": outcome.result.sim_time_s, **fit.parameters()["fitted"],
+               "sim_time_s": outcome.result.sim_time_s, **with_units(fit.parameters()["fitted"]),
                **{k: v for k, v in fit.extra.items() if k.endswith("_factor")}}
     if fit.compliance is not None:
         summary.update(compliance=fit.compliance.as_dict(), sigma=fit.sigma,
+                       uncertainty=with_units(fit.sigma),
                        reference_sim_time_s=fit.extra.get("reference_sim_time_s"))
     if args.json:
         sys.stdout.write(dumps(summary) + "\n")
     else:
         print_summary(f"calibration {calibration_id} of {key} on {shape.name}", summary)
     return 0
+
+
+FITTED_UNITS = {"l2": ("l2_change_m", 1.0), "l3": ("l3_change_m", 1.0),
+                "zero1": ("zero1_change_counts", 1.0), "zero2": ("zero2_change_counts", 1.0),
+                "zero3": ("zero3_change_counts", 1.0), "gear2": ("gear2_change_rel", 1.0),
+                "gear3": ("gear3_change_rel", 1.0), "c_rr": ("c_rr_mm_per_n", 1e3),
+                "c_rt": ("c_rt_mm_per_n", 1e3), "c_tt": ("c_tt_mm_per_n", 1e3)}
+"""The calibrate JSON's key [and scale] of each fitted parameter (`forcetrace.improved.calibration`
+names them l2, zero1, ..., in m, controller counts, relative gear error and m/N): every key
+carries its unit. ``sigma`` keeps the internal names and units, as documented."""
+
+
+def with_units(values: dict) -> dict:
+    """Fitted parameters (or their 1-sigma uncertainties) by internal name, as {key with unit:
+    value in that unit} (`FITTED_UNITS`; an unknown name is kept as it is)."""
+    out = {}
+    for name, value in values.items():
+        key, scale = FITTED_UNITS.get(name, (name, 1.0))
+        out[key] = float(value) * scale
+    return out
 
 
 def _failed(args: argparse.Namespace, key: str, shape: str, message: str) -> int:

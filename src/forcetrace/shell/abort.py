@@ -80,6 +80,16 @@ class AbortKey:
             termios.tcsetattr(self.stream.fileno(), termios.TCSADRAIN, self._saved)
             self._saved = None
 
+    @property
+    def key(self) -> str:
+        """What stopped the last (or the running) command, as the user would name it: "Ctrl-X",
+        "Ctrl-C" (SIGINT), "SIGTERM" or "SIGHUP"."""
+        import signal
+
+        number = self._interrupts.received if self._interrupts is not None else self.signal
+        names = {int(signal.SIGINT): "Ctrl-C", int(signal.SIGTERM): "SIGTERM", int(signal.SIGHUP): "SIGHUP"}
+        return "Ctrl-X" if number is None else names.get(number, f"signal {number}")
+
     def pressed(self) -> bool:
         """True once Ctrl-X has been typed (or SIGINT/SIGTERM/SIGHUP arrived) since the command
         started; other keys are dropped."""

@@ -47,7 +47,7 @@ def _travel(ctx: ShellContext, q: np.ndarray, command: str) -> bool:
     with ctx.abort:
         arrived = motion.travel(ctx, q, should_abort=ctx.abort.pressed)
     if not arrived:
-        print(f"{command} aborted (Ctrl-X): the arm stopped on the way")
+        print(f"{command} aborted ({ctx.abort.key}): the arm stopped on the way")
     return arrived
 
 
@@ -129,7 +129,7 @@ def safe(ctx: ShellContext, rest: str) -> None:
     with ctx.abort:
         arrived = motion.go_safe(ctx, should_abort=ctx.abort.pressed)
     if not arrived:
-        print("SAFE aborted (Ctrl-X): stopped at the safe height")
+        print(f"SAFE aborted ({ctx.abort.key}): stopped at the safe height")
         return
     print(f"at the safe position {fmt_point(np.asarray(ctx.config.safe_p_base_m))} m")
 
@@ -140,7 +140,7 @@ def zero(ctx: ShellContext, rest: str) -> None:
     with ctx.abort:
         at_safe = motion.go_safe(ctx, should_abort=ctx.abort.pressed)
     if not at_safe:
-        print("ZERO aborted (Ctrl-X): stopped on the way to the safe position")
+        print(f"ZERO aborted ({ctx.abort.key}): stopped on the way to the safe position")
         return
     try:
         check_limits(q_zero, ctx.geometry)
@@ -172,7 +172,7 @@ def trace(ctx: ShellContext, rest: str) -> None:
         outcome = _run_trace(ctx, library, approach)
     metrics, status = outcome.metrics, outcome.result.contour.status
     if status is TraceStatus.ABORTED:
-        print(f"TRACE aborted (Ctrl-X): probe backed off and lifted to the safe height; partial "
+        print(f"TRACE aborted ({ctx.abort.key}): probe backed off and lifted to the safe height; partial "
               f"trace {outcome.trace_id} kept in {ctx.db}, marked aborted")
     accuracy = ("" if metrics.get("rms_error_mm") is None
                 else f", rms error {metrics['rms_error_mm']:.3f} mm against {metrics['truth']}")
@@ -241,7 +241,7 @@ def retrace(ctx: ShellContext, rest: str) -> None:
         return  # stopped by the force watch or a jam: _replay said what happened
     if result is None or not result.completed:
         done = 0 if result is None else result.moves
-        print(f"RETRACE aborted (Ctrl-X) after {done} of {len(contour)} points: probe backed off "
+        print(f"RETRACE aborted ({ctx.abort.key}) after {done} of {len(contour)} points: probe backed off "
               "and lifted to the safe height")
         return
     print(f"retraced trace {trace_id}: {result.moves} points in {result.sim_time_s:.1f} s "
