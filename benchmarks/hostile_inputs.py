@@ -106,6 +106,8 @@ CASES: tuple[Case, ...] = (
     _c("trace --plot symlink to the library", "trace", "--shape", "square", "--db", LIB, "--plot", "{dir}/link.png", mentions="overwrite", intact="lib.db"),
     _c("inspect -o hard link to the library", "inspect", "1", "--db", LIB, "--nominal", "square", "-o", "{dir}/hard.png", mentions="overwrite", intact="lib.db"),
     _c("parts export --csv symlink to the library", "parts", "export", "1", "--db", LIB, "--csv", "{dir}/link.csv", mentions="overwrite", intact="lib.db"),
+    _c("render --trace of a part nobody described (no outline) works", "render", "--trace", "1", "--db", LIB,
+       "-o", "{dir}/contour.png", expect=0),
     # libraries of older releases
     _c("a v1 library with NaN in metrics: parts list", "parts", "list", "--db", "{dir}/nan-v1.db", expect=0),
 )

@@ -123,14 +123,13 @@ def _render_trace(args: argparse.Namespace, size: tuple[int, int]):
 
 
 def _recorded_shape(record):
-    """The traced object as stored with the trace (its true outline, default height)."""
+    """The traced object as stored with the trace (its true outline, default height), or None
+    for a part nobody described (a serial trace, an imported contour): then the contour is
+    drawn on an empty force table, where it was traced."""
     from pathlib import Path
 
-    from forcetrace.errors import UsageError
     from forcetrace.shapes import shape_from_outline
 
     if not record.outline_table_m:
-        raise UsageError(f"trace {record.trace_id} was made without a known outline: there is no "
-                         "object to draw; render --shape S instead")
-
+        return None
     return shape_from_outline(Path(record.shape).stem or "shape", record.outline_table_m)
