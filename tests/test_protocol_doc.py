@@ -229,3 +229,50 @@ def test_the_force_controller_session_of_the_document(fresh):
                 assert answer == bytes.fromhex(reply), answer.hex(" ")
         else:
             assert ask(sensor, sent.encode() + b"\r") == reply.encode() + b"\r\n"
+
+
+# ---- section 1, "Moving the arm safely" and the full forward formula, against the code
+
+def test_the_documents_home_and_safe_poses_are_the_codes():
+    from forcetrace.tracing.config import PAPER_CONFIG
+
+    rows = dict(re.findall(r"^\| (home|safe) .*?\| `(MJ[-\d ]+)` \|$", DOC, flags=re.M))
+    safe_units = DEFAULT_GEOMETRY.to_controller(inverse(np.array(PAPER_CONFIG.safe_p_base_m), DEFAULT_GEOMETRY))
+    assert rows["safe"] == "MJ " + " ".join(str(int(u)) for u in safe_units)
+    assert rows["home"] == "MJ " + " ".join(map(str, ZERO))
+    assert "(0.220, 0.000, 0.090)" in DOC and tuple(PAPER_CONFIG.safe_p_base_m) == (0.22, 0.0, 0.09)
+    assert f"z = {PAPER_CONFIG.z_m:.3f} m" in DOC  # the tracing height
+
+
+def doc_full_forward(theta_deg, l4=L4):
+    """The document's full forward formula (any theta4)."""
+    t1, t2, t3, t4 = (math.radians(t) for t in theta_deg[:4])
+    phi = t2 + t3 + t4
+    r = L2 * math.cos(t2) + L3 * math.cos(t2 + t3) + l4 * math.cos(phi) + L5 * math.sin(phi)
+    z = L1 + L2 * math.sin(t2) + L3 * math.sin(t2 + t3) + l4 * math.sin(phi) - L5 * math.cos(phi)
+    return r * math.cos(t1), r * math.sin(t1), z
+
+
+@pytest.mark.parametrize("theta_deg", [(0, 0, 0, 0, 0), (20, 40, -90, 30, 5), (-35, 60, -120, 80, -30),
+                                       (10, 30, -60, 0, 0)])
+@pytest.mark.parametrize("l4", [0.0, 0.03])
+def test_the_full_forward_formula_is_tool_pose(theta_deg, l4):
+    from dataclasses import replace
+
+    from forcetrace.kinematics import tool_pose
+
+    geometry = replace(DEFAULT_GEOMETRY, l4=l4)
+    expected = tool_pose(np.radians(theta_deg), geometry).tip_m
+    assert doc_full_forward(theta_deg, l4) == pytest.approx(tuple(expected), abs=1e-12)
+
+
+def test_the_torque_reference_point_is_the_sensor_site():
+    import mujoco
+
+    ws = Workstation.from_profile("ideal", shape=None)
+    model = ws.spec().compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    site = data.site("force_sensor").xpos
+    assert "(0.300, 0.000, -0.010) m in the base frame" in DOC
+    assert site == pytest.approx([0.300, 0.0, -0.010], abs=1e-9)

@@ -195,7 +195,7 @@ def _parked_figures(ws, config, *, ended_early: bool) -> dict[str, bool]:
     """``parked``: the arm now answers, stands at SAFE's height and nothing presses on the probe
     (measured, for every trace). ``stopped_safely``: the trace ended early (not complete) and
     the arm is parked; so false on a complete trace, which did not stop early at all (the one
-    meaning everywhere: the JSON line, the library, sweep rows; docs/records.md)."""
+    meaning everywhere: the JSON line, the library, sweep rows; docs/robustness.md)."""
     parked = _parked(ws, config)
     return {"parked": parked, "stopped_safely": ended_early and parked}
 
