@@ -227,11 +227,15 @@ class Outcome:
     wrong: str  # "" when the exit code, the message and the intact file are as expected
 
 
-def run_case(case: Case, folder: Path, *, limit_s: float = LIMIT_S) -> Outcome:
-    """Run one case in a fresh process (cwd: the corpus folder)."""
+SRC = Path(__file__).resolve().parents[1] / "src"
+"""The forcetrace source tree the cases run (this checkout's)."""
+
+
+def run_case(case: Case, folder: Path, *, limit_s: float = LIMIT_S, src: Path = SRC) -> Outcome:
+    """Run one case in a fresh process (cwd: the corpus folder) of the forcetrace in `src`."""
     args = [a.replace("{dir}", str(folder)) for a in case.args]
     before = _digest(folder / case.intact) if case.intact else None
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    env = {**os.environ, "PYTHONPATH": str(src)}
     started = time.monotonic()
     try:
         result = subprocess.run([sys.executable, "-m", "forcetrace.cli", *args], cwd=folder, env=env,
@@ -264,6 +268,9 @@ def _digest(path: Path) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default="", help="run the cases whose label holds this word")
+    parser.add_argument("--src", type=Path, default=SRC,
+                        help="run the cases on this forcetrace source tree (e.g. an older release "
+                        "unpacked with `git archive`); the corpus is built with this checkout's")
     options = parser.parse_args()
     cases = [c for c in CASES if options.only.lower() in c.label.lower()]
     counts = {"tracebacks": 0, "hangs": 0, "wrong exit codes": 0}
@@ -272,7 +279,7 @@ def main() -> int:
         build_corpus(folder)
         print(f"{'case':58} {'exit':>4} {'wall s':>7}  verdict")
         for case in cases:
-            outcome = run_case(case, folder)
+            outcome = run_case(case, folder, src=options.src)
             verdict = ("HANG" if outcome.hang else "TRACEBACK" if outcome.traceback
                        else outcome.wrong or "ok")
             counts["tracebacks"] += outcome.traceback
