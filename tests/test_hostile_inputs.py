@@ -214,7 +214,9 @@ def test_the_emulator_dying_mid_trace_is_exit_1_with_the_json_line_naming_the_tr
     from forcetrace.store import Library
 
     with Library.open(tmp_path / "lib.db", readonly=True) as library:
-        assert library.trace(summary["trace_id"]).status == "aborted"
+        record = library.trace(summary["trace_id"])
+    assert record.status == "aborted"
+    assert record.profile is None  # over serial the simulator's profile means nothing: unknown
 
 
 # --- the shell's Ctrl-X at the prompt ---------------------------------------------------------------
@@ -259,3 +261,48 @@ def test_an_abort_message_names_the_key_that_was_pressed(tmp_path):
             assert key.pressed()
         assert key.key == "Ctrl-X"
     os.close(master)
+
+
+def test_a_trace_of_unknown_profile_is_stored_listed_and_plotted(tmp_path):
+    """Schema 3: a serial trace's profile is null in the library, 'unknown' in the listing."""
+    from forcetrace.contour import TraceStatus
+    from forcetrace.store import Library
+
+    path = tmp_path / "lib.db"
+    with Library.open(path) as library:
+        trace_id = library.begin_trace(shape="part", outline_table_m=None, table_origin_m=(0.3, 0.0),
+                                       probe_radius_m=0.003, profile=None, algorithm="paper",
+                                       parameters={})
+        library.finish_trace(trace_id, TraceStatus.FAILED, {})
+    listing = forcetrace("parts", "list", "--db", path, "--json")
+    assert json.loads(listing.stdout.splitlines()[-1])[0]["profile"] is None
+    assert "unknown" in forcetrace("parts", "list", "--db", path).stdout
+    plotted = forcetrace("plot", trace_id, "--db", path, "-o", tmp_path / "p.png")
+    assert plotted.returncode == 0, plotted.stderr
+
+
+def test_a_version_2_library_upgrades_to_3_keeping_every_column(tmp_path):
+    import sqlite3
+
+    from forcetrace.store import Library
+    from forcetrace.store.schema import TRACE_COLUMNS_V2
+
+    path = tmp_path / "v2.db"
+    with Library.open(path) as library:
+        trace_id = library.begin_trace(shape="square", outline_table_m=None, table_origin_m=(0.3, 0.0),
+                                       probe_radius_m=0.003, profile="paper", algorithm="paper",
+                                       parameters={"a": 1}, seed=4, faults_injected={"spike": 2},
+                                       calibration_id=7)
+    raw = sqlite3.connect(path)  # back to version 2: the profile NOT NULL, as that release had it
+    raw.executescript("PRAGMA foreign_keys = OFF; BEGIN; "
+                      "CREATE TABLE t2 AS SELECT * FROM traces; DROP TABLE traces; "
+                      "ALTER TABLE t2 RENAME TO traces; UPDATE schema_version SET version = 2; COMMIT;")
+    before = raw.execute(f"SELECT {', '.join(TRACE_COLUMNS_V2)} FROM traces").fetchall()
+    raw.close()
+    result = forcetrace("parts", "list", "--db", path)
+    assert result.returncode == 0 and "from schema version 2 to 3" in result.stderr
+    raw = sqlite3.connect(path)
+    assert raw.execute(f"SELECT {', '.join(TRACE_COLUMNS_V2)} FROM traces").fetchall() == before
+    assert raw.execute("SELECT version FROM schema_version").fetchone() == (3,)
+    raw.close()
+    assert before[0][0] == trace_id

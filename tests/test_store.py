@@ -153,7 +153,7 @@ def test_wal_mode_foreign_keys_and_schema_version(tmp_path):
     stored_circle(db, n=2)
     raw = sqlite3.connect(db)
     assert raw.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-    assert raw.execute("SELECT version FROM schema_version").fetchall() == [(2,)]
+    assert raw.execute("SELECT version FROM schema_version").fetchall() == [(3,)]  # schema 3: a profile may be null (unknown)
     with Library.open(db) as library:
         assert library._conn.execute("PRAGMA foreign_keys").fetchone()[0] == 1
 

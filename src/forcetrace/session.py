@@ -32,7 +32,7 @@ UNKNOWN_SHAPE = "unknown"
 
 def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
                     algorithm: Algorithm | str = "paper", config: TraceConfig | None = None,
-                    profile: str, probe: str | None, seed: int,
+                    profile: str | None, probe: str | None, seed: int,
                     shape: str | None = None, outline_table_m: list[list[float]] | None = None,
                     on_point: Callable[[ContourPoint], None] | None = None,
                     on_recorded: Callable[[ContourPoint], None] | None = None,

@@ -301,7 +301,7 @@ def _trace_table(records: list[TraceRecord], *, title: str):
         status = "incomplete" if r.status is TraceStatus.RUNNING else str(r.status)  # running or killed
         if r.damage:
             status = f"damaged: {r.damage}"
-        cells = (r.trace_id, r.part or "", r.shape, r.profile, r.algorithm, status, r.points,
+        cells = (r.trace_id, r.part or "", r.shape, r.profile or "unknown", r.algorithm, status, r.points,
                  _short_time(r.started_utc), "" if not isinstance(rms, (int, float)) else _number(rms))
         table.add_row(*(escape(printable(cell)) for cell in cells))
     return table

@@ -79,7 +79,8 @@ def stored_figure(library, trace_id: int, kind: str):
     peaks = [(event.t_s, f_n) for event in library.events(trace_id)
              if event.kind == PEAK_EVENT and (f_n := parse_peak_detail(event.detail)) is not None]
     band = band_oz(record.parameters)
-    title = f"trace {trace_id}: {record.shape}, {record.profile} profile, {record.status}"
+    profile = f"{record.profile} profile" if record.profile is not None else "profile unknown"
+    title = f"trace {trace_id}: {record.shape}, {profile}, {record.status}"
     truth = record.outline_base()  # None: imported or unknown parts have no outline
     return trace_figure(kind, contour, truth, record.probe_radius_m,
                         f_contact_min_oz=band["f_contact_min"], f_jam_oz=band["f_jam"],
@@ -94,11 +95,13 @@ def _stored_max_oz(metrics: dict) -> float | None:
     return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
 
 
-def lockup_oz(profile: str) -> float | None:
+def lockup_oz(profile: str | None) -> float | None:
     """The simulator's jam (lock-up) force F_jam_max of a named profile [oz], None if unknown."""
     from forcetrace.errors import ForcetraceError
     from forcetrace.sim.profile import Profile
 
+    if profile is None:
+        return None
     try:
         return float(newtons_to_ozf(Profile.named(profile).jam_force_n))
     except (ForcetraceError, KeyError, ValueError):

@@ -113,7 +113,8 @@ def _render_trace(args: argparse.Namespace, size: tuple[int, int]):
     with Library.open(args.db, readonly=True) as library:
         record, contour = library.trace(args.trace), library.contour(args.trace)
     probe = (record.parameters or {}).get("probe")
-    with Workstation.from_profile(args.profile or record.profile, shape=_recorded_shape(record),
+    drawn_as = args.profile or record.profile or "ideal"  # unknown (serial): drawn as the default
+    with Workstation.from_profile(drawn_as, shape=_recorded_shape(record),
                                   seed=args.seed if args.seed is not None else (record.seed or 0),
                                   probe=probe, table_origin_m=record.table_origin_m) as ws:
         if len(contour):

@@ -38,6 +38,11 @@ CONTOUR_WATCH_EVERY = 2
 """Along the stored contour the force is read after every second point (see `retrace`)."""
 
 
+UNKNOWN_PROFILE_AS = "ideal"
+"""The profile a trace of unknown profile (made over serial devices, stored as null) is
+retraced with: over serial only its probe radius is read, the same in every shipped profile."""
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `retrace` subcommand."""
     parser = subparsers.add_parser("retrace", help="replay a stored contour (RETRACE)")
@@ -64,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     shape = shape_from_outline(record.shape, record.outline_table_m) if record.outline_table_m else None
     safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
     with Interrupts() as interrupts, open_workstation(
-            args, shape, profile=record.profile, seed=record.seed or 0,
+            args, shape, profile=record.profile or UNKNOWN_PROFILE_AS, seed=record.seed or 0,
             probe=record.parameters.get("probe"), table_origin_m=record.table_origin_m) as ws, \
             CountProgress(f"retrace {args.trace_id}", total=len(contour), unit="moves",
                           quiet=args.quiet) as progress:

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 
 from forcetrace.commands.common import (StdoutWatch, add_algorithm_option, add_db_option, add_place_option,
                                         add_profile_options, add_truth_options,
-                                        add_workstation_options, check_object_options,
+                                        add_workstation_options, check_object_options, is_serial,
                                         open_workstation, output_file,
                                         positive_int, print_summary, refuse_overwrites,
                                         resolve_truth, truth_shape, wrote, xy_direction, xy_pair)
@@ -146,7 +146,8 @@ def run(args: argparse.Namespace) -> int:
         progress = stack.enter_context(TraceProgress(f"trace {label}", quiet=args.quiet))
         try:
             outcome = trace_and_store(
-                ws, library, approach=approach, algorithm=algorithm, config=config, profile=args.profile,
+                ws, library, approach=approach, algorithm=algorithm, config=config,
+                profile=None if is_serial(args) else args.profile,  # over serial: unknown (null)
                 probe=args.probe, seed=args.seed,
                 shape=shape.name if shape is not None else (truth.name if truth else None),
                 outline_table_m=truth.vertices_table_m() if truth else None,

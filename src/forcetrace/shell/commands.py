@@ -290,7 +290,7 @@ def _replayable(ctx: ShellContext, library) -> list:
 def _list_traces(records: list) -> None:
     print(f"{'id':>5}  {'status':<9} {'points':>6}  {'profile':<8} started (UTC)")
     for r in records:
-        print(f"{r.trace_id:>5}  {r.status.value:<9} {r.points:>6}  {r.profile:<8} {r.started_utc}")
+        print(f"{r.trace_id:>5}  {r.status.value:<9} {r.points:>6}  {r.profile or 'unknown':<8} {r.started_utc}")
 
 
 def help_(ctx: ShellContext, rest: str) -> None:

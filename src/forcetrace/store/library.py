@@ -244,7 +244,7 @@ class Library:
     # --- traces ----------------------------------------------------------------------------
 
     def begin_trace(self, *, shape: str, outline_table_m: list[list[float]] | None,
-                    table_origin_m: tuple[float, float], probe_radius_m: float, profile: str,
+                    table_origin_m: tuple[float, float], probe_radius_m: float, profile: str | None,
                     algorithm: str, parameters: dict, seed: int | None = None,
                     part: str | None = None, faults_injected: dict[str, int] | None = None,
                     calibration_id: int | None = None) -> int:
@@ -257,7 +257,8 @@ class Library:
                 described): none is stored.
             table_origin_m: (x, y) of the table frame in the base frame [m].
             probe_radius_m: Probe tip radius [m].
-            profile: Workstation profile name.
+            profile: Workstation profile name, or None when it is unknown (serial devices: a
+                real workstation has no simulated profile).
             algorithm: Tracing algorithm name.
             parameters: The tracer's configuration (JSON-serialisable; numpy values allowed).
             seed: Random seed, or None.
@@ -624,7 +625,8 @@ def _trace_record(row: sqlite3.Row) -> TraceRecord:
         trace_id=row["id"], part=row["part_name"], shape=str(row["shape"]),
         outline_table_m=outline,
         table_origin_m=(number("table_origin_x_m"), number("table_origin_y_m")),
-        probe_radius_m=number("probe_radius_m"), profile=str(row["profile"]),
+        probe_radius_m=number("probe_radius_m"),
+        profile=None if row["profile"] is None else str(row["profile"]),
         algorithm=str(row["algorithm"]), parameters=decoded("parameters", dict, {}),
         seed=row["seed"] if isinstance(row["seed"], int) else None,
         status=status, started_utc=str(row["started_utc"]),

@@ -25,7 +25,8 @@ class TraceRecord:
             or None (traced without a known outline).
         table_origin_m: (x, y) of the force-table frame in the base frame [m].
         probe_radius_m: Radius of the probe tip [m].
-        profile: Workstation profile ("ideal", "paper", ...).
+        profile: Workstation profile ("ideal", "paper", ...), or None: unknown (a trace over
+            serial devices).
         algorithm: Tracing algorithm ("paper", ...).
         parameters: The tracer's configuration, as given to ``begin_trace``.
         seed: Random seed of the run, or None.
@@ -47,7 +48,7 @@ class TraceRecord:
     outline_table_m: list[list[float]] | None
     table_origin_m: tuple[float, float]
     probe_radius_m: float
-    profile: str
+    profile: str | None
     algorithm: str
     parameters: dict[str, Any]
     seed: int | None

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sqlite3
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """Bump when the tables change, and add the migration step to ``MIGRATIONS``."""
 
 STATUSES = ("running", "complete", "aborted", "failed")
@@ -23,8 +23,9 @@ TRACE_COLUMNS_V1 = ("id", "part_id", "shape", "outline_table_m", "table_origin_x
 
 
 def _traces_table(name: str) -> str:
-    """The traces table of version 2 under `name` (AUTOINCREMENT ids, strict JSON columns,
-    what was injected and which calibration was used, who is recording it)."""
+    """The traces table of version 3 under `name` (AUTOINCREMENT ids, strict JSON columns,
+    what was injected and which calibration was used, who is recording it; since version 3 the
+    profile may be NULL: unknown, as for a trace over serial devices)."""
     return f"""CREATE TABLE {name} (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
     part_id INTEGER REFERENCES parts(id) ON DELETE SET NULL,
@@ -33,7 +34,7 @@ def _traces_table(name: str) -> str:
     table_origin_x_m REAL NOT NULL,
     table_origin_y_m REAL NOT NULL,
     probe_radius_m REAL NOT NULL,
-    profile TEXT NOT NULL,
+    profile TEXT,
     algorithm TEXT NOT NULL,
     parameters TEXT NOT NULL CHECK (json_valid(parameters)),
     seed INTEGER,
@@ -48,7 +49,10 @@ def _traces_table(name: str) -> str:
 )"""
 
 
-TRACES_V2 = _traces_table("traces") + ";"
+TRACES_V3 = _traces_table("traces") + ";"
+
+TRACE_COLUMNS_V2 = (*TRACE_COLUMNS_V1, "faults_injected", "calibration_id", "recorder_pid",
+                    "recorder_host")
 
 MIGRATIONS = {
     1: [_traces_table("traces_v2"),
@@ -58,6 +62,13 @@ MIGRATIONS = {
         "ALTER TABLE traces_v2 RENAME TO traces",
         "CREATE INDEX traces_part ON traces(part_id)",
         "UPDATE schema_version SET version = 2"],
+    2: [_traces_table("traces_v3"),  # the same table, its profile nullable
+        f"INSERT INTO traces_v3 ({', '.join(TRACE_COLUMNS_V2)}) "
+        f"SELECT {', '.join(TRACE_COLUMNS_V2)} FROM traces",
+        "DROP TABLE traces",
+        "ALTER TABLE traces_v3 RENAME TO traces",
+        "CREATE INDEX traces_part ON traces(part_id)",
+        "UPDATE schema_version SET version = 3"],
 }
 """Statements taking a file of version N to N + 1 (run in one transaction, foreign keys off)."""
 
@@ -70,7 +81,7 @@ CREATE TABLE parts (
     name TEXT NOT NULL UNIQUE CHECK (length(name) > 0),
     created_utc TEXT NOT NULL
 );
-{TRACES_V2}
+{TRACES_V3}
 CREATE INDEX traces_part ON traces(part_id);
 CREATE TABLE points (
     trace_id INTEGER NOT NULL REFERENCES traces(id) ON DELETE CASCADE,
@@ -99,7 +110,7 @@ CREATE TABLE calibrations (
     created_utc TEXT NOT NULL
 );
 CREATE INDEX calibrations_arm ON calibrations(arm_key, id);
-INSERT INTO schema_version (version) VALUES (2);
+INSERT INTO schema_version (version) VALUES (3);
 """
 
 # The schema of version 1 (the release before AUTOINCREMENT ids and strict JSON columns), as
