@@ -32,7 +32,7 @@ UNKNOWN_SHAPE = "unknown"
 
 def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
                     algorithm: Algorithm | str = "paper", config: TraceConfig | None = None,
-                    profile: str, probe: str | None, seed: int,
+                    profile: str | None, probe: str | None, seed: int,
                     shape: str | None = None, outline_table_m: list[list[float]] | None = None,
                     on_point: Callable[[ContourPoint], None] | None = None,
                     on_recorded: Callable[[ContourPoint], None] | None = None,
@@ -114,6 +114,7 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
                                                on_recorded=on_recorded,
                                                should_abort=should_abort)
             peaks.flush()
+        _one_peak_figure(outcome, peaks)
         outcome.metrics["start"] = start
         if measure is not None:
             measure(outcome)
@@ -124,10 +125,13 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
         except StoreError:
             pass  # the library failing again must not hide what stopped the trace; it stays
             # "running" in the file, which `parts list` shows as incomplete
-        if isinstance(error, ForcetraceError) and not isinstance(error, TraceFailed):
+        if isinstance(error, (ForcetraceError, OSError)) and not isinstance(error, TraceFailed):
+            # OSError: a device or a file that failed under the trace (a dying serial peer
+            # whose driver let pyserial's own error through): the arm moved, so exit 1
             failed = RecordingFailed if isinstance(error, StoreError) else TraceFailed
-            raise failed(f"{error}; the trace stopped with {recorder.committed_points} points "
-                         "committed", trace_id=trace_id, points=recorder.committed_points) from error
+            raise failed(f"{error}; trace {trace_id} stopped (aborted) with "
+                         f"{recorder.committed_points} points committed", trace_id=trace_id,
+                         points=recorder.committed_points) from error
         raise
     finished = outcome.result.contour if outcome.result.recorded is not None else None
     library.finish_trace(trace_id, outcome.result.contour.status, outcome.metrics,
@@ -135,6 +139,17 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
                          positions_m=None if finished is None else finished.p_base_m)
     outcome.trace_id = trace_id
     return outcome
+
+
+def _one_peak_figure(outcome: TraceOutcome, peaks: PeakLog) -> None:
+    """``max_force_oz`` as the largest reading of the whole trace, the readings between points
+    (approach, corners, parking) that the peak log saw included: the figure the JSON, the record,
+    its stored ``force_peak`` events and the force plot's title all give."""
+    from forcetrace.units import newtons_to_ozf
+
+    stored = outcome.metrics.get("max_force_oz")
+    if isinstance(stored, (int, float)):
+        outcome.metrics["max_force_oz"] = max(float(stored), float(newtons_to_ozf(peaks.max_n)))
 
 
 def _locate_and_trace(ws: Workstation, recorder: TraceRecorder, trace_id: int, approach: Approach | None,

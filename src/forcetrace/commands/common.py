@@ -8,26 +8,27 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from forcetrace.errors import UsageError
+from forcetrace.inputs.numeric import DIRECTION_COMPONENT, Range, parse_number, parse_numbers
+from forcetrace.inputs.outputs import DEFAULT_DB, library_files, refuse_overwrites  # noqa: F401 (re-exported)
+
 
 if TYPE_CHECKING:
     from forcetrace.algorithms import AlgorithmChoice
-
-DEFAULT_DB = "forcetrace.db"
-
 
 MAX_INT = 2**63 - 1
 """Largest id or seed accepted (SQLite's INTEGER)."""
 
 
 def non_negative_int(text: str) -> int:
-    """argparse type: an integer from 0 to MAX_INT."""
+    """argparse type: an integer from 0 to MAX_INT (`forcetrace.inputs.numeric`)."""
+    return int(_read_option(text, Range(0, MAX_INT, integer=True)))
+
+
+def _read_option(text: str, allowed: Range) -> float:
     try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if not 0 <= value <= MAX_INT:
-        raise argparse.ArgumentTypeError(f"{text} is out of range; give a whole number from 0 to {MAX_INT}")
-    return value
+        return parse_number(text, allowed=allowed)
+    except UsageError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def output_file(*suffixes: str):
@@ -49,11 +50,8 @@ def output_file(*suffixes: str):
 
 
 def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    value = non_negative_int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError("give a whole number >= 1")
-    return value
+    """argparse type: an integer from 1 to MAX_INT."""
+    return int(_read_option(text, Range(1, MAX_INT, integer=True)))
 
 
 def add_profile_options(parser: argparse.ArgumentParser, *, default: str = "ideal") -> None:
@@ -91,17 +89,28 @@ SHAPE_OVER_SERIAL = ("the object on a real table is not named; use --truth to me
 """The exit-2 message of --shape with serial devices (issue 12's contract, exact)."""
 
 
-def xy_pair(text: str) -> tuple[float, float]:
-    """argparse type: "X,Y", two finite numbers (a point [m] or a direction)."""
-    import math
+MAX_POSITION_M = 2.0
+"""Largest |X| or |Y| of a point typed in the base frame [m] (the arm reaches under 1 m)."""
 
-    parts = str(text).split(",")
+def xy_pair(text: str) -> tuple[float, float]:
+    """argparse type: "X,Y", a point [m] in the base frame, |X|, |Y| <= MAX_POSITION_M."""
+    where = Range(-MAX_POSITION_M, MAX_POSITION_M, unit="m")
+    return _read_pair(text, (where, where), ("X", "Y"))
+
+
+def xy_direction(text: str) -> tuple[float, float]:
+    """argparse type: "DX,DY", a direction (components up to 1e6 in size, not both zero)."""
+    dx, dy = _read_pair(text, (DIRECTION_COMPONENT, DIRECTION_COMPONENT), ("DX", "DY"))
+    if dx == 0.0 and dy == 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a direction; valid: DX,DY, not both 0")
+    return dx, dy
+
+
+def _read_pair(text: str, allowed: tuple[Range, Range], names: tuple[str, str]) -> tuple[float, float]:
     try:
-        x, y = (float(p) for p in parts) if len(parts) == 2 else (math.nan, math.nan)
-    except ValueError:
-        x = y = math.nan
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise argparse.ArgumentTypeError(f"{text!r} is not valid; valid: X,Y, two numbers")
+        x, y = parse_numbers(text, allowed=allowed, names=names)
+    except UsageError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
     return x, y
 
 
@@ -236,51 +245,6 @@ def printable(text: object) -> str:
     so a stored name can never drive the terminal: "a\\x1b[2Jb" prints as a\\x1b[2Jb."""
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
                    for c in str(text))
-
-
-def library_files(db: str | os.PathLike) -> list[Path]:
-    """The part library and the files SQLite keeps beside it (-wal, -shm, -journal)."""
-    path = Path(db)
-    return [path] + [path.with_name(path.name + suffix) for suffix in ("-wal", "-shm", "-journal")]
-
-
-def refuse_overwrites(outputs: dict[str, str | None], *, db: str | None = None,
-                      inputs: dict[str, str | None] | None = None) -> None:
-    """Raise UsageError, before anything moves or is written, if an output path is the part
-    library (or its -wal/-shm/-journal file), an input file, or another output.
-
-    Args:
-        outputs: Option name -> path to be written (None: not given).
-        db: The part library path, or None if the command has none.
-        inputs: Option name -> path read by the command (None or a non-file: not checked).
-    """
-    from forcetrace.errors import UsageError
-
-    taken: list[tuple[str, Path]] = []
-    if db is not None:
-        taken += [("--db" if p == Path(db) else f"the library's {p.name[len(Path(db).name):]} "
-                   "file", p) for p in library_files(db)]
-    for option, path in (inputs or {}).items():
-        if path and Path(path).is_file():
-            taken.append((option, Path(path)))
-    for option, path in outputs.items():
-        if not path:
-            continue
-        for owner, other in taken:
-            if _same_file(Path(path), other):
-                raise UsageError(f"{option} {path!r} would overwrite {owner} ({other}); give "
-                                 "another file name")
-        taken.append((option, Path(path)))
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    """True if the two paths name one file (resolved; hard links and case folding too)."""
-    try:
-        if a.exists() and b.exists():
-            return os.path.samefile(a, b)
-    except OSError:
-        pass
-    return a.resolve() == b.resolve()
 
 
 def wrote(path, what: str = "") -> None:

@@ -21,7 +21,6 @@ way), 2 bad input.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -91,14 +90,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _millimetres(text: str) -> float:
-    """argparse type: a positive, finite length in mm."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of mm") from None
-    if not (math.isfinite(value) and 0.0 < value <= 100.0):
-        raise argparse.ArgumentTypeError(f"{text} is not valid; give a width in mm, 0 < t <= 100")
-    return value
+    """argparse type: a positive, finite length in mm (0 < t <= 100)."""
+    from forcetrace.inputs.numeric import Range, number_option
+
+    return number_option(Range(0.0, 100.0, unit="mm", low_open=True))(text)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -162,14 +157,17 @@ def nominal_outline(spec: str, *, layer: str | None) -> np.ndarray:
     from shapely.geometry import Polygon
 
     from forcetrace.errors import ShapeError
+    from forcetrace.shapes.shape import check_part_detail
 
     if Path(spec).suffix.lower() != ".dxf":
         from forcetrace.shapes import load_shape
 
-        return load_shape(spec, layer=layer).vertices_m
+        return check_part_detail(load_shape(spec, layer=layer).vertices_m, f"--nominal {spec!r}",
+                                 use="for an inspection")
     from forcetrace.shapes.dxf import read_dxf_outline
 
-    vertices = read_dxf_outline(spec, layer=layer).vertices_m
+    vertices = check_part_detail(read_dxf_outline(spec, layer=layer).vertices_m,
+                                 f"--nominal {spec!r}", use="for an inspection")
     if not Polygon(vertices).is_valid:
         raise ShapeError(f"the outline in {spec!r} crosses itself; valid: a simple closed outline")
     return vertices

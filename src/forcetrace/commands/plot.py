@@ -12,10 +12,15 @@ from __future__ import annotations
 import argparse
 
 from forcetrace.commands.common import add_db_option, wrote
+from forcetrace.inputs.outputs import refuse_overwrites
 from forcetrace.commands.parts import open_existing, parse_trace_id, trace_id_argument
 from forcetrace.errors import UsageError
+from forcetrace.inputs.numeric import Range, number_option
 from forcetrace.plot.kinds import KINDS
 from forcetrace.units import newtons_to_ozf
+
+DPI_RANGE = Range(10, 600, unit="dpi", integer=True)
+"""--dpi accepted (a 12 x 9 in figure at 600 dpi is 7200 x 5400 px, about 155 MB to draw)."""
 
 PAPER_BAND_OZ = {"f_contact_min": 5.0, "f_jam": 15.0}
 """F_contact_min and F_jam of the paper (eqs 70-71) [oz], used when the trace did not store them."""
@@ -34,7 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_db_option(parser)
     parser.add_argument("-o", "--output", required=True, help="image file to write (.png, .svg, .pdf)")
     parser.add_argument("--kind", choices=KINDS, default="all", help="which plot (default all)")
-    parser.add_argument("--dpi", type=int, default=120, help="resolution of raster output (default 120)")
+    parser.add_argument("--dpi", type=number_option(DPI_RANGE), default=120,
+                        help=f"resolution of raster output, {DPI_RANGE.describe()} (default 120)")
     parser.set_defaults(run=run)
 
 
@@ -50,6 +56,7 @@ def band_oz(parameters: dict) -> dict[str, float]:
 def run(args: argparse.Namespace) -> int:
     """Read the trace, build the figure, write it."""
     trace_id = parse_trace_id(args.trace_id)
+    refuse_overwrites({"-o": args.output}, db=args.db)
     with open_existing(args.db) as library:
         figure = stored_figure(library, trace_id, args.kind)
     try:
@@ -72,19 +79,29 @@ def stored_figure(library, trace_id: int, kind: str):
     peaks = [(event.t_s, f_n) for event in library.events(trace_id)
              if event.kind == PEAK_EVENT and (f_n := parse_peak_detail(event.detail)) is not None]
     band = band_oz(record.parameters)
-    title = f"trace {trace_id}: {record.shape}, {record.profile} profile, {record.status}"
+    profile = f"{record.profile} profile" if record.profile is not None else "profile unknown"
+    title = f"trace {trace_id}: {record.shape}, {profile}, {record.status}"
     truth = record.outline_base()  # None: imported or unknown parts have no outline
     return trace_figure(kind, contour, truth, record.probe_radius_m,
                         f_contact_min_oz=band["f_contact_min"], f_jam_oz=band["f_jam"],
                         peaks_n=peaks, lockup_oz=lockup_oz(record.profile),
-                        title=title if kind == "all" else None)
+                        title=title if kind == "all" else None,
+                        max_force_oz=_stored_max_oz(record.metrics))
 
 
-def lockup_oz(profile: str) -> float | None:
+def _stored_max_oz(metrics: dict) -> float | None:
+    """The trace's stored ``max_force_oz`` [oz], or None (not stored, or not a number)."""
+    value = metrics.get("max_force_oz")
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
+
+def lockup_oz(profile: str | None) -> float | None:
     """The simulator's jam (lock-up) force F_jam_max of a named profile [oz], None if unknown."""
     from forcetrace.errors import ForcetraceError
     from forcetrace.sim.profile import Profile
 
+    if profile is None:
+        return None
     try:
         return float(newtons_to_ozf(Profile.named(profile).jam_force_n))
     except (ForcetraceError, KeyError, ValueError):

@@ -73,9 +73,11 @@ def _size(text: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Build the workstation, pose it, draw it, write the picture."""
+    from forcetrace.inputs.outputs import refuse_overwrites
     from forcetrace.render.offscreen import parse_size
 
     size = parse_size(args.size)
+    refuse_overwrites({"-o": args.output}, db=args.db, inputs={"--shape": args.shape})
     if args.trace is not None:
         rgb = _render_trace(args, size)
     else:
@@ -111,7 +113,8 @@ def _render_trace(args: argparse.Namespace, size: tuple[int, int]):
     with Library.open(args.db, readonly=True) as library:
         record, contour = library.trace(args.trace), library.contour(args.trace)
     probe = (record.parameters or {}).get("probe")
-    with Workstation.from_profile(args.profile or record.profile, shape=_recorded_shape(record),
+    drawn_as = args.profile or record.profile or "ideal"  # unknown (serial): drawn as the default
+    with Workstation.from_profile(drawn_as, shape=_recorded_shape(record),
                                   seed=args.seed if args.seed is not None else (record.seed or 0),
                                   probe=probe, table_origin_m=record.table_origin_m) as ws:
         if len(contour):
@@ -121,14 +124,13 @@ def _render_trace(args: argparse.Namespace, size: tuple[int, int]):
 
 
 def _recorded_shape(record):
-    """The traced object as stored with the trace (its true outline, default height)."""
+    """The traced object as stored with the trace (its true outline, default height), or None
+    for a part nobody described (a serial trace, an imported contour): then the contour is
+    drawn on an empty force table, where it was traced."""
     from pathlib import Path
 
-    from forcetrace.errors import UsageError
     from forcetrace.shapes import shape_from_outline
 
     if not record.outline_table_m:
-        raise UsageError(f"trace {record.trace_id} was made without a known outline: there is no "
-                         "object to draw; render --shape S instead")
-
+        return None
     return shape_from_outline(Path(record.shape).stem or "shape", record.outline_table_m)

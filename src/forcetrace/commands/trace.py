@@ -38,10 +38,10 @@ from typing import TYPE_CHECKING
 
 from forcetrace.commands.common import (StdoutWatch, add_algorithm_option, add_db_option, add_place_option,
                                         add_profile_options, add_truth_options,
-                                        add_workstation_options, check_object_options,
+                                        add_workstation_options, check_object_options, is_serial,
                                         open_workstation, output_file,
                                         positive_int, print_summary, refuse_overwrites,
-                                        resolve_truth, truth_shape, wrote, xy_pair)
+                                        resolve_truth, truth_shape, wrote, xy_direction, xy_pair)
 from forcetrace.commands.render import add_camera_options
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import TraceFailed, UsageError
@@ -65,7 +65,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--start", type=xy_pair, default=None, metavar="X,Y",
                         help="start the approach here, base frame [m], at tracing height "
                         "(default: search the force table)")
-    parser.add_argument("--toward", type=xy_pair, default=None, metavar="DX,DY",
+    parser.add_argument("--toward", type=xy_direction, default=None, metavar="DX,DY",
                         help="approach direction with --start (default: towards the table origin)")
     add_truth_options(parser)
     add_profile_options(parser)
@@ -148,7 +148,8 @@ def run(args: argparse.Namespace) -> int:
         lines = stack.enter_context(LineWriter(stdout.write)) if args.progress else None
         try:
             outcome = trace_and_store(
-                ws, library, approach=approach, algorithm=algorithm, config=config, profile=args.profile,
+                ws, library, approach=approach, algorithm=algorithm, config=config,
+                profile=None if is_serial(args) else args.profile,  # over serial: unknown (null)
                 probe=args.probe, seed=args.seed,
                 shape=shape.name if shape is not None else (truth.name if truth else None),
                 outline_table_m=truth.vertices_table_m() if truth else None,
@@ -182,19 +183,27 @@ def _trace_failed(args: argparse.Namespace, error: TraceFailed, ws, config) -> i
     input; ``stopped_safely`` says whether the arm answers, lifted and unloaded."""
     print(f"forcetrace: error: {error}", file=sys.stderr)
     summary = {"trace_id": error.trace_id, "closed": False, "status": TraceStatus.ABORTED.value,
-               "points": error.points, "message": str(error), "stopped_safely": _parked(ws, config)}
+               "points": error.points, "message": str(error), **_parked_figures(ws, config, ended_early=True)}
     if args.json:
         print(dumps(summary), flush=True)
     return 1
 
 
 def _check_stop(outcome: TraceOutcome, ws, config, interrupts: Interrupts) -> None:
-    """``stopped_safely`` as measured: a trace that did not complete stopped safely only if the
-    arm now answers, stands at SAFE's height and nothing presses on the probe."""
+    """``parked`` and ``stopped_safely`` as measured (`_parked_figures`)."""
     ended_early = outcome.result.contour.status is not TraceStatus.COMPLETE
-    outcome.metrics["stopped_safely"] = ended_early and _parked(ws, config)
+    outcome.metrics.update(_parked_figures(ws, config, ended_early=ended_early))
     if interrupts.received is not None:
         outcome.metrics["interrupted_by"] = interrupts.name
+
+
+def _parked_figures(ws, config, *, ended_early: bool) -> dict[str, bool]:
+    """``parked``: the arm now answers, stands at SAFE's height and nothing presses on the probe
+    (measured, for every trace). ``stopped_safely``: the trace ended early (not complete) and
+    the arm is parked; so false on a complete trace, which did not stop early at all (the one
+    meaning everywhere: the JSON line, the library, sweep rows; docs/robustness.md)."""
+    parked = _parked(ws, config)
+    return {"parked": parked, "stopped_safely": ended_early and parked}
 
 
 def _parked(ws, config) -> bool:

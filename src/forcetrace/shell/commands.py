@@ -51,7 +51,7 @@ def _travel(ctx: ShellContext, q: np.ndarray, command: str) -> bool:
     with ctx.abort:
         arrived = motion.travel(ctx, q, should_abort=ctx.abort.pressed)
     if not arrived:
-        print(f"{command} aborted (Ctrl-X): the arm stopped on the way")
+        print(f"{command} aborted ({ctx.abort.key}): the arm stopped on the way")
     return arrived
 
 
@@ -133,7 +133,7 @@ def safe(ctx: ShellContext, rest: str) -> None:
     with ctx.abort:
         arrived = motion.go_safe(ctx, should_abort=ctx.abort.pressed)
     if not arrived:
-        print("SAFE aborted (Ctrl-X): stopped at the safe height")
+        print(f"SAFE aborted ({ctx.abort.key}): stopped at the safe height")
         return
     print(f"at the safe position {fmt_point(np.asarray(ctx.config.safe_p_base_m))} m")
 
@@ -144,7 +144,7 @@ def zero(ctx: ShellContext, rest: str) -> None:
     with ctx.abort:
         at_safe = motion.go_safe(ctx, should_abort=ctx.abort.pressed)
     if not at_safe:
-        print("ZERO aborted (Ctrl-X): stopped on the way to the safe position")
+        print(f"ZERO aborted ({ctx.abort.key}): stopped on the way to the safe position")
         return
     try:
         check_limits(q_zero, ctx.geometry)
@@ -180,7 +180,7 @@ def trace(ctx: ShellContext, rest: str) -> None:
         outcome = _run_trace(ctx, library, approach)
     metrics, status = outcome.metrics, outcome.result.contour.status
     if status is TraceStatus.ABORTED:
-        print(f"TRACE aborted (Ctrl-X): probe backed off and lifted to the safe height; partial "
+        print(f"TRACE aborted ({ctx.abort.key}): probe backed off and lifted to the safe height; partial "
               f"trace {outcome.trace_id} kept in {ctx.db}, marked aborted")
     accuracy = ("" if metrics.get("rms_error_mm") is None
                 else f", rms error {metrics['rms_error_mm']:.3f} mm against {metrics['truth']}")
@@ -193,16 +193,17 @@ def _approach_from_here(ctx: ShellContext, text: str):
     """The approach from the tip's xy now, along "dx dy" (blank: towards the table centre)."""
     from forcetrace.approach import approach_from
 
+    from forcetrace.inputs.numeric import DIRECTION_COMPONENT, parse_numbers
+
     words = text.replace(",", " ").split()
     toward = None
     if words:
         try:
-            toward = [float(w) for w in words]
-        except ValueError:
-            toward = []
-        if len(toward) != 2 or not np.all(np.isfinite(toward)):
-            raise UsageError(f"{text!r} is not a direction; give dx dy (two numbers, base frame) "
-                             "or return for towards the table centre")
+            toward = parse_numbers(",".join(words), allowed=(DIRECTION_COMPONENT,) * 2,
+                                   names=("dx", "dy"))
+        except UsageError as error:
+            raise UsageError(f"{text!r} is not a direction ({error}); give dx dy (two numbers, "
+                             "base frame) or return for towards the table centre") from None
     return approach_from(motion.tip_position(ctx)[:2], toward, table_origin_m=ctx.ws.table_origin_m)
 
 
@@ -248,7 +249,7 @@ def retrace(ctx: ShellContext, rest: str) -> None:
         return  # stopped by the force watch or a jam: _replay said what happened
     if result is None or not result.completed:
         done = 0 if result is None else result.moves
-        print(f"RETRACE aborted (Ctrl-X) after {done} of {len(contour)} points: probe backed off "
+        print(f"RETRACE aborted ({ctx.abort.key}) after {done} of {len(contour)} points: probe backed off "
               "and lifted to the safe height")
         return
     print(f"retraced trace {trace_id}: {result.moves} points in {result.sim_time_s:.1f} s "
@@ -301,7 +302,7 @@ def _replayable(ctx: ShellContext, library) -> list:
 def _list_traces(records: list) -> None:
     print(f"{'id':>5}  {'status':<9} {'points':>6}  {'profile':<8} started (UTC)")
     for r in records:
-        print(f"{r.trace_id:>5}  {r.status.value:<9} {r.points:>6}  {r.profile:<8} {r.started_utc}")
+        print(f"{r.trace_id:>5}  {r.status.value:<9} {r.points:>6}  {r.profile or 'unknown':<8} {r.started_utc}")
 
 
 def help_(ctx: ShellContext, rest: str) -> None:
