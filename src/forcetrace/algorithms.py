@@ -12,8 +12,11 @@ A factory takes an `AlgorithmSetup` (nominal geometry, the loop's config, the ar
 calibration or None) and returns a fresh `Algorithm` (`forcetrace.tracing.strategies`) for one
 trace. Plug-ins run in the same loop as the built-in algorithms, so the safety envelope, the
 force watchdog and the recording cannot be switched off by one. A file that is not there, an
-import that fails, a missing factory or one that returns something else is a one-line
-`UsageError` (exit 2), raised before anything moves.
+import that fails, a missing factory, one that returns something else or an algorithm whose
+config is not valid (a zero step, a NaN) is a one-line `UsageError` (exit 2), raised before
+anything moves. Every plug-in (anything but the built-in names) runs behind the boundary of
+`forcetrace.plugin` (time and memory per call, Ctrl-C, checked return values): one that
+misbehaves during the trace ends it parked, exit 1 (`PluginFailed`).
 """
 
 from __future__ import annotations
@@ -28,12 +31,14 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, Protocol
 
-from forcetrace.errors import UsageError
+from forcetrace.errors import ForcetraceError, UsageError
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.plugin.watch import PluginLimits, PluginWatch
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.paper import paper_algorithm
 from forcetrace.tracing.strategies import (Algorithm, AlgorithmSetup, Finisher, ForceHold,
-                                           Kinematics, LossRecovery, Stepper)
+                                           JointSensing, Kinematics, LossRecovery, SetupMoves,
+                                           Stepper)
 
 AlgorithmFactory = Callable[[AlgorithmSetup], Algorithm]
 """Builds an algorithm for one trace."""
@@ -65,34 +70,68 @@ ALGORITHMS: Mapping[str, AlgorithmFactory] = {"paper": paper, "improved": improv
 """The built-in algorithms by name."""
 
 STRATEGIES = (("kinematics", Kinematics), ("hold", ForceHold), ("stepper", Stepper),
-              ("loss", LossRecovery), ("finisher", Finisher))
+              ("loss", LossRecovery), ("finisher", Finisher), ("setup", SetupMoves),
+              ("sensing", JointSensing))
 
 
 @dataclass(frozen=True)
 class AlgorithmChoice:
-    """A resolved ``--algorithm SPEC``: its spec, and the factory it names."""
+    """A resolved ``--algorithm SPEC``: its spec, the factory it names, whether it is a plug-in
+    (run behind `forcetrace.plugin`'s boundary) and the limits of a plug-in's calls."""
 
     spec: str
     factory: AlgorithmFactory
+    plugin: bool = False
+    limits: PluginLimits = PluginLimits()
+
+    def limited(self, limits: PluginLimits) -> AlgorithmChoice:
+        """The same choice with these limits per plug-in call (``--step-timeout``)."""
+        return replace(self, limits=limits)
 
     def build(self, setup: AlgorithmSetup) -> Algorithm:
-        """A fresh algorithm for one trace, checked to be one.
+        """A fresh algorithm for one trace, checked to be one (a plug-in's behind the boundary).
 
         Raises:
-            UsageError: the factory failed or returned something that is not an Algorithm
-                with the five strategies.
+            UsageError: the factory failed (raised, or ran over the time or memory of a call) or
+                returned something that is not an Algorithm with the strategies and a valid
+                config.
         """
-        try:
+        if self.plugin:
+            algorithm = self._from_plugin(setup)
+        else:
             algorithm = self.factory(setup)
-        except Exception as error:  # a plug-in's bug: one line, before anything moves
-            raise UsageError(f"--algorithm {self.spec}: the factory failed: {_one_line(error)}") from None
-        if not isinstance(algorithm, Algorithm):
-            raise UsageError(f"--algorithm {self.spec}: the factory returned {type(algorithm).__name__}, "
-                             "not a forcetrace.tracing.strategies.Algorithm")
         for field, protocol in STRATEGIES:
             if not isinstance(getattr(algorithm, field), protocol):
                 raise UsageError(f"--algorithm {self.spec}: its {field} is not a {protocol.__name__} "
                                  "(see forcetrace.tracing.strategies)")
+        if not isinstance(algorithm.config, TraceConfig):
+            raise UsageError(f"--algorithm {self.spec}: its config is a {type(algorithm.config).__name__}, "
+                             "not a forcetrace.tracing.config.TraceConfig")
+        try:
+            algorithm.config.check()
+        except UsageError as error:
+            raise UsageError(f"--algorithm {self.spec}: {error}") from None
+        if not self.plugin:
+            return algorithm
+        from forcetrace.plugin.boundary import behind_boundary
+
+        return behind_boundary(algorithm, plugin=self.spec, limits=self.limits, geometry=setup.geometry)
+
+    def _from_plugin(self, setup: AlgorithmSetup) -> Algorithm:
+        """The plug-in's factory called under the limits of one call."""
+        from forcetrace.errors import PluginFailed
+
+        try:
+            algorithm = PluginWatch(self.spec, self.limits).call("factory", self.factory, setup)
+        except PluginFailed as error:  # a plug-in's bug: one line, before anything moves
+            cause = error.__cause__
+            said = _one_line(cause) if cause is not None and "raised" in str(error) else str(error)
+            raise UsageError(f"--algorithm {self.spec}: the factory failed: {said}") from None
+        except ForcetraceError as error:  # the user's Ctrl-C while it ran
+            raise UsageError(f"--algorithm {self.spec}: the factory was stopped: {error}") from None
+        if not isinstance(algorithm, Algorithm):
+            raise UsageError(f"--algorithm {self.spec}: the factory returned {type(algorithm).__name__}, "
+                             "not a forcetrace.tracing.strategies.Algorithm")
         return algorithm
 
 
@@ -106,9 +145,9 @@ def resolve(spec: str) -> AlgorithmChoice:
         return AlgorithmChoice(spec, ALGORITHMS[spec])
     installed = _entry_points()
     if spec in installed:
-        return AlgorithmChoice(spec, _factory(spec, installed[spec]))
+        return AlgorithmChoice(spec, _factory(spec, installed[spec]), plugin=True)
     if ":" in spec:
-        return AlgorithmChoice(spec, _factory(spec, spec))
+        return AlgorithmChoice(spec, _factory(spec, spec), plugin=True)
     names = ", ".join(sorted({*ALGORITHMS, *installed}))
     raise UsageError(f"--algorithm {spec!r}: unknown; give one of {names}, PATH.py:FACTORY or "
                      "MODULE:FACTORY")

@@ -112,3 +112,19 @@ class ForceLimit(SafetyViolation):
 class SerialLinkLost(ForcetraceError):
     """A serial port failed under a driver (device unplugged, emulator gone): the message names
     the port and the device, and what to check."""
+
+
+class PluginFailed(ForcetraceError):
+    """A plug-in algorithm (``--algorithm PATH.py:FACTORY``, an installed one, a student's code)
+    misbehaved during a trace: it raised, returned something that is not what its strategy must
+    return (None, a string, a non-finite number), spent more than its time per call, or asked for
+    more memory than one call may have (`forcetrace.plugin`). The trace stops parked (exit 1).
+
+    Attributes:
+        plugin: The plug-in's spec as given (``examples/custom_step.py:make_algorithm``).
+        where: The strategy call it failed in (``stepper.step``).
+    """
+
+    def __init__(self, message: str, *, plugin: str, where: str) -> None:
+        super().__init__(message)
+        self.plugin, self.where = plugin, where

@@ -27,7 +27,7 @@ import sys
 from forcetrace.interrupts import Interrupts
 from forcetrace.sim.part import load_placed_shape
 from forcetrace.strictjson import dumps
-from forcetrace.commands.common import (add_algorithm_option, add_db_option, add_place_option, add_profile_options,
+from forcetrace.commands.common import (add_algorithm_option, chosen_algorithm, add_db_option, add_place_option, add_profile_options,
                                         add_workstation_options, open_workstation,
                                         print_summary)
 from forcetrace.progress import TraceProgress, add_quiet_option
@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
                         fit, outcome = calibrate_on(ws, shape, on_point=progress.on_point,
                                                     should_abort=interrupts.should_abort)
                     else:
-                        algorithm = args.algorithm.build(AlgorithmSetup(geometry=ws.nominal_geometry))
+                        algorithm = chosen_algorithm(args).build(AlgorithmSetup(geometry=ws.nominal_geometry))
                         fit, outcome = calibrate_geometry_on(ws, shape, algorithm, on_point=progress.on_point,
                                                              should_abort=interrupts.should_abort)
             except CalibrationError as error:

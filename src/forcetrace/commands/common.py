@@ -340,9 +340,26 @@ def algorithm_spec(text: str) -> AlgorithmChoice:
         raise argparse.ArgumentTypeError(str(error).removeprefix("--algorithm ")) from None
 
 
-def add_algorithm_option(parser: argparse.ArgumentParser, *, default: str = "paper") -> None:
-    """Add --algorithm SPEC (a registered name or a plug-in, see `forcetrace.algorithms`)."""
+def add_algorithm_option(parser: argparse.ArgumentParser, *, default: str = "paper",
+                         step_timeout: bool = True) -> None:
+    """Add --algorithm SPEC (a registered name or a plug-in, see `forcetrace.algorithms`) and
+    --step-timeout SECONDS (read with `chosen_algorithm`)."""
+    from forcetrace.plugin import DEFAULT_STEP_TIMEOUT_S
+
     parser.add_argument("--algorithm", type=algorithm_spec, default=default, metavar="SPEC",
                         help=f"tracing algorithm: paper, improved, an installed plug-in, "
                         f"PATH.py:FACTORY or MODULE:FACTORY (default {default})")
+    if not step_timeout:
+        return
+    parser.add_argument("--step-timeout", type=float, default=DEFAULT_STEP_TIMEOUT_S, metavar="SECONDS",
+                        help="a plug-in algorithm's own wall time per strategy call before the "
+                        f"trace stops parked (default {DEFAULT_STEP_TIMEOUT_S:g}; the arm's moves "
+                        "are not counted)")
+
+
+def chosen_algorithm(args: argparse.Namespace) -> AlgorithmChoice:
+    """--algorithm with --step-timeout's limit on a plug-in's calls (exit 2 for a bad value)."""
+    from forcetrace.plugin.watch import PluginLimits
+
+    return args.algorithm.limited(PluginLimits(step_timeout_s=args.step_timeout))
 

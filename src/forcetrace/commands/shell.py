@@ -42,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_truth_options(parser)
     add_profile_options(parser)
     add_db_option(parser)
-    add_algorithm_option(parser)
+    add_algorithm_option(parser, step_timeout=False)  # TRACE's plug-ins: the default limits
     parser.add_argument("--view", action="store_true",
                         help="show the workstation in MuJoCo's viewer (needs a display)")
     parser.set_defaults(run=run)

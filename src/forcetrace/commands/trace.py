@@ -35,7 +35,7 @@ from collections.abc import Callable
 from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
-from forcetrace.commands.common import (StdoutWatch, add_algorithm_option, add_db_option, add_place_option,
+from forcetrace.commands.common import (StdoutWatch, add_algorithm_option, chosen_algorithm, add_db_option, add_place_option,
                                         add_profile_options, add_truth_options,
                                         add_workstation_options, check_object_options,
                                         open_workstation, output_file,
@@ -139,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         approach = None if args.start is None else approach_from(
             args.start, args.toward, table_origin_m=ws.table_origin_m)
         algorithm, calibration_id = build_for_arm(
-            args.algorithm, library, arm_key=arm_key_for(args.robot, args.profile, args.seed),
+            chosen_algorithm(args), library, arm_key=arm_key_for(args.robot, args.profile, args.seed),
             geometry=ws.nominal_geometry, config=config)
         watchers, video = _watchers(stack, ws, args)
         label = shape.name if shape is not None else "the part on the table"

@@ -7,9 +7,22 @@ improved algorithm's `ImprovedConfig`) live with it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, fields
 
+from forcetrace.errors import UsageError
 from forcetrace.units import ozf_to_newtons
+
+POSITIVE_LENGTHS = ("approach_step_m", "step_m", "band_step_m", "stop_radius_m", "max_approach_m",
+                    "back_off_m", "reapproach_m", "reapproach_step_m")
+"""Lengths that must be above zero (a zero step never gets anywhere: the approach would spin)."""
+
+COUNTS = ("max_band_corrections", "max_halvings", "max_points", "max_reapproaches",
+          "max_lockup_retries")
+"""Counts: whole numbers, at least 0 (max_points at least 1)."""
+
+MOST_MOVES = 10_000_000
+"""Most steps one approach or re-approach may take (its length over its step)."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +72,41 @@ class TraceConfig:
     reapproach_step_m: float = 0.0002
     max_reapproaches: int = 3
     max_lockup_retries: int = 2
+
+    def __post_init__(self) -> None:
+        self.check()
+
+    def check(self) -> None:
+        """Refuse parameters the loop cannot run with, before anything moves.
+
+        Raises:
+            UsageError: a number that is not finite, a length or step of zero or less, a count
+                below zero (or not whole), F_jam not above F_contact_min > 0, a tracing height
+                below 0 or above SAFE, or an approach of more than MOST_MOVES steps.
+        """
+        for f in fields(self):
+            value = getattr(self, f.name)
+            values = value if isinstance(value, tuple) else (value,)
+            if f.name in COUNTS:
+                if not (isinstance(value, int) and not isinstance(value, bool)) or value < (f.name == "max_points"):
+                    raise UsageError(f"config {f.name} = {value!r}: valid: a whole number >= "
+                                     f"{int(f.name == 'max_points')}")
+            elif not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+                raise UsageError(f"config {f.name} = {value!r}: valid: finite numbers")
+            if f.name in POSITIVE_LENGTHS and not value > 0:
+                raise UsageError(f"config {f.name} = {value!r}: valid: a length above 0 [m]")
+        if len(self.safe_p_base_m) != 3:
+            raise UsageError(f"config safe_p_base_m = {self.safe_p_base_m!r}: valid: (x, y, z) [m]")
+        if not 0 < self.f_contact_min_n < self.f_jam_n:
+            raise UsageError(f"config f_contact_min_n = {self.f_contact_min_n!r}, f_jam_n = "
+                             f"{self.f_jam_n!r}: valid: 0 < F_contact_min < F_jam [N]")
+        if not 0 <= self.z_m < self.safe_p_base_m[2]:
+            raise UsageError(f"config z_m = {self.z_m!r}: valid: from 0 to below SAFE's height "
+                             f"{self.safe_p_base_m[2]!r} [m]")
+        for length, step in (("max_approach_m", "approach_step_m"), ("reapproach_m", "reapproach_step_m")):
+            if getattr(self, length) / getattr(self, step) > MOST_MOVES:
+                raise UsageError(f"config {step} = {getattr(self, step)!r}: valid: at least "
+                                 f"{length} / {MOST_MOVES} [m]")
 
     @property
     def f_band_low_n(self) -> float:

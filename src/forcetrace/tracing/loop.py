@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from forcetrace.contour import TraceStatus
-from forcetrace.errors import SafetyViolation, SensorFault, Unreachable
+from forcetrace.errors import PluginFailed, SafetyViolation, SensorFault, Unreachable
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.motion import line_path
 from forcetrace.safety.monitor import ForceMonitor
@@ -68,7 +68,7 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
     except Unreachable as error:
         io.result.contour.status = TraceStatus.FAILED
         io.result.message = f"left the reachable workspace: {error}"
-    except (SensorFault, SafetyViolation) as error:
+    except (SensorFault, SafetyViolation, PluginFailed) as error:  # a plug-in's fault: parked too
         io.event("safe_stop", str(error))
         recovery.park()
         io.result.stopped_safely = True
