@@ -51,3 +51,34 @@ def assert_like_the_in_process_trace(served: dict, served_db: Path, *, shape: st
         p_served, p_direct = a.contour(served["trace_id"]).p_base_m, b.contour(direct["trace_id"]).p_base_m
     assert len(p_served) == len(p_direct)
     assert np.sqrt(np.mean(np.sum((p_served - p_direct) ** 2, axis=1))) < 1e-4  # within 0.1 mm rms
+
+
+def dask(*args: str, env: dict, cwd: Path | None = None) -> subprocess.Popen:
+    """`dask ARGS` (scheduler, worker) in a session of its own, output discarded: stop it with
+    os.killpg(process.pid, ...)."""
+    executable = Path(sys.executable).with_name("dask")
+    command = [str(executable)] if executable.exists() else [sys.executable, "-m", "dask"]
+    return subprocess.Popen([*command, *args], env=env, cwd=cwd, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+@contextlib.contextmanager
+def dask_scheduler(address_file: Path, *, env: dict, cwd: Path | None = None) -> Iterator[tuple[str, list]]:
+    """A `dask scheduler` on 127.0.0.1: yields its address and the list of processes to stop
+    (append workers to it); every one is killed and reaped on the way out."""
+    import os
+    import signal
+    import time
+
+    processes = [dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                      "--scheduler-file", str(address_file), env=env, cwd=cwd)]
+    try:
+        deadline = time.monotonic() + 60
+        while not address_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        yield json.loads(address_file.read_text())["address"], processes
+    finally:
+        for process in processes:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGKILL)
+            process.wait()

@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from forcetrace.cli import main
+from processes import dask, dask_scheduler
 from forcetrace.errors import UsageError
 from forcetrace.store import Library
 from forcetrace.sweep.engine import embedded_cluster, sweep
@@ -153,26 +154,12 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _dask(*args: str, env: dict) -> subprocess.Popen:
-    dask = Path(sys.executable).with_name("dask")
-    command = [str(dask)] if dask.exists() else [sys.executable, "-m", "dask"]
-    return subprocess.Popen([*command, *args], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-
-
 def test_through_a_dask_scheduler_a_killed_worker_costs_a_retry_and_every_row_is_there_once(
         disc, tmp_path):
     env = {**os.environ, "PYTHONPATH": str(SRC)}
-    address_file = tmp_path / "scheduler.json"
-    processes = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                       "--scheduler-file", str(address_file), env=env)]
-    try:
-        deadline = time.monotonic() + 60
-        while not address_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        address = json.loads(address_file.read_text())["address"]
+    with dask_scheduler(tmp_path / "scheduler.json", env=env) as (address, processes):
         ports = [_free_port() for _ in range(2)]
-        workers = {f"tcp://127.0.0.1:{port}": _dask(
+        workers = {f"tcp://127.0.0.1:{port}": dask(
             "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard", "--host",
             "127.0.0.1", "--worker-port", str(port), env=env) for port in ports}
         processes += workers.values()
@@ -187,11 +174,6 @@ def test_through_a_dask_scheduler_a_killed_worker_costs_a_retry_and_every_row_is
         (busy,) = [w for w in workers if w != first_worker]  # started with it, still running
         workers[busy].send_signal(signal.SIGKILL)  # mid-run: that run is lost and must be redone
         stdout, stderr = sweep_process.communicate(timeout=300)
-    finally:
-        for process in processes:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
     assert sweep_process.returncode == 0, stderr
     rows = read_rows(str(out))
     expected = SweepPlan.build(shapes=[disc], seeds=range(5), profile="ideal", algorithms=["paper"])

@@ -14,11 +14,16 @@ calibration (``improved``, or a plug-in that uses the one it is given) has each 
 once on --reference, as `forcetrace calibrate` would, and reused. Runs go to an embedded Dask
 LocalCluster of --workers processes (default: the cores), or with --scheduler to an existing
 `dask scheduler` / `dask worker` cluster (shape files and PATH.py plug-ins must be readable at
-the same path on the workers). A worker that dies costs a retry, a run that
-raises is a row with its error; Ctrl-C keeps the finished rows and prints how to resume
-(--resume FILE runs only what FILE lacks and adds it there). On a terminal, stderr shows runs
+the same path on the workers: a PATH.py plug-in's path is made absolute, and a sweep some
+worker cannot read a file of is refused before it starts). The plan is bounded (at most
+`forcetrace.sweep.plan.MAX_RUNS` runs) and --reference checked before anything runs. The
+profile defaults to ``ideal``, as for every other command. A worker that dies costs a retry, a
+run that raises is a row with its error; Ctrl-C, SIGTERM or SIGHUP keep the finished rows and
+print the summary and how to resume (--resume FILE runs only what FILE lacks and adds it there;
+a row cut while it was written is dropped and run again). On a terminal, stderr shows runs
 done, failed, rate and time left. --json: one JSON summary on the last stdout line. Exit 0
-when every run has a row, 1 when interrupted, 2 for bad input. Needs ``forcetrace[sweep]``.
+when every run has a row and closed, 1 when some run failed or did not close (stderr says how
+many and why) or the sweep was interrupted, 2 for bad input. Needs ``forcetrace[sweep]``.
 """
 
 from __future__ import annotations
@@ -52,8 +57,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="seed of --random-place (default 0)")
     parser.add_argument("--seeds", default="0", metavar="A-B",
                         help="which arms: seeds A to B inclusive, or one seed (default 0)")
-    parser.add_argument("--profile", default="paper", metavar="P",
-                        help="simulated workstation profile, as for trace (default paper)")
+    parser.add_argument("--profile", default="ideal", metavar="P",
+                        help="simulated workstation profile, as for trace (default ideal)")
     parser.add_argument("--algorithm", action="append", metavar="SPEC",
                         help="as for trace: paper, improved, an installed plug-in, PATH.py:FACTORY "
                         "or MODULE:FACTORY (repeatable; default paper)")
@@ -86,15 +91,19 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.sweep import require_sweep_extra
 
     require_sweep_extra()
-    from forcetrace.sweep.plan import SweepPlan, parse_seeds
-    from forcetrace.sweep.table import TableWriter, read_rows, table_format
+    from forcetrace.sweep.plan import SweepPlan, absolute_plugin, files_of, parse_seeds
+    from forcetrace.sweep.table import TableWriter, drop_partial_row, read_rows, table_format
 
     out = _out_path(args)
     table_format(out)
     plan = SweepPlan.build(shapes=args.shape, seeds=parse_seeds(args.seeds), profile=_profile(args),
-                           algorithms=args.algorithm or ["paper"], places=args.place or ["0,0,0"],
+                           algorithms=[absolute_plugin(a) for a in args.algorithm or ["paper"]],
+                           places=args.place or ["0,0,0"],
                            random_places=args.random_place or 0, place_seed=args.place_seed,
                            reference=args.reference, faults=_faults(args))
+    if args.resume and (dropped := drop_partial_row(out)):
+        print(f"forcetrace sweep: {out}: dropped its last row, cut while it was written "
+              f"({dropped} bytes); that run runs again", file=sys.stderr)
     kept = read_rows(out) if args.resume else []
     have = {row["run"] for row in kept}
     todo = [spec for spec in plan.runs if spec.key not in have]
@@ -102,26 +111,31 @@ def run(args: argparse.Namespace) -> int:
     progress = _Progress(len(todo), enabled=sys.stderr.isatty())
     t0 = time.perf_counter()
     interrupted = False
-    with TableWriter(out, keep=kept) as writer:
+    rows = list(kept)
+    with _StopSignals() as signals:
         try:
             with _client(args) as client:
-                from forcetrace.sweep.engine import sweep
+                from forcetrace.sweep.engine import check_workers_read, sweep
 
-                for row in sweep(client, todo):
-                    writer.add(row)
-                    progress.done(failed=row["exit"] != 0)
+                check_workers_read(client, files_of(plan))  # before the table is touched
+                with TableWriter(out, keep=kept) as writer:
+                    rows = writer.rows
+                    for row in sweep(client, todo):
+                        writer.add(row)
+                        progress.done(failed=row["exit"] != 0)
         except KeyboardInterrupt:
             interrupted = True
     progress.end()
     wall_s = time.perf_counter() - t0
-    ran = len(writer.rows) - len(kept)
+    ran = len(rows) - len(kept)
     if interrupted:
         calibrated = any(spec.reference is not None for spec in plan.runs)
-        print(f"forcetrace sweep: interrupted; {ran} of {len(todo)} runs finished and are in {out}; "
-              f"resume with: {_resume_command(args, out, calibrated=calibrated)}", file=sys.stderr)
-    _report(args, writer.rows, plan_runs=len(plan.runs), ran=ran, wall_s=wall_s, out=out,
-            interrupted=interrupted)
-    return 1 if interrupted else 0
+        print(f"forcetrace sweep: interrupted by {signals.name}; {ran} of {len(todo)} runs finished "
+              f"and are in {out}; resume with: {_resume_command(args, out, calibrated=calibrated)}",
+              file=sys.stderr)
+    failed = _report(args, rows, plan_runs=len(plan.runs), ran=ran, wall_s=wall_s, out=out,
+                     interrupted=interrupted)
+    return 1 if interrupted or failed else 0
 
 
 def _out_path(args: argparse.Namespace) -> str:
@@ -198,19 +212,27 @@ def _resume_command(args: argparse.Namespace, out: str, *, calibrated: bool) -> 
 
 
 def _report(args: argparse.Namespace, rows: list[dict[str, Any]], *, plan_runs: int, ran: int,
-            wall_s: float, out: str, interrupted: bool) -> None:
-    """Print the summary: one JSON line with --json, else a few lines."""
-    from forcetrace.sweep.table import dumps_summary, summary
+            wall_s: float, out: str, interrupted: bool) -> int:
+    """Print the summary (one JSON line with --json, else a few lines) and, on stderr, how many
+    runs failed and why; return how many failed."""
+    from forcetrace.sweep.table import dumps_summary, failure_reasons, summary
 
     mine = [r for r in rows if r["run"]]
     by_shape = summary(mine)
-    result: dict[str, Any] = {"runs": len(mine), "failed": sum(1 for r in mine if r["exit"] != 0),
+    reasons = failure_reasons(mine)
+    failed = sum(reasons.values())
+    result: dict[str, Any] = {"runs": len(mine), "failed": failed,
               "wall_time_s": wall_s, "runs_per_s": ran / wall_s if wall_s > 0 else None,
               "ran": ran, "planned": plan_runs, "finished": not interrupted, "out": out,
-              "by_shape": by_shape}
+              "failures": reasons, "by_shape": by_shape}
+    if failed:
+        why = "; ".join(f"{n} x {reason}" for reason, n in list(reasons.items())[:3])
+        more = f"; and {len(reasons) - 3} other reasons" if len(reasons) > 3 else ""
+        print(f"forcetrace sweep: {failed} of {len(mine)} runs failed or did not close: {why}{more}",
+              file=sys.stderr)
     if args.json:
         sys.stdout.write(dumps_summary(result) + "\n")
-        return
+        return failed
     print(f"{result['runs']} runs in {out} ({result['failed']} failed); ran {ran} in {wall_s:.1f} s")
     for shape, algorithms in by_shape.items():
         for algorithm, figures in algorithms.items():
@@ -218,6 +240,39 @@ def _report(args: argparse.Namespace, rows: list[dict[str, Any]], *, plan_runs: 
             text = (f"rms error median {rms['median']:.4f} mm, p95 {rms['p95']:.4f}, max {rms['max']:.4f}"
                     if rms else "no error figures")
             print(f"  {shape:12s} {algorithm:9s} {figures['runs']:4d} runs  {text}")
+    return failed
+
+
+class _StopSignals:
+    """SIGINT, SIGTERM and SIGHUP end the sweep at once as Ctrl-C does (KeyboardInterrupt: the
+    finished rows stay, the summary and the resume command are printed); ``name`` is the
+    signal's."""
+
+    def __init__(self) -> None:
+        self.name = "SIGINT"
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> _StopSignals:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            from forcetrace.interrupts import SIGNALS
+
+            self._previous = {n: signal.signal(n, self._stop) for n in SIGNALS}
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+    def _stop(self, number: int, frame: Any) -> None:
+        import signal
+
+        self.name = signal.Signals(number).name
+        raise KeyboardInterrupt
 
 
 class _Progress:

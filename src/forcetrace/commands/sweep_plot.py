@@ -2,9 +2,10 @@
 
     forcetrace sweep-plot FILE.csv|FILE.parquet -o FILE.png|FILE.svg|FILE.pdf
 
-One panel each for the rms error, the max error [mm] and the wall time per run [s]; per part
-one box per algorithm, the paper baseline beside the improved one, every run a dot. Runs that
-failed are left out of the error panels and counted under the part's name.
+One panel each for the rms error, the max error [mm], the workstation time and the wall time
+per run [s]; per part one box per algorithm, the paper baseline beside the improved one, every
+run a dot. Runs that failed (an error, or a trace that did not close) are left out of every
+panel and counted in the title and under the part's name.
 """
 
 from __future__ import annotations
@@ -42,7 +43,9 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.sweep.figure import sweep_figure
 
     profiles = sorted({str(r["profile"]) for r in rows})
-    figure = sweep_figure(rows, title=f"{Path(args.table).name}: {len(rows)} runs, "
+    failed = sum(1 for r in rows if r["exit"] != 0)
+    left_out = f" ({failed} failed, left out of the panels)" if failed else ""
+    figure = sweep_figure(rows, title=f"{Path(args.table).name}: {len(rows)} runs{left_out}, "
                           f"profile {', '.join(profiles)}")
     figure.savefig(args.output, dpi=110)
     print(f"wrote {args.output}", file=sys.stderr)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from typing import Any
 
@@ -57,6 +57,41 @@ def connected(scheduler: str, *, timeout_s: float = 10.0) -> Iterator[Any]:
                          f"({' '.join(str(error).split()) or type(error).__name__})") from None
     with client:
         yield client
+
+
+def check_workers_read(client: Any, files: Mapping[str, str]) -> None:
+    """Refuse, before anything runs, a sweep whose files some worker cannot read there.
+
+    Args:
+        client: The cluster's client.
+        files: {path as the runs give it: the option that named it} (`plan.files_of`).
+
+    Raises:
+        UsageError: a worker cannot read one (it names the worker, its directory and the file).
+    """
+    if not files:
+        return
+    answers = client.run(_unreadable, list(files))
+    for worker, (directory, missing) in sorted(answers.items()):
+        if missing:
+            path = missing[0]
+            raise UsageError(f"{files[path]} {path}: the Dask worker {worker} (in {directory}) "
+                             "cannot read it; give a path every worker can read (an absolute "
+                             "path on a shared file system)")
+
+
+def _unreadable(paths: list[str]) -> tuple[str, list[str]]:
+    """On a worker: its directory, and which of `paths` it cannot open."""
+    import os
+
+    missing = []
+    for path in paths:
+        try:
+            with open(path, "rb"):
+                pass
+        except OSError:
+            missing.append(path)
+    return os.getcwd(), missing
 
 
 def sweep(client: Any, runs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]:

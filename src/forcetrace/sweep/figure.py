@@ -22,8 +22,9 @@ COLOURS = {"paper": "#4c72b0", "improved": "#dd8452"}
 
 def sweep_figure(rows: Sequence[dict[str, Any]], *, title: str):
     """A matplotlib Figure: one panel per PANELS entry, one group of boxes per shape, one box per
-    algorithm (its runs' values, with the runs drawn as dots); failed runs are left out of the
-    errors and counted in the part's label.
+    algorithm (its runs' values, with the runs drawn as dots); failed runs (exit not 0: an
+    error, or a trace that did not close) are left out of every panel, the time panels too (a
+    run that failed at once is no measure of a run's time), and counted in the part's label.
     """
     import matplotlib
 
@@ -42,7 +43,7 @@ def sweep_figure(rows: Sequence[dict[str, Any]], *, title: str):
         for i, shape in enumerate(shapes):
             for j, algorithm in enumerate(algorithms):
                 values = [r[column] for r in rows if r["shape"] == shape and r["algorithm"] == algorithm
-                          and r[column] is not None and (column == "wall_time_s" or r["exit"] == 0)]
+                          and r[column] is not None and r["exit"] == 0]
                 if not values:
                     continue
                 x = i + (j - (len(algorithms) - 1) / 2) * width

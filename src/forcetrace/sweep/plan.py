@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -24,6 +25,10 @@ RANDOM_SHIFT_M = 0.02
 
 RANDOM_PLACE_TRIES = 200
 """Draws per random placement before giving up on a shape that fits almost nowhere."""
+
+MAX_RUNS = 100_000
+"""Most runs one sweep may plan (shapes x placements x seeds x algorithms), checked before any
+placement is drawn or any run is made: at a few seconds a run, a day of a 16-core cluster."""
 
 
 @dataclass(frozen=True)
@@ -94,11 +99,18 @@ class SweepPlan:
             faults: Fault kinds to inject.
 
         Raises:
-            ShapeError / UsageError: an unknown shape, a placement off the table or out of
-                reach, an algorithm spec that does not resolve or whose factory fails.
+            ShapeError / UsageError: more than MAX_RUNS runs, an unknown shape or reference, a
+                placement off the table or out of reach, an algorithm spec that does not
+                resolve or whose factory fails.
         """
+        seeds = seeds if isinstance(seeds, range) else list(seeds)
+        planned = (len(dict.fromkeys(shapes)) * (random_places or len(dict.fromkeys(places)))
+                   * len(seeds) * len(dict.fromkeys(algorithms)))
+        if planned > MAX_RUNS:
+            raise UsageError(f"the sweep would make {planned} runs (shapes x placements x seeds x "
+                             f"algorithms); valid: at most {MAX_RUNS}: split it into sweeps")
+        check_reference(reference, profile=profile)
         calibrated = calibrated_algorithms(algorithms)
-        seeds = list(seeds)
         fault_text = ",".join(faults)
         runs = []
         for shape in dict.fromkeys(shapes):
@@ -111,6 +123,47 @@ class SweepPlan:
                                             algorithm=algorithm, reference=reference if uses else None,
                                             faults=fault_text))
         return cls(runs)
+
+
+def check_reference(reference: str, *, profile: str) -> None:
+    """Refuse an unknown calibration artefact before anything runs (not run by run).
+
+    Raises:
+        ShapeError / UsageError: the reference does not load (as --reference).
+    """
+    from forcetrace.errors import ShapeError
+    from forcetrace.shapes import NO_PLACEMENT
+    from forcetrace.sim.part import load_placed_shape
+
+    try:
+        load_placed_shape(reference, NO_PLACEMENT, profile=profile)
+    except ShapeError as error:
+        raise UsageError(f"--reference {reference!r}: {error}") from None
+
+
+def absolute_plugin(spec: str) -> str:
+    """An --algorithm spec with a PATH.py plug-in's path made absolute (so a worker started in
+    another directory finds the same file); other specs as they are."""
+    from forcetrace.algorithms import ALGORITHMS
+
+    where, colon, name = spec.rpartition(":")
+    if spec in ALGORITHMS or not colon or not where.endswith(".py"):
+        return spec
+    return f"{Path(where).resolve()}:{name}"
+
+
+def files_of(plan: SweepPlan) -> dict[str, str]:
+    """The files the workers must read, {path as the runs give it: the option that names it}:
+    shape and reference files and PATH.py plug-ins."""
+    files: dict[str, str] = {}
+    for spec in plan.runs:
+        for option, path in (("--shape", spec.shape), ("--reference", spec.reference or "")):
+            if Path(path).is_file():
+                files.setdefault(path, option)
+        where, colon, _ = spec.algorithm.rpartition(":")
+        if colon and where.endswith(".py"):
+            files.setdefault(where, "--algorithm")
+    return files
 
 
 def calibrated_algorithms(specs: Sequence[str]) -> dict[str, bool]:

@@ -1,7 +1,9 @@
 """The sweep's table: one row per run in a CSV or Parquet file, and its summary.
 
 CSV rows are appended and flushed as runs finish (a killed or interrupted sweep keeps every
-finished row); Parquet has no append, so its rows are held and the file is written, whole and
+finished row; a row cut while it was written, the file's last line without its line end, is
+not a row: reading skips it and `drop_partial_row` removes it before a resume appends);
+Parquet has no append, so its rows are held and the file is written, whole and
 atomically (a temporary file renamed), when the sweep ends or is interrupted. Floats are
 written so they read back to the same bits (``repr``), None as an empty CSV cell.
 """
@@ -9,6 +11,7 @@ written so they read back to the same bits (``repr``), None as an empty CSV cell
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 from collections.abc import Iterable, Sequence
@@ -116,6 +119,15 @@ def summary(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
     return {shape: {alg: _group_summary(rs) for alg, rs in algs.items()} for shape, algs in groups.items()}
 
 
+def failure_reasons(rows: Iterable[dict[str, Any]]) -> dict[str, int]:
+    """Why runs failed or did not close: {reason: runs}, most common first (the reason is the
+    row's error, else its message, else its status)."""
+    from collections import Counter
+
+    reasons = Counter(str(r["error"] or r["message"] or r["status"]) for r in rows if r["exit"] != 0)
+    return dict(reasons.most_common())
+
+
 def _group_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {"runs": len(rows), "failed": sum(1 for r in rows if r["exit"] != 0)}
     for column in ERROR_FIGURES:
@@ -137,9 +149,37 @@ def _csv_cell(value: Any) -> str:
     return str(value)
 
 
+def drop_partial_row(path: str) -> int:
+    """Cut a CSV table back to its last complete line (a run killed while its row was being
+    written leaves a last line without its line end, possibly cut right after the run's key).
+
+    Returns:
+        Bytes dropped (0: the table was whole, or is Parquet, which is written whole).
+    """
+    if table_format(path) != "csv":
+        return 0
+    data = Path(path).read_bytes()
+    complete = _complete_lines(data)
+    if len(complete) < len(data):
+        os.truncate(path, len(complete))
+    return len(data) - len(complete)
+
+
+def _complete_lines(data: bytes) -> bytes:
+    return data if not data or data.endswith(b"\n") else data[:data.rfind(b"\n") + 1]
+
+
+_MISSING = "\x00missing"  # a cell a row left out (no real cell holds a NUL)
+
+
 def _read_csv(path: str) -> list[dict[str, Any]]:
-    with open(path, newline="", encoding="utf-8") as f:
-        return [{c: _typed(c, v) for c, v in raw.items()} for raw in csv.DictReader(f)]
+    text = _complete_lines(Path(path).read_bytes()).decode("utf-8")
+    raws = list(csv.DictReader(io.StringIO(text, newline=""), restval=_MISSING))
+    for number, raw in enumerate(raws, start=2):
+        if _MISSING in raw.values() or None in raw:
+            raise ValueError(f"line {number} has {len(raw) - list(raw.values()).count(_MISSING)} "
+                             f"cells where a row has {len(raw)}")
+    return [{c: _typed(c, v) for c, v in raw.items()} for raw in raws]
 
 
 def _typed(column: str, text: str | None) -> Any:
