@@ -103,7 +103,32 @@ def test_the_same_decision_and_message_on_malformed_or_extreme_input(q, q_prev):
     q = safe if q == "safe" else safe + [0, 0, 0, 0.3, 1e3] if q == "tilted" else q
     if q_prev == [0, 0, 0, 0, 0.5]:  # the roll turned: a long sweep (58 samples), the ball still
         q_prev = np.asarray(q, dtype=float) + np.array(q_prev) if np.shape(q) == (5,) else q_prev
+    frozen = outcome(frozen_check_set_point, ENVELOPE, q, q_prev)
+    if frozen is not None and frozen[0] in ("ValueError", "MemoryError"):  # sized samples by 1e300
+        assert outcome(check_set_point, ENVELOPE, q, q_prev)[0] == "SafetyViolation"
+        return
     assert_same(ENVELOPE, q, q_prev)
+
+
+@pytest.mark.parametrize("turn_rad", [1e9, 1e300, 7.0, 2 * np.pi + 1e-9])
+def test_a_wild_start_of_a_move_is_refused_without_allocating_by_it(turn_rad):
+    """A huge finite joint angle where a move starts (a corrupt reading) once made the check
+    size its samples by it (854 GiB for 1e9 rad); now it is refused after a few kB."""
+    import tracemalloc
+
+    safe = inverse(np.array([0.264, 0.0, 0.09]))
+    tracemalloc.start()
+    try:
+        with pytest.raises(SafetyViolation, match="step length|segment"):
+            check_set_point(ENVELOPE, safe, safe + np.array([turn_rad, 0, 0, 0, 0]))
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 1 << 20
+    start = safe + np.array([0, 0, 0, 0, turn_rad])  # the roll: the same ball centre, no step
+    if turn_rad < 10:
+        with pytest.raises(SafetyViolation, match="segment: a move of .* more than any joint turns"):
+            check_set_point(ENVELOPE, safe, start)
 
 
 # Geometries and envelopes other than the defaults: calibrated-like lengths and zeros, a wrist

@@ -267,3 +267,69 @@ def test_every_fault_at_once_on_the_mujoco_workstation_over_serial(tmp_path):
         kinds = {event.kind for event in library.events(summary["trace_id"])}
     assert stored == summary["points"]  # nothing recorded was lost
     assert {"fault:stuck", "fault:lockup", "fault:serial-noise"} <= kinds  # events in the store
+
+
+class ScriptedSensor(ForceSensor):
+    """Readings of |F_x| [oz] in the order given (sensor frame = base frame here)."""
+
+    def __init__(self, forces_oz):
+        self.forces = list(forces_oz)
+        self.R_base_sensor = np.eye(3)
+
+    def initialise(self):
+        pass
+
+    def bias(self):
+        pass
+
+    def read(self):
+        f = np.array([float(ozf_to_newtons(self.forces.pop(0))), 0.0, 0.0])
+        return ForceReading(np.array([*f, 0.0, 0.0, 0.0]), np.zeros(6, dtype=np.int16), 0.0)
+
+
+@pytest.mark.parametrize("after_oz, kind", [((40.0, 10.2, 10.1), "spike"), ((40.0, 21.0, 21.1), "slip"),
+                                            ((26.0, 0.3, 0.2), "slip")],
+                         ids=["spike", "bumped-in", "bumped-away"])
+def test_a_jolt_that_settles_elsewhere_is_a_slip_and_one_that_settles_back_a_spike(after_oz, kind):
+    """The object bumped: one odd reading (the impulse), then a new steady contact, nearer or
+    farther; a spike: one odd reading among steady ones. (The band hold would otherwise absorb
+    the bump into the probe unreported, and the loss recovery the bump away.)"""
+    seen = []
+    monitor = ForceMonitor(f_jam_n=PAPER_CONFIG.f_jam_n, on_fault=lambda k, d: seen.append(k))
+    sensor = ScriptedSensor([10.0, *after_oz])
+    monitor.read(sensor, position_m=np.array([0.3, 0.0]))
+    settled = monitor.read(sensor, position_m=np.array([0.3, 0.0004]))
+    assert seen == [kind]
+    assert abs(settled.force[0] - float(ozf_to_newtons(after_oz[2]))) < 1e-9
+
+
+@pytest.mark.parametrize("shape, faults", [("square", "slip"), ("l-notch", "slip"), ("circle", ",".join(FAULT_KINDS))])
+@pytest.mark.slow
+def test_ideal_profile_slips_are_detected_and_recovered(tmp_path, shape, faults):
+    """Seed 0, ideal profile: the square's slip was taken for a spike and absorbed unreported;
+    l-notch's ended in a safe stop (the force crept to 27.8 oz at the moved part's inner corner);
+    the circle under every fault jammed (a lock-up on the back-off from a slip's 42.8 oz was
+    taken for a jam). Now each closes with the slip counted and no jam."""
+    run = subprocess.run([sys.executable, "-m", "forcetrace.cli", "trace", "--shape", shape, "--profile",
+                          "ideal", "--db", str(tmp_path / "lib.db"), "--json", "--faults", faults],
+                         env={**os.environ, "PYTHONPATH": str(SRC)}, capture_output=True, text=True,
+                         timeout=300)
+    summary = json.loads(run.stdout.strip().splitlines()[-1])
+    assert run.returncode == 0 and summary["closed"], summary["message"]
+    assert summary["faults_detected"].get("slip", 0) >= summary["faults_injected"]["slip"] == 1
+    assert summary["jams"] == 0 and summary["stopped_safely"] is False
+
+
+def test_stopped_safely_means_ended_early_and_parked_whatever_ended_it():
+    """A trace that failed (here: no contact within the approach) is parked by the loop and says
+    so, as the command line measures it; a closed one is not 'stopped'."""
+    ws = FakeWorkstation(SQUARE, k_n_per_m=5000.0)
+    failed = trace(GuardedArm(ws.arm), ws.sensor, ws.clock, start_xy_m=np.array([0.20, 0.0]),
+                   approach_dir_xy=np.array([-1.0, 0.0]))  # away from the part
+    assert failed.contour.status is TraceStatus.FAILED and failed.stopped_safely
+    assert forward(ws.q)[2] > PAPER_CONFIG.safe_p_base_m[2] - 0.002  # lifted to SAFE's height
+    ws = FakeWorkstation(SQUARE, k_n_per_m=5000.0)
+    approach = operator_start(SQUARE, 0.003)
+    closed = trace(GuardedArm(ws.arm), ws.sensor, ws.clock, start_xy_m=approach.start_xy_m,
+                   approach_dir_xy=approach.direction_xy)
+    assert closed.contour.status is TraceStatus.COMPLETE and not closed.stopped_safely

@@ -302,12 +302,15 @@ def test_bias_removes_the_table_weight(tiny, bias_mode):
     assert sensor.bias_calls == (1 if bias_mode == "device" else 0)
 
 
-def test_reinitialising_mid_trace_keeps_a_host_bias(tiny):
+@pytest.mark.parametrize("bias_mode", ["host", "device"])
+def test_reinitialising_mid_trace_keeps_the_bias(tiny, bias_mode):
     """The fault monitor re-initialises a stuck sensor with the probe on the part (OP, FT
-    again): a host bias must not be lost, or the table's weight comes back into the readings
-    (Fz 9.81 N more, and the table's torques). A plain initialise forgets it."""
+    again): the bias must not be lost, or the table's weight comes back into the readings
+    (Fz 9.81 N more, and the table's torques): a host bias is kept, a device one (which FT
+    clears) subtracted by the driver as the load read just before BI. A plain initialise
+    forgets it."""
     clock, _, sensor = tiny
-    with served(ForceControllerServer(sensor), bias_mode="host", bias_samples=4) as serial_sensor:
+    with served(ForceControllerServer(sensor), bias_mode=bias_mode, bias_samples=4) as serial_sensor:
         serial_sensor.initialise()
         serial_sensor.bias()
         sensor.contact = F_CONTACT

@@ -6,7 +6,9 @@ and corrupt frames are dropped and the request is repeated a bounded number of t
 
 Bias: by default the device's ``BI`` command (the force controller samples its load and
 subtracts it from later frames); ``bias_mode="host"`` averages frames in this driver instead,
-for a controller without a bias command.
+for a controller without a bias command. Before ``BI`` the driver reads one frame, the load the
+device is about to subtract, so that a re-initialise (``FT``, which makes the device forget its
+``BI``) with the probe on the part can subtract the same load here until the next bias.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from forcetrace.hardware.protocol import (
     FRAME_REQUEST,
     FRAME_SIZE,
     SENSOR_COMMANDS,
+    STATUS_BIASED,
     STATUS_SATURATED,
     Command,
     ErrorCode,
@@ -93,6 +96,7 @@ class SerialForceSensor(SerialLink, ForceSensor):
             self.R_base_sensor = np.asarray(R_base_sensor, dtype=float)
         self._initialised = False
         self._bias_counts = np.zeros(6, dtype=np.int32)
+        self._device_load: np.ndarray | None = None  # counts the last BI subtracts
         self._last_counter: int | None = None
         self.resyncs = 0
         """Times the driver dropped garbage or a bad-CRC frame and resynchronised (a count)."""
@@ -150,23 +154,21 @@ class SerialForceSensor(SerialLink, ForceSensor):
         logger.info("force controller initialised (OP, FT)")
 
     def reinitialise(self) -> None:
-        """`initialise` again; a host bias (``bias_mode="host"``) is kept. A device bias is not:
-        ``FT`` makes the controller forget its ``BI``, and this driver does not know the load
-        the controller subtracted, so readings carry the table's weight again until the next
-        `bias` (logged as a warning).
+        """`initialise` again, keeping the bias: a host bias (``bias_mode="host"``) as it is; a
+        device bias, which ``FT`` makes the controller forget, as the load its ``BI`` subtracted
+        (read just before it was sent), now subtracted here until the next `bias`. Without a
+        bias before (nothing to keep) it is a plain `initialise`.
 
         Raises:
             SerialTimeout: the controller does not answer.
             ProtocolError: it answers with an error.
         """
-        kept = self._bias_counts.copy()
+        kept = self._bias_counts.copy() if self.bias_mode == "host" else self._device_load
         self.initialise()
-        if self.bias_mode == "host":
-            self._bias_counts = kept
-            logger.info("force controller re-initialised; host bias %s counts kept", kept.tolist())
-        else:
-            logger.warning("force controller re-initialised (FT): its BI bias is gone; readings "
-                           "carry the table's weight until the next bias")
+        if kept is not None:
+            self._bias_counts = kept.copy()
+            logger.info("force controller re-initialised; %s bias %s counts kept", self.bias_mode,
+                        kept.tolist())
 
     def bias(self) -> None:
         """Remove the present load (the table's weight) from later readings.
@@ -176,7 +178,12 @@ class SerialForceSensor(SerialLink, ForceSensor):
         """
         self._require_initialised()
         if self.bias_mode == "device":
+            frame = self._read_frame()  # the load BI is about to subtract (kept by reinitialise)
+            load = frame.counts.astype(np.int32)
+            if frame.status & STATUS_BIASED and self._device_load is not None:
+                load = load + self._device_load  # a BI already active subtracted this much
             self._text_command("BI")
+            self._device_load, self._bias_counts = load, np.zeros(6, dtype=np.int32)
             return
         frames = [self._read_frame().counts.astype(float) for _ in range(self.bias_samples)]
         self._bias_counts = np.rint(np.mean(frames, axis=0)).astype(np.int32)

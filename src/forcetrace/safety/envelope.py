@@ -43,6 +43,11 @@ from forcetrace.safety.monitor import DEFAULT_WATCHDOG_N
 SWEEP_SAMPLE_RAD = float(np.radians(0.5))
 """Joint-space spacing of the samples checked along a segment [rad]."""
 
+MAX_SEGMENT_RAD = 2 * math.pi
+"""Longest joint-space segment whose samples are checked [rad]: a full turn, more than any joint
+turns (the roll's 360 deg). A longer one (a wild joint reading as the move's start, a huge
+finite angle) is refused without sizing samples by it (720 at most: a few kB, never gigabytes)."""
+
 
 @dataclass(frozen=True)
 class Envelope:
@@ -124,13 +129,18 @@ def _check_exactly(envelope: Envelope, q_rad: ArrayLike, q_prev_rad: ArrayLike |
     q_prev = np.asarray(q_prev_rad, dtype=float)
     if q_prev.shape != (5,) or not np.all(np.isfinite(q_prev)):  # before sizing the samples by it
         raise SafetyViolation("set point", f"the move's start needs five finite joint angles, got {q_prev!r}")
-    samples = _segment_samples(q_prev, q)
+    longest_rad = float(np.max(np.abs(q - q_prev)))
+    samples = _segment_samples(q_prev, q) if longest_rad <= MAX_SEGMENT_RAD else np.empty((0, 5))
     # One pose computation for the set point, where it starts and the samples between.
     poses = tool_pose(np.vstack([q, q_prev, samples]), geometry)
     _check_point(envelope, poses.tip_m[0])
     _check_probe(envelope, poses.at(0), None)
     _check_elbow(envelope, q, geometry)
     _check_step(envelope, poses.tip_m[0], poses.tip_m[1])
+    if longest_rad > MAX_SEGMENT_RAD:
+        raise SafetyViolation("segment", f"a move of {np.degrees(longest_rad):.4g} deg on one joint "
+                              "from where it starts, more than any joint turns",
+                              limit=f"<= {np.degrees(MAX_SEGMENT_RAD):.0f} deg")
     if len(samples):
         _check_sweep(envelope, poses.at(1), poses.at(slice(2, None)), samples, geometry)
 

@@ -16,6 +16,11 @@ sensor faults, reporting each through ``on_fault(kind, detail)``:
       contact) and read again; still the same: SensorFault. A noise-free sensor reading zero
       torque (out of contact in the ideal profile, or a sensor without torque channels) cannot
       be told stuck from steady, and is not checked;
+    * slip: a jolt (one reading off, as for a spike) after which the force settles more than
+      `spike_jump_n` away from the last accepted reading, in contact: the object was bumped (an
+      impulse, then a new contact, nearer or farther); the band hold or the loss recovery takes
+      the new contact on (a rise past the watchdog's limit is re-approached by the watchdog,
+      which reports the slip itself when there was no jolt to see);
     * serial-noise: the sensor driver reports resynchronisations (``resyncs``) on its line;
       frames its driver requested again after no answer (``missing_frames``) are dropouts.
 
@@ -60,6 +65,8 @@ class ForceMonitor:
 
     Args:
         f_jam_n: F_jam [N]: a reading above it is always confirmed by a second one.
+        f_contact_n: F_contact_min [N]: a last reading above it is in contact (slips are told
+            only in contact).
         f_watchdog_n: The watchdog's limit on |F_xy| [N] for a rise the last move does not
             explain.
         f_hard_n: The watchdog's limit on |F_xy| [N] for any reading.
@@ -74,12 +81,13 @@ class ForceMonitor:
         on_fault: Called with (kind, detail) for each detected fault.
     """
 
-    def __init__(self, *, f_jam_n: float, f_watchdog_n: float = DEFAULT_WATCHDOG_N,
+    def __init__(self, *, f_jam_n: float, f_contact_n: float = float(ozf_to_newtons(5.0)),
+                 f_watchdog_n: float = DEFAULT_WATCHDOG_N,
                  f_hard_n: float = DEFAULT_HARD_LIMIT_N,
                  spike_jump_n: float = float(ozf_to_newtons(8.0)),
                  agree_n: float = float(ozf_to_newtons(3.0)), retries: int = 3,
                  stuck_move_m: float = 0.00015, on_fault: FaultSink | None = None) -> None:
-        self.f_jam_n, self.f_watchdog_n = f_jam_n, f_watchdog_n
+        self.f_jam_n, self.f_watchdog_n, self.f_contact_n = f_jam_n, f_watchdog_n, f_contact_n
         self.f_hard_n = max(f_hard_n, f_watchdog_n)
         self._moved_m: np.ndarray | None = None
         self.spike_jump_n, self.agree_n = spike_jump_n, agree_n
@@ -91,8 +99,8 @@ class ForceMonitor:
 
     @classmethod
     def for_config(cls, config, **options) -> ForceMonitor:
-        """A monitor for a TraceConfig (its F_jam)."""
-        return cls(f_jam_n=config.f_jam_n, **options)
+        """A monitor for a TraceConfig (its F_jam and F_contact_min)."""
+        return cls(f_jam_n=config.f_jam_n, f_contact_n=config.f_contact_min_n, **options)
 
     def read(self, sensor: ForceSensor, *, position_m: np.ndarray | None = None) -> ForceReading:
         """One trustworthy reading, taken where the probe's set point is `position_m` (2,) [m].
@@ -155,11 +163,28 @@ class ForceMonitor:
         for odd, pair in ((first, (second, third)), (second, (first, third))):
             if self._agree(*pair):
                 jump = float(np.linalg.norm(odd.force - pair[1].force))
-                self.on_fault("spike", f"one reading {jump / ozf_to_newtons(1.0):.1f} oz off its "
-                              "neighbours, read again")
+                if odd is first and self._moved_object(pair[1]):
+                    self.on_fault("slip", f"the force settled {self._change_n(pair[1]) / ozf_to_newtons(1.0):.1f} "
+                                  f"oz from the last reading after a {jump / ozf_to_newtons(1.0):.1f} oz "
+                                  "jolt: the object moved")
+                else:
+                    self.on_fault("spike", f"one reading {jump / ozf_to_newtons(1.0):.1f} oz off its "
+                                  "neighbours, read again")
                 return pair[1]
         raise SensorFault("the force sensor's readings at rest disagree by more than "
                           f"{self.agree_n / ozf_to_newtons(1.0):.1f} oz three times running")
+
+    def _moved_object(self, settled: ForceReading) -> bool:
+        """Whether a jolt (one odd reading) followed by a force that settled more than
+        `spike_jump_n` away from the last accepted one, in contact, was the object moving
+        (slip: a bump is an impulse, then a new contact) rather than a spike (one bad reading
+        among steady ones)."""
+        return (self._last is not None and _norm(self._last.force) > self.f_contact_n
+                and self._change_n(settled) > self.spike_jump_n)
+
+    def _change_n(self, reading: ForceReading) -> float:
+        """|F - F_last| [N] from the last accepted reading (0 without one)."""
+        return 0.0 if self._last is None else _norm(reading.force - self._last.force)
 
     def _suspicious(self, reading: ForceReading) -> bool:
         force = reading.force

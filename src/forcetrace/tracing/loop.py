@@ -70,16 +70,16 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
         io.result.message = f"left the reachable workspace: {error}"
     except (SensorFault, SafetyViolation, PluginFailed) as error:  # a plug-in's fault: parked too
         io.event("safe_stop", str(error))
-        recovery.park()
-        io.result.stopped_safely = True
+        io.result.stopped_safely = recovery.park()
         io.result.contour.status = TraceStatus.ABORTED
         io.result.message = f"stopped safely: {error}"
     except Exception:  # a sink's (the library could not commit a point, ...): never left pressing
         recovery.park()
         raise
     io.result.sim_time_s = clock.now() - t0
-    if not io.result.stopped_safely:
-        leave_object(io, recovery)
+    if not io.result.stopped_safely:  # one meaning everywhere: ended early and left parked
+        parked = leave_object(io, recovery)
+        io.result.stopped_safely = parked and io.result.contour.status is not TraceStatus.COMPLETE
     algorithm.finisher.finish(io.result)
     return io.result
 
@@ -144,9 +144,11 @@ def trace_contour(io: TraceIO, algorithm: Algorithm, f_base: np.ndarray) -> None
     raise TraceStopped(TraceStatus.FAILED, f"not closed after {c.max_points} points")
 
 
-def leave_object(io: TraceIO, recovery: Recovery) -> None:
+def leave_object(io: TraceIO, recovery: Recovery) -> bool:
     """After the trace: back off the object and lift to SAFE's height (`Recovery.park`), so the
-    arm is never left pressing on the part. Not part of the trace's time or move count."""
+    arm is never left pressing on the part; whether it went. Not part of the trace's time or
+    move count."""
     moves = io.result.moves
-    recovery.park()
+    parked = recovery.park()
     io.result.moves = moves
+    return parked

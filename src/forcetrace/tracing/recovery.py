@@ -94,8 +94,11 @@ class Recovery:
         the probe backed off to: since the last accepted reading the force rose by more than
         the gap from F_jam to the watchdog's limit, so from at most F_jam, or from a reading
         above the band (the band hold about to back off from it) by more than a step explains.
-        A force that was already high (it crept up to the limit), no reading since the last
-        back-off, or more re-approaches than max_reapproaches, stops the trace safely.
+        It is counted as a slip once in contact (before the first contact it is the approach
+        step overshooting). A force that crept up to the limit in contact (a wedge, or a part
+        that moved), still under the hard limit, is re-approached as well. No reading since the
+        last back-off, a force over the hard limit that did not jump, or more re-approaches
+        than max_reapproaches, stops the trace safely.
         """
         io, c = self.io, self.io.config
         magnitude = float(np.hypot(f_base_n[0], f_base_n[1]))
@@ -104,12 +107,15 @@ class Recovery:
         rise_n = None if io.f_last is None else magnitude - float(np.hypot(io.f_last[0], io.f_last[1]))
         jumped = rise_n is not None and rise_n > io.monitor.f_watchdog_n - c.f_jam_n
         toward = f_base_n[:2] / magnitude
+        io.f_last = f_base_n  # the force before the back-off: a lock-up on it is no jam by itself
         self.back_off(toward)
-        if not jumped or self.reapproaches >= c.max_reapproaches:
+        crept = not jumped and magnitude <= io.monitor.f_hard_n and io.result.events["contact"] > 0
+        if not (jumped or crept) or self.reapproaches >= c.max_reapproaches:
             self.stop_safely(f"force watchdog: |F| = {magnitude / OZ_N:.1f} oz over "
                              f"the {io.monitor.f_watchdog_n / OZ_N:.0f} oz limit")
-        io.event("fault:slip", f"contact force jumped to {magnitude / OZ_N:.1f} oz; "
-                 "backed off, re-approaching")
+        if jumped and io.result.events["contact"]:  # before first contact: the approach's overshoot
+            io.event("fault:slip", f"contact force jumped to {magnitude / OZ_N:.1f} oz; "
+                     "backed off, re-approaching")
         return self.reapproach(io.p_xy, toward)
 
     def back_off(self, toward_xy: np.ndarray) -> None:
@@ -163,16 +169,16 @@ class Recovery:
 
     def stop_safely(self, reason: str) -> NoReturn:
         """Park (`park`) and end the trace as aborted with `reason` (always raises TraceStopped)."""
-        self.park()
-        self.io.result.stopped_safely = True
+        self.io.result.stopped_safely = self.park()
         raise TraceStopped(TraceStatus.ABORTED, f"stopped safely: {reason}")
 
-    def park(self) -> None:
+    def park(self) -> bool:
         """Unlock, back off along -F if in contact, lift straight up to SAFE's height
-        (`forcetrace.parking`), every set point through the algorithm's kinematics.
+        (`forcetrace.parking`), every set point through the algorithm's kinematics; whether
+        every park move went.
 
         Uses the arm directly, not the lock-up retries (each set point still passes the safety
-        envelope); if a move fails the controller is reset and the arm left where it is.
+        envelope); if a move fails the controller is reset and the arm left where it is (False).
         """
         io = self.io
         try:
@@ -187,3 +193,5 @@ class Recovery:
                 io.arm.reset()
             except ForcetraceError:
                 pass
+            return False
+        return True

@@ -26,8 +26,9 @@ class TraceResult:
         readings: Force readings taken after first contact.
         readings_in_band: How many of those were inside the band (eq 71): how well the force
             is held move by move, before band corrections (a stiff probe chatters, eqs 76-77).
-        stopped_safely: The trace ended early on a fault or a safety limit and the arm was
-            parked: unlocked, backed off the object and lifted (`forcetrace.parking`).
+        stopped_safely: The trace ended early (not closed: a fault, a safety limit, a jam, an
+            abort, a failure) and the arm was parked: unlocked, backed off the object and lifted
+            (`forcetrace.parking`). False for a closed trace, and for one whose park failed.
         recorded: The points exactly as recorded, when the algorithm's finisher replaced their
             Cartesian positions in ``contour`` (None: ``contour`` is as recorded).
         extras: The algorithm's own figures for the JSON summary (strict JSON values).
