@@ -21,8 +21,8 @@ Mechanisms (chosen for what each can stop):
   handler (`forcetrace.interrupts`) is called first, then the plug-in's code is interrupted at
   once, so a plug-in that sleeps or loops is stopped within milliseconds.
 - Memory: the address-space limit (``RLIMIT_AS``) is set to what the process uses now plus
-  ``memory_bytes`` while the plug-in's own code runs, and restored when it returns or calls
-  back. An allocation past it fails at once (numpy's ``MemoryError``) before a page is touched,
+  ``memory_bytes`` for the length of a plug-in call (its callbacks' small allocations fit in
+  it), and restored when it returns. An allocation past it fails at once (numpy's ``MemoryError``) before a page is touched,
   so a plug-in asking for 7.45 GiB never reaches the machine's memory: a ``tracemalloc``
   budget would only see the allocation after it happened, and slows every allocation while it
   traces. Linux only (``/proc/self/statm``); elsewhere memory is not limited (`memory_limited`).
@@ -34,6 +34,7 @@ interrupted again every `REPEAT_S` and its call fails when it returns.
 
 from __future__ import annotations
 
+import _signal
 import ctypes
 import math
 import os
@@ -107,7 +108,7 @@ class PluginWatch:
         self.fault: ForcetraceError | None = None
         self._modes: list[bool] = []  # True: the plug-in's code, False: forcetrace's; innermost last
         self._what = ""
-        self._left_s = 0.0
+        self._own_s = 0.0  # the plug-in's own time in this call so far, up to `_since`
         self._since = 0.0
         self._passing: list[BaseException] = []
         self._signalled = False
@@ -221,45 +222,45 @@ class PluginWatch:
             self._pause()
 
     def _resume(self) -> None:
-        """Into the plug-in's code: its clock runs, its memory is capped."""
+        """Into the plug-in's code: its own time runs."""
         self._since = time.perf_counter()
-        if self._clock is not None:
-            self._clock.arm(REPEAT_S if self.fault is not None else max(self._left_s, 1e-3))
-        self._memory.cap()
 
     def _pause(self) -> None:
-        """Out of the plug-in's code: its clock stops, memory uncapped."""
-        self._memory.release()
-        if self._clock is not None:
-            self._clock.disarm()
-        self._left_s -= time.perf_counter() - self._since
+        """Out of the plug-in's code: its own time stops."""
+        self._own_s += time.perf_counter() - self._since
 
     # -- a call's start and end -------------------------------------------------------------
 
     def _begin(self, what: str) -> None:
-        self._what, self._left_s, self._passing, self._signalled = what, self.limits.step_timeout_s, [], False
+        self._what, self._own_s, self._passing, self._signalled = what, 0.0, [], False
         main = threading.current_thread() is threading.main_thread()
         self._clock = _SignalAlarm(self._alarm) if main and _SignalAlarm.free() else _ThreadAlarm(self._alarm)
+        self._clock.arm(self.limits.step_timeout_s)
         if main:
-            self._previous = {n: signal.signal(n, self._on_signal) for n in SIGNALS}
+            self._previous = {n: _signal.signal(n, self._on_signal) for n in SIGNALS}
+        self._memory.cap()
 
     def _end(self) -> None:
+        self._memory.release()
         for number, handler in self._previous.items():
-            signal.signal(number, handler)
+            _signal.signal(number, handler)
         self._previous = {}
         if self._clock is not None:
             self._clock.close()
         self._clock = None
         self._passing = []
 
-    def _alarm(self) -> bool:
-        """The clock ran out (or a stop is pending): whether to raise into the plug-in now."""
-        if not (self._modes and self._modes[-1]):
-            return False
-        if self.fault is None:
+    def _alarm(self) -> float | None:
+        """The alarm went off: None to raise into the plug-in now (its own time is up, or a stop
+        is pending, and its code is running), else the seconds until it should go off again."""
+        running = bool(self._modes) and self._modes[-1]
+        own_s = self._own_s + (time.perf_counter() - self._since if running else 0.0)
+        if self.fault is None and own_s >= self.limits.step_timeout_s:
             self.failed(self._what, f"spent more than {self.limits.step_timeout_s:g} s of its own "
                         "time (--step-timeout; the arm's moves not counted)")
-        return True
+        if self.fault is not None:
+            return None if running else REPEAT_S
+        return max(self.limits.step_timeout_s - own_s, 1e-3)
 
     def _on_signal(self, number: int, frame: Any) -> None:
         """SIGINT/TERM/HUP during a plug-in call: the command's handler first, then stop the
@@ -291,28 +292,26 @@ def _what_it_raised(error: BaseException, limits: PluginLimits) -> str:
 
 
 class _Alarm:
-    """Calls `expired` after a time (in the watched thread); if it returns True, raises
-    `Interrupted` there."""
+    """Calls `expired` when due (in the watched thread for the signal, from a timer thread
+    otherwise): None raises `Interrupted` in the watched thread (and rings again every
+    REPEAT_S), a number is the seconds until it is due again."""
 
-    def __init__(self, expired: Callable[[], bool]) -> None:
+    def __init__(self, expired: Callable[[], float | None]) -> None:
         self.expired = expired
 
     def arm(self, seconds: float) -> None:
-        """Go off after `seconds` [s] (and every REPEAT_S after)."""
-
-    def disarm(self) -> None:
-        """Not now."""
+        """Due after `seconds` [s]."""
 
     def close(self) -> None:
-        """Done with."""
+        """Done with (never rings again)."""
 
 
 class _SignalAlarm(_Alarm):
     """SIGALRM from the real-time interval timer (main thread): interrupts sleeps as well."""
 
-    def __init__(self, expired: Callable[[], bool]) -> None:
+    def __init__(self, expired: Callable[[], float | None]) -> None:
         super().__init__(expired)
-        self._previous = signal.signal(signal.SIGALRM, self._ring)
+        self._previous = _signal.signal(signal.SIGALRM, self._ring)
 
     @staticmethod
     def free() -> bool:
@@ -320,24 +319,23 @@ class _SignalAlarm(_Alarm):
         return signal.getitimer(signal.ITIMER_REAL)[0] == 0.0
 
     def _ring(self, number: int, frame: Any) -> None:
-        if self.expired():
+        again = self.expired()
+        signal.setitimer(signal.ITIMER_REAL, REPEAT_S if again is None else again)
+        if again is None:
             raise Interrupted
 
     def arm(self, seconds: float) -> None:
-        signal.setitimer(signal.ITIMER_REAL, seconds, REPEAT_S)
-
-    def disarm(self) -> None:
-        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.setitimer(signal.ITIMER_REAL, seconds)
 
     def close(self) -> None:
-        self.disarm()
-        signal.signal(signal.SIGALRM, self._previous)
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        _signal.signal(signal.SIGALRM, self._previous)
 
 
 class _ThreadAlarm(_Alarm):
     """A timer thread raising `Interrupted` into the watched thread (any thread)."""
 
-    def __init__(self, expired: Callable[[], bool]) -> None:
+    def __init__(self, expired: Callable[[], float | None]) -> None:
         super().__init__(expired)
         self._target = threading.get_ident()
         self._due: float | None = None
@@ -351,17 +349,12 @@ class _ThreadAlarm(_Alarm):
             self._due = time.monotonic() + seconds
             self._wake.notify()
 
-    def disarm(self) -> None:
-        with self._wake:
-            self._due = None
-            self._wake.notify()
-            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self._target), None)
-
     def close(self) -> None:
         with self._wake:
             self._closed, self._due = True, None
             self._wake.notify()
         self._thread.join()
+        ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self._target), None)  # none pending
 
     def _watch(self) -> None:
         with self._wake:
@@ -370,8 +363,9 @@ class _ThreadAlarm(_Alarm):
                 if self._due is None or now < self._due:
                     self._wake.wait(None if self._due is None else self._due - now)
                     continue
-                self._due = now + REPEAT_S
-                if self.expired():
+                again = self.expired()
+                self._due = now + (REPEAT_S if again is None else again)
+                if again is None:
                     ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self._target),
                                                                ctypes.py_object(Interrupted))
 
@@ -402,8 +396,13 @@ class _MemoryCap:
             self._saved = None
 
 
+_STATM: list[int] = []  # [pid, fd] of this process's /proc/self/statm, opened once
+
+
 def _address_space_bytes() -> int:
-    """The process's virtual memory size [bytes] (``/proc/self/statm``'s first field)."""
-    with open("/proc/self/statm", "rb") as statm:
-        pages = int(statm.read().split()[0])
+    """The process's virtual memory size [bytes] (``/proc/self/statm``'s first field), read
+    through a descriptor kept open (per process: a fork opens its own)."""
+    if not _STATM or _STATM[0] != os.getpid():
+        _STATM[:] = [os.getpid(), os.open("/proc/self/statm", os.O_RDONLY | os.O_CLOEXEC)]
+    pages = int(os.pread(_STATM[1], 128, 0).split()[0])
     return pages * resource.getpagesize()
