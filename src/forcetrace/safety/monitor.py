@@ -203,6 +203,7 @@ class ForceMonitor:
         self.on_fault("stuck", f"counts {np.asarray(reading.counts).tolist()} repeated exactly while "
                       f"the probe moved; sensor re-initialised")
         sensor.reinitialise()
+        self._last = None  # frozen since the episode began: no baseline for a jump (no slip)
         fresh = self._read_once(sensor)
         if np.array_equal(fresh.counts, reading.counts):
             raise SensorFault("the force sensor repeats the same counts even after re-initialising "
