@@ -237,3 +237,27 @@ def test_cli_a_zero_approach_step_exit_2_before_any_motion(tmp_path):
 
         with Library.open(db, readonly=True) as library:
             assert not library.traces()
+
+
+def test_cli_a_plugin_that_sleeps_is_parked_within_5_s_with_the_default_limit(tmp_path):
+    flag = tmp_path / "sleeping"
+    spec = _plugin(tmp_path, "time.sleep(100)")
+    process = _cli("trace", "--shape", "square", "--algorithm", spec, "--db", str(tmp_path / "t.db"),
+                   "--json", env={"PLUGIN_FLAG": str(flag)})
+    try:
+        deadline = time.monotonic() + 120
+        while not flag.exists():
+            assert process.poll() is None and time.monotonic() < deadline
+            time.sleep(0.02)
+        began = time.monotonic()
+        line = process.stdout.readline()  # the JSON line: printed once the arm is parked
+        reported_s = time.monotonic() - began
+        out, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 1, err
+    assert reported_s < 5.0  # the 3 s limit, the park, the figures
+    summary = _strict(line)
+    assert summary["stopped_safely"] is True and "spent more than 3 s of its own time" in summary["message"]
