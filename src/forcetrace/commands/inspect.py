@@ -21,6 +21,7 @@ way), 2 bad input.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -183,8 +184,10 @@ def _inspect(points_table_m: np.ndarray, nominal_m: np.ndarray, args: argparse.N
     limits = Limits(plus_m=(args.tolerance_plus or half) * 1e-3, minus_m=(args.tolerance_minus or half) * 1e-3)
     place = args.nominal_place
     placement = None if place is None else RigidTransform(math.radians(place.angle_deg), place.dx_m, place.dy_m)
-    # an imported trace's workstation is not known (the import names a profile it did not use)
-    encoder_m, force_m = workstation_floors_m(record.profile) if record.algorithm != "imported" else (None, None)
+    # an imported trace's workstation is not known (the import names a profile it did not use),
+    # nor is a serial trace's (its profile is stored as unknown)
+    profile = None if record.algorithm == "imported" else record.profile
+    encoder_m, force_m = workstation_floors_m(profile) if profile is not None else (None, None)
     try:
         return inspect_points(points_table_m, nominal_m, probe_radius_m=record.probe_radius_m,
                               limits=limits, fit=args.fit, placement=placement, datums=args.datums,
