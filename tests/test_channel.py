@@ -34,9 +34,10 @@ EXEMPT_PACKAGES = ("channel", "sim", "hardware")
 EXEMPT_MODULES = {"safety/monitor.py"}
 """The fault monitor: the reading component the channel composes (`read_monitored`)."""
 
-NOT_DEVICES = {"tracer", "io", "os", "regulator", "channel", "link"}
+NOT_DEVICES = {"tracer", "io", "os", "regulator", "channel", "link", "handle"}
 """Receivers whose move/reset/read are not the devices': the tracer protocol (its reads go
-through the channel), `os.read`, a force regulator's state, the channel itself."""
+through the channel), `os.read`, a force regulator's state, the channel itself, an open file
+(`handle.read`)."""
 
 DEVICE_BASES = {"Arm", "ForceSensor"}
 
