@@ -56,10 +56,13 @@ def test_wall_force_follows_the_effective_stiffness_of_eq_77(profile, request):
     assert measured == pytest.approx(predicted, rel=0.10)
 
 
-def test_ideal_total_compliant_deflection_at_12_oz_is_at_most_a_fifth_of_a_millimetre(ideal):
+def test_ideal_total_compliant_deflection_at_12_oz_is_under_half_a_millimetre(ideal):
+    # the ideal profile's probe is the paper's 8 N/mm spring (the stiffness the paper's fixed
+    # steps allow, eqs 76-77): with the stiff drives about 7.1-7.7 N/mm, 0.43-0.47 mm at 12 oz
+    # (it was a fifth of a millimetre with the former 20 N/mm probe)
     contact = _contact(ideal, X_WALL, [1, 0, 0])
     k = push(ideal, contact, [1, 0, 0], np.arange(0.0, 3.1e-4, 5e-5)).stiffness_n_per_m()
-    assert ozf_to_newtons(12.0) / k <= 0.21e-3
+    assert 0.40e-3 <= ozf_to_newtons(12.0) / k <= 0.50e-3
 
 
 def _compliance_along(ws, start, direction, distances):

@@ -83,11 +83,11 @@ def test_pushing_into_an_x_wall_reads_a_force_into_the_object_along_base_x():
         ws.sensor.bias()
         go_near(ws, [0.270, 0.0, 0.02], [-1, 0, 0])
         contact = find_contact(ws, [0.270, 0.0, 0.02], [1, 0, 0])
-        ws.arm.move(point_q(ws, contact + [2e-4, 0, 0]))
+        ws.arm.move(point_q(ws, contact + [3e-4, 0, 0]))  # about 2.2 N at the ideal 7.3 N/mm
         reading = ws.sensor.read()
         f_base = ws.sensor.R_base_sensor @ reading.force
-        assert reading.force[1] > 2.0  # sensor y is base x
-        assert f_base[0] > 2.0 and abs(f_base[1]) < 0.3 * f_base[0]
+        assert reading.force[1] > 1.5  # sensor y is base x
+        assert f_base[0] > 1.5 and abs(f_base[1]) < 0.3 * f_base[0]
 
 
 def test_workstation_time_adds_serial_latency_motion_and_read_time():

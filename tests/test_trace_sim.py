@@ -63,8 +63,12 @@ def test_shapes_nobody_has_seen_close_under_the_paper_profile(hidden_seed):
 
 @pytest.mark.parametrize("shape", ["square", "l-notch", "star"])
 def test_ideal_profile_is_accurate(shape):
+    # accurate to the uncompensated shrink F/K only: 0.4-0.5 mm at 10-15 oz on the ideal
+    # profile's 8 N/mm probe (the stiffness the paper's fixed steps allow, eqs 76-77; it was
+    # under 0.3 mm with the former 20 N/mm probe, whose steps went past the watchdog on
+    # concave parts), and within the force bound everywhere
     outcome, _ = traced(shape, "ideal")
-    assert_acceptable(outcome.metrics, rms_mm=0.3)
+    assert_acceptable(outcome.metrics, rms_mm=0.6, max_force_oz=22.0)
 
 
 def test_outline_shrinks_more_in_x_than_in_y_under_paper():

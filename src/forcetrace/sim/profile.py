@@ -2,8 +2,10 @@
 
 A `Profile` holds the physical and timing parameters of the MuJoCo workstation. Two are named:
 
-* ``ideal``: no sensor noise, no parametric error, compliant probe, drive trains five times
-  stiffer than the paper's arm. A correct tracer must be accurate to a few tenths of a mm here.
+* ``ideal``: no sensor noise, no parametric error, drive trains five times stiffer than the
+  paper's arm, and the compliant probe the paper's steps were designed for (the paper profile's
+  8 N/mm spring, see ``probe_stiffness_n_per_m``). A correct tracer must be accurate to a few
+  tenths of a mm here (the uncompensated shrink under the 10-15 oz band is about 0.5 mm).
 * ``paper``: the 1987 workstation as the paper describes it: sensor noise, compliant drives
   (more compliance radially, x, than tangentially, y), seeded parametric errors in link lengths,
   zero offsets and gear ratios.
@@ -35,7 +37,7 @@ class Profile:
         name: Profile name.
         timestep_s: Physics step [s]. 1 ms with MuJoCo's "discrete" integrator (joint springs
             and dampers implicit: M + hD + h^2 K), stable for the stiff drive trains on light
-            links and for the probe slide (20 N/mm on 20 g: 1000 rad/s).
+            links and for the probe slide (8 N/mm on 20 g: 630 rad/s).
         control_period_s: The joint controller's update period [s] (integral action, settle
             checks); 5 ms = 200 Hz, typical of a 1980s microprocessor servo.
         link_mass_kg: Turret, upper arm, forearm, wrist, tool [kg]: a small table-top arm
@@ -68,8 +70,15 @@ class Profile:
         probe: "compliant" or "stiff" (PROBE_KINDS).
         probe_radius_m: Radius of the probe's round tip [m].
         probe_stiffness_n_per_m: Spring of the compliant probe along each of its two slides
-            [N/m]: 20 N/mm, soft enough that one controller step (about 0.05 mm at the tip)
-            changes the force by well under the band (eqs 76-77).
+            [N/m]: 8 N/mm, the stiffness the paper's fixed steps allow (eqs 76-77: a move dx
+            changes the force by K dx). In series with the drive trains the tip is at most
+            K = 7.7 N/mm (ideal) or 6-7.5 N/mm (paper), so the 0.6 mm approach step past a
+            first touch just under F_contact_min (5 oz) ends below 22 oz, a 0.4 mm right-angle
+            step head-on into an inner corner's second wall from F_jam (15 oz) below the 27 oz
+            watchdog (K dr <= 12 oz needs K <= 8.3 N/mm), and one band correction (0.06 mm)
+            changes the force by under 2 oz, well inside the 5 oz band (no chatter). The ideal
+            profile had a 20 N/mm probe (18 N/mm at the tip): its first touch on an oblique face
+            and its inner corners went past the watchdog on parts like gears, crosses and stars.
         probe_damping_ns_per_m: Damping of the probe slides [N s/m] (about critical on 20 g).
         friction: Coulomb friction between ball and object (polished steel ball on acrylic,
             lubricated).
@@ -78,7 +87,7 @@ class Profile:
             from 0.9 at first touch to 0.995 at 0.05 mm. The soft start puts the resting
             penetration at about 0.015 mm at 12 oz (under 0.02 mm at 15 oz) instead of about
             1 um, so the few-micrometre drift of a sliding ball does not open the contact for
-            a step (during which the 20 N/mm probe spring would fling the 20 g ball 0.05 mm
+            a step (during which the probe spring would fling the 20 g ball 0.05 mm
             into the wall). The contact adds about 5 % to the compliant probe's compliance.
         noslip_iterations: MuJoCo noslip post-solver iterations. Soft friction lets a ball
             that starts to slide creep off the wall along the normal (MuJoCo's soft contact
@@ -138,8 +147,8 @@ class Profile:
     backlash_rad: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
     probe: str = "compliant"
     probe_radius_m: float = 0.003
-    probe_stiffness_n_per_m: float = 20000.0
-    probe_damping_ns_per_m: float = 30.0
+    probe_stiffness_n_per_m: float = 8000.0
+    probe_damping_ns_per_m: float = 20.0
     friction: float = 0.1
     contact_timeconst_s: float = 0.002
     contact_solimp: tuple[float, float, float] = (0.9, 0.995, 5e-5)
@@ -195,8 +204,9 @@ PAPER = replace(
     drive_stiffness_nm_per_rad=(IDEAL.drive_stiffness_nm_per_rad[0] / 3.5,)
     + tuple(k / 5.0 for k in IDEAL.drive_stiffness_nm_per_rad[1:]),
     drive_damping_nms_per_rad=tuple(c / 2.2 for c in IDEAL.drive_damping_nms_per_rad),
-    # A softer sprung probe (8 N/mm): in series with the arm about 6 N/mm radially, so one
-    # 0.6 mm approach step past first contact stays under 20 oz (eqs 76-77).
+    # The same 8 N/mm probe as ideal (in series with the paper's arm about 6 N/mm radially,
+    # so one 0.6 mm approach step past first contact stays under 20 oz, eqs 76-77); named
+    # here as well, so that the paper profile's numbers never follow a change of ideal's.
     probe_stiffness_n_per_m=8000.0,
     probe_damping_ns_per_m=20.0,
     force_noise_n=0.25 * NEWTONS_PER_OZF,
