@@ -25,10 +25,15 @@ class Approach:
     Attributes:
         start_xy_m: Start point of the probe centre, shape (2,), in [m] in the base frame.
         direction_xy: Unit approach direction, shape (2,), in the base frame.
+        known_clear: True if the start is known to be clear of the part by more than one
+            approach step (the table search's start, whole steps back from its contact); an
+            operator's start may be on the part or touching it, so the trace's first approach
+            step is a fine one (`forcetrace.tracing.loop.approach`).
     """
 
     start_xy_m: np.ndarray
     direction_xy: np.ndarray
+    known_clear: bool = False
 
 
 def approach_from(start_xy_m: ArrayLike, toward_xy: ArrayLike | None = None, *,

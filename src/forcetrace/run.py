@@ -29,6 +29,7 @@ from forcetrace.tracing.config import TraceConfig
 from forcetrace.tracing.io import EventSink, PointSink
 from forcetrace.tracing.loop import run_algorithm
 from forcetrace.tracing.result import TraceResult
+from forcetrace.tracing.stiffness import chatter_predicted
 from forcetrace.tracing.strategies import Algorithm
 from forcetrace.units import newtons_to_ozf
 from forcetrace.workstation import Workstation
@@ -75,6 +76,7 @@ def run(workstation: Workstation, algorithm: Algorithm, start: Approach, sinks: 
     t0 = time.perf_counter()
     result = run_algorithm(algorithm, arm, workstation.sensor, workstation.clock,
                            start_xy_m=start.start_xy_m, approach_dir_xy=start.direction_xy,
+                           start_known_clear=start.known_clear,
                            on_point=sinks.on_point, on_event=sinks.on_event,
                            should_abort=sinks.should_abort)
     wall = time.perf_counter() - t0
@@ -126,6 +128,9 @@ def run_figures(result: TraceResult, *, config: TraceConfig, wall_time_s: float)
         reading_band_fraction=result.readings_in_band / result.readings if result.readings else 0.0,
         sim_time_s=result.sim_time_s,
         wall_time_s=wall_time_s,
+        stiffness_n_per_mm=None if result.stiffness_n_per_m is None else result.stiffness_n_per_m / 1e3,
+        stiffness_is_lower_bound=result.stiffness_is_bound,
+        chatter_predicted=chatter_predicted(result.stiffness_n_per_m, config),
     )
 
 def faults_detected(result: TraceResult) -> dict[str, int]:

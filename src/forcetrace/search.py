@@ -267,7 +267,7 @@ def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m:
                 search.back_off_and_lift()
                 unit = (end - start) / np.linalg.norm(end - start)
                 approach = Approach(start_xy_m=contact - _back_m(pattern, config) * unit,
-                                    direction_xy=unit)
+                                    direction_xy=unit, known_clear=True)
                 return SearchResult(approach, contact, count, search.moves, clock.now() - t0,
                                     search.max_force_n, f"object touched at ({1e3 * contact[0]:.1f}, "
                                     f"{1e3 * contact[1]:.1f}) mm in lane {count}", faults=dict(search.faults))

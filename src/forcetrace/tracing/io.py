@@ -22,6 +22,7 @@ from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.tracing.config import TraceConfig
 from forcetrace.tracing.result import TraceResult, TraceStopped
+from forcetrace.tracing.stiffness import StiffnessGauge
 from forcetrace.tracing.strategies import JointSensing, Kinematics, ReadJoints
 
 EventSink = Callable[[str, float, str], None]
@@ -73,6 +74,7 @@ class TraceIO:
         f_contact: The last reading in contact (|F_xy| > F_contact_min), or None.
         xy_moves: `move_xy` calls so far.
         handler: Receives lock-ups and watchdog trips (set by `Recovery.attach`).
+        stiffness: Measures the effective stiffness from the readings (moves nothing).
     """
 
     def __init__(self, arm: Arm, sensor: ForceSensor, clock: Clock, *, config: TraceConfig,
@@ -94,6 +96,7 @@ class TraceIO:
         self.monitor = monitor or ForceMonitor.for_config(config)
         self.monitor.on_fault = lambda kind, detail: self.event(f"fault:{kind}", detail)
         self.handler: FaultHandler | None = None
+        self.stiffness = StiffnessGauge(config)
 
     def _handler(self) -> FaultHandler:
         if self.handler is None:
@@ -160,6 +163,7 @@ class TraceIO:
         """
         reading = self.monitor.read(self.sensor, position_m=self.p_xy)
         f_base = self.sensor.R_base_sensor @ reading.force
+        self.stiffness.observe(self.p_xy, f_base)
         if self.monitor.over_limit(f_base):
             return self._handler().watchdog(f_base)
         self.f_last = f_base

@@ -21,10 +21,12 @@ from forcetrace.contour import TraceStatus
 from forcetrace.errors import SafetyViolation, SensorFault, Unreachable
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.motion import line_path
+from forcetrace.parking import lift_path
 from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.tracing.io import EventSink, PointSink, TraceIO
-from forcetrace.tracing.recovery import Recovery
+from forcetrace.tracing.recovery import DescentBlocked, Recovery
 from forcetrace.tracing.result import TraceResult, TraceStopped
+from forcetrace.tracing.stiffness import chatter_predicted, chatter_sentence
 from forcetrace.tracing.stopping import StoppingCircle
 from forcetrace.tracing.strategies import Algorithm
 
@@ -33,7 +35,7 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
                   start_xy_m: np.ndarray, approach_dir_xy: np.ndarray,
                   on_point: PointSink | None = None, on_event: EventSink | None = None,
                   should_abort: Callable[[], bool] | None = None,
-                  monitor: ForceMonitor | None = None) -> TraceResult:
+                  monitor: ForceMonitor | None = None, start_known_clear: bool = False) -> TraceResult:
     """Trace the object on the force table with `algorithm`; the arm should be guarded.
 
     Args:
@@ -45,6 +47,8 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
         on_event: Called with (kind, t_s, detail) for every counted event.
         should_abort: Polled before each set point and each point; True stops the trace as aborted.
         monitor: Reads the sensor through fault detection (default: one for config's F_jam).
+        start_known_clear: The start is known to be clear of the part by more than one approach
+            step (the table search's); otherwise the first approach step is a fine one.
 
     Returns:
         The contour (status complete, aborted or failed), event counts, moves, max force, time.
@@ -60,8 +64,8 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
     direction = np.asarray(approach_dir_xy, dtype=float)[:2]
     t0 = clock.now()
     try:
-        initialise(io, algorithm, start)
-        f_base = approach(io, direction)
+        moved_back = initialise(io, algorithm, start, direction=direction, recovery=recovery)
+        f_base = approach(io, direction, fine=moved_back, first_fine=not start_known_clear)
         trace_contour(io, algorithm, f_base)
     except TraceStopped as stop:
         io.result.contour.status, io.result.message = stop.status, str(stop)
@@ -78,18 +82,25 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
         recovery.park()
         raise
     io.result.sim_time_s = clock.now() - t0
+    explain_chatter(io)
     if not io.result.stopped_safely:
         leave_object(io, recovery)
     algorithm.finisher.finish(io.result)
     return io.result
 
 
-def initialise(io: TraceIO, algorithm: Algorithm, start_xy: np.ndarray) -> None:
+def initialise(io: TraceIO, algorithm: Algorithm, start_xy: np.ndarray, *,
+               direction: np.ndarray | None = None, recovery: Recovery | None = None) -> bool:
     """SAFE position, sensor initialise + bias, then down to the start point (Figure 7).
 
     The long moves go as the algorithm's setup moves say (the paper's: short joint steps to
     SAFE, 5 mm line steps over to above the start); the descent beside the part always goes in
-    short straight-line steps (`forcetrace.motion`).
+    short straight-line steps (`forcetrace.motion`). A start on the part (the probe comes down
+    on it: `descend`) is moved back against the approach `direction`, as often as it takes
+    within max_approach_m.
+
+    Returns:
+        True if the start was moved back (the part is near: approach in fine steps).
     """
     safe = np.asarray(io.config.safe_p_base_m, dtype=float)
     for q in algorithm.setup.to_safe(io.arm.joints(), io.kinematics.command(safe)):
@@ -97,24 +108,87 @@ def initialise(io: TraceIO, algorithm: Algorithm, start_xy: np.ndarray) -> None:
     io.p_last_good = safe
     io.sensor.initialise()
     io.sensor.bias()
-    start = np.array([start_xy[0], start_xy[1], io.config.z_m])
     above = np.array([start_xy[0], start_xy[1], safe[2]])
-    for p in np.vstack([algorithm.setup.over(safe, above), line_path(above, start)]):
+    for p in algorithm.setup.over(safe, above):
         io.move_to(p)
-    io.p_xy = np.asarray(start_xy, dtype=float)
+    return descend(io, np.asarray(start_xy, dtype=float), direction, recovery)
 
 
-def approach(io: TraceIO, direction_xy: np.ndarray) -> np.ndarray:
-    """Step by approach_step_m until |F_xy| > F_contact_min (eq 70); returns F (3,) [N]."""
+def descend(io: TraceIO, start_xy: np.ndarray, direction: np.ndarray | None,
+            recovery: Recovery | None) -> bool:
+    """From above start_xy (2,) [m] straight down to the tracing height; True if the start had
+    to be moved back.
+
+    If the probe comes down on the part (a lock-up with a force on it, `DescentBlocked`), it
+    goes back up and over by back_off_m + the probe's clearance (2 x back_off_m) against
+    `direction`, and down again, until it reaches the tracing height beside the part.
+
+    Raises:
+        TraceStopped: (safe stop) no clear start within max_approach_m back from start_xy.
+    """
     c = io.config
+    safe_z = float(c.safe_p_base_m[2])
+    unit = None if direction is None else np.asarray(direction[:2], float) / np.hypot(*direction[:2])
+    shift_m = 2.0 * c.back_off_m
+    tries = 1 if unit is None or recovery is None else int(c.max_approach_m // shift_m) + 1
+    for attempt in range(tries):
+        xy = start_xy if unit is None else start_xy - attempt * shift_m * unit
+        above, down = np.array([xy[0], xy[1], safe_z]), np.array([xy[0], xy[1], c.z_m])
+        path = line_path(above, down)
+        if attempt and io.p_last_good is not None:  # over from above the blocked start
+            path = np.vstack([line_path(io.p_last_good, above), path])
+        if recovery is not None:
+            recovery.descending = True
+        try:
+            for p in path:
+                io.move_to(p)
+        except DescentBlocked as blocked:
+            io.event("start_on_part", f"{blocked}: the start is on the part; moved it "
+                     f"{shift_m * 1e3:.1f} mm back against the approach")
+            for p in lift_path(io.p_last_good if io.p_last_good is not None else above, lift_z_m=safe_z):
+                io.move_to(p)
+            continue
+        finally:
+            if recovery is not None:
+                recovery.descending = False
+        io.p_xy = np.asarray(xy, dtype=float)
+        return attempt > 0
+    reason = (f"the probe comes down on the part everywhere within {c.max_approach_m * 1e3:.0f} mm "
+              "back from the start")
+    if recovery is None:  # not reached: only a recovery raises DescentBlocked
+        raise TraceStopped(TraceStatus.FAILED, reason)
+    recovery.stop_safely(reason)
+
+
+def approach(io: TraceIO, direction_xy: np.ndarray, *, fine: bool = False,
+             first_fine: bool = False) -> np.ndarray:
+    """Step by approach_step_m (fine: reapproach_step_m; first_fine: the first step only)
+    until |F_xy| > F_contact_min (eq 70); returns F (3,) [N].
+
+    Contact already on the first step means the start was touching the part (the descent
+    brought the probe down against its side): the probe backs off along -F by back_off_m and
+    approaches again in fine steps along F, so the first contact stays within the band
+    instead of a whole step past it.
+    """
+    c = io.config
+    step_m = c.reapproach_step_m if fine or first_fine else c.approach_step_m
     unit = direction_xy / np.linalg.norm(direction_xy)
     travelled = 0.0
     while travelled <= c.max_approach_m:
         io.check_abort()
-        io.move_xy(io.p_xy + c.approach_step_m * unit)
-        travelled += c.approach_step_m
+        io.move_xy(io.p_xy + step_m * unit)
+        travelled += step_m
         f_base = io.read()
-        if np.hypot(f_base[0], f_base[1]) > c.f_contact_min_n:  # eq 70
+        magnitude = float(np.hypot(f_base[0], f_base[1]))
+        first = travelled <= step_m + 1e-12
+        step_m = c.reapproach_step_m if fine else c.approach_step_m
+        if magnitude > c.f_contact_min_n and first and not fine:
+            io.event("start_on_part", "contact on the first approach step: backed off, "
+                     "approaching again in fine steps")
+            toward = f_base[:2] / magnitude
+            io.move_xy(io.p_xy - c.back_off_m * toward)
+            return approach(io, toward, fine=True)
+        if magnitude > c.f_contact_min_n:  # eq 70
             io.event("contact", "first contact")
             return f_base
     raise TraceStopped(TraceStatus.FAILED, f"no contact within {c.max_approach_m * 1e3:.0f} mm of the start")
@@ -142,6 +216,16 @@ def trace_contour(io: TraceIO, algorithm: Algorithm, f_base: np.ndarray) -> None
             io.event("loss")
             f_base = algorithm.loss.regain(io, step)
     raise TraceStopped(TraceStatus.FAILED, f"not closed after {c.max_points} points")
+
+
+def explain_chatter(io: TraceIO) -> None:
+    """Put the measured stiffness into the result; a trace that did not close although the
+    paper's chatter test predicts chatter says so in its message (`tracing.stiffness`)."""
+    result, gauge = io.result, io.stiffness
+    result.stiffness_n_per_m, result.stiffness_is_bound = gauge.stiffness_n_per_m, gauge.is_lower_bound
+    k = result.stiffness_n_per_m
+    if k is not None and result.contour.status is not TraceStatus.COMPLETE and chatter_predicted(k, io.config):
+        result.message += "; " + chatter_sentence(k, io.config, lower_bound=result.stiffness_is_bound)
 
 
 def leave_object(io: TraceIO, recovery: Recovery) -> None:

@@ -24,17 +24,24 @@ OZ_N = float(ozf_to_newtons(1.0))
 """One ounce of force [N] (messages are in the paper's unit)."""
 
 
+class DescentBlocked(ForcetraceError):
+    """The probe met something on its way down to the start (the start is on the part)."""
+
+
 class Recovery:
     """Lock-up, jam, watchdog, re-approach and park for one trace (see module doc).
 
     Attributes:
         io: The trace's moves and reads.
         reapproaches: Re-approaches made so far (at most config.max_reapproaches).
+        descending: True while the probe goes down to the start: a lock-up with a force on the
+            probe then means it came down on the part (`DescentBlocked`), not a fault.
     """
 
     def __init__(self, io: TraceIO) -> None:
         self.io = io
         self.reapproaches = 0
+        self.descending = False
 
     @classmethod
     def attach(cls, io: TraceIO) -> Recovery:
@@ -49,6 +56,9 @@ class Recovery:
         """Reset; a jam (force risen past contact) ends the trace, a plain lock-up is counted."""
         io, c = self.io, self.io.config
         io.arm.reset()
+        if self.descending and self._force_after_reset(axes=3) > c.f_contact_min_n:
+            self.recover_from_jam()  # back up to the last set point it reached
+            raise DescentBlocked(f"the probe came down on something ({error})")
         f_now = self._force_after_reset()
         io.result.max_force_n = max(io.result.max_force_n, f_now)  # a jam reports its force
         f_before = 0.0 if io.f_last is None else float(np.hypot(io.f_last[0], io.f_last[1]))
@@ -60,14 +70,15 @@ class Recovery:
                  "last good set point, sent again")
         self.recover_from_jam()
 
-    def _force_after_reset(self) -> float:
-        """|F_xy| now [N], 0 if the sensor cannot say (not yet initialised, or failing)."""
+    def _force_after_reset(self, *, axes: int = 2) -> float:
+        """|F_xy| (axes=2) or |F| (axes=3) now [N], 0 if the sensor cannot say (not yet
+        initialised, or failing)."""
         io = self.io
         try:
             f = io.sensor.R_base_sensor @ io.monitor.read(io.sensor).force
         except ForcetraceError:
             return 0.0
-        return float(np.hypot(f[0], f[1]))
+        return float(np.linalg.norm(f[:axes]))
 
     def recover_from_jam(self) -> None:
         """Reset the locked controller and go back to the last set point it reached, commanded
@@ -94,8 +105,10 @@ class Recovery:
         the probe backed off to: since the last accepted reading the force rose by more than
         the gap from F_jam to the watchdog's limit, so from at most F_jam, or from a reading
         above the band (the band hold about to back off from it) by more than a step explains.
-        A force that was already high (it crept up to the limit), no reading since the last
-        back-off, or more re-approaches than max_reapproaches, stops the trace safely.
+        Before first contact the trip is the approach's step into the part (the first step
+        after the descent has no reading before it): backed off and re-approached in fine
+        steps. A force that was already high (it crept up to the limit), no reading since the
+        last back-off, or more re-approaches than max_reapproaches, stops the trace safely.
         """
         io, c = self.io, self.io.config
         magnitude = float(np.hypot(f_base_n[0], f_base_n[1]))
@@ -103,6 +116,7 @@ class Recovery:
         io.result.max_force_n = max(io.result.max_force_n, magnitude)
         rise_n = None if io.f_last is None else magnitude - float(np.hypot(io.f_last[0], io.f_last[1]))
         jumped = rise_n is not None and rise_n > io.monitor.f_watchdog_n - c.f_jam_n
+        jumped = jumped or not io.result.events["contact"]  # the approach's step into the part
         toward = f_base_n[:2] / magnitude
         self.back_off(toward)
         if not jumped or self.reapproaches >= c.max_reapproaches:

@@ -31,6 +31,9 @@ class TraceResult:
         recorded: The points exactly as recorded, when the algorithm's finisher replaced their
             Cartesian positions in ``contour`` (None: ``contour`` is as recorded).
         extras: The algorithm's own figures for the JSON summary (strict JSON values).
+        stiffness_n_per_m: The effective stiffness of arm and probe along the contact normal
+            the trace measured [N/m] (`forcetrace.tracing.stiffness`), or None.
+        stiffness_is_bound: True if that is only the first contact's lower bound.
     """
 
     contour: Contour
@@ -44,6 +47,8 @@ class TraceResult:
     stopped_safely: bool = False
     recorded: Contour | None = None
     extras: dict[str, Any] = field(default_factory=dict)
+    stiffness_n_per_m: float | None = None
+    stiffness_is_bound: bool = False
 
     @property
     def as_recorded(self) -> Contour:
