@@ -1,8 +1,11 @@
-"""`forcetrace retrace TRACE_ID [--robot sim|serial:PORT --sensor serial:PORT] [--db FILE] [--json]`: replay a stored contour (RETRACE).
+"""`forcetrace retrace TRACE_ID [--shape NAME|FILE [--place DX,DY,DEG]] [--robot sim|serial:PORT --sensor serial:PORT] [--db FILE] [--json]`: replay a stored contour (RETRACE).
 
 The workstation is rebuilt as the trace had it (shape, profile, seed, probe), so the simulated
-arm is the same arm; the stored joint angles are replayed without force control. An imported
-trace (no outline) is replayed over an empty simulated table.
+arm is the same arm; the stored joint angles are replayed without force control. A trace that
+carries no outline (a contour brought in with ``parts import``) names the object on the
+simulated table with --shape (and --place): the part the contour was learnt on, or a similar
+one (the paper's deburring use). --shape also replaces a stored outline; over serial it is
+refused (the part is wherever it stands).
 
 Before the arm moves, the whole path (down beside the first point, every stored point, up and
 back to SAFE) is checked against the safety envelope with the full tool pose: a contour that
@@ -19,10 +22,11 @@ import sys
 
 import numpy as np
 
-from forcetrace.commands.common import (add_db_option, add_workstation_options, non_negative_int,
+from forcetrace.commands.common import (SHAPE_OVER_SERIAL, add_db_option, add_place_option,
+                                        add_workstation_options, is_serial, non_negative_int,
                                         open_workstation, print_summary)
 from forcetrace.contour import Contour
-from forcetrace.errors import ForcetraceError
+from forcetrace.errors import ForcetraceError, UsageError
 from forcetrace.interrupts import Interrupts
 from forcetrace.kinematics import inverse, tool_pose
 from forcetrace.parking import park_path
@@ -42,6 +46,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `retrace` subcommand."""
     parser = subparsers.add_parser("retrace", help="replay a stored contour (RETRACE)")
     parser.add_argument("trace_id", type=non_negative_int, metavar="TRACE_ID")
+    parser.add_argument("--shape", default=None, help="the object on the simulated table: a named "
+                        "shape or a .json/.svg/.dxf outline file (default: the outline stored with "
+                        "the trace; needed for an imported contour)")
+    add_place_option(parser)
     add_workstation_options(parser)
     add_db_option(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on the last line")
@@ -61,7 +69,14 @@ def run(args: argparse.Namespace) -> int:
         contour = library.contour(args.trace_id)
     if len(contour) == 0:
         raise ForcetraceError(f"trace {args.trace_id} has no recorded points to retrace")
-    shape = shape_from_outline(record.shape, record.outline_table_m) if record.outline_table_m else None
+    if args.shape is None and not args.place.is_identity:
+        raise UsageError("--place goes with --shape NAME|FILE (it places the simulated part)")
+    shape = _retraced_shape(args, record) if args.shape is not None else (
+        shape_from_outline(record.shape, record.outline_table_m) if record.outline_table_m else None)
+    if shape is None and not is_serial(args):
+        raise UsageError(f"trace {args.trace_id} carries no outline of its part (an imported "
+                         "contour): give --shape NAME|FILE [--place DX,DY,DEG] to put the object "
+                         "on the simulated table")
     safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
     with Interrupts() as interrupts, open_workstation(
             args, shape, profile=record.profile, seed=record.seed or 0,
@@ -79,6 +94,17 @@ def run(args: argparse.Namespace) -> int:
     else:
         print_summary(f"retrace of trace {args.trace_id}", summary)
     return 0 if summary["completed"] else 1
+
+
+def _retraced_shape(args: argparse.Namespace, record):
+    """The --shape placed by --place for the simulator, checked within reach (exit 2 over
+    serial: the real part is wherever it stands)."""
+    from forcetrace.sim.part import load_placed_shape
+
+    if is_serial(args):
+        raise UsageError(SHAPE_OVER_SERIAL)
+    return load_placed_shape(args.shape, args.place, profile=record.profile,
+                             probe=record.parameters.get("probe"), table_origin_m=record.table_origin_m)
 
 
 class _Counted:
