@@ -16,8 +16,10 @@ sliding out along one wall only lowers the spring energy. s_concave solves |F1 +
 about sqrt(f_bound^2 - |F1|^2) / |K t|, longer where the step runs along the arm's softer
 (radial) direction.
 
-Anticipating corners. The bound at 19.5 oz caps the step at about 0.6 mm wherever a concave
-corner could come. `CornerWatch` says where one is likely, from the force direction's trend
+Anticipating corners. The improved algorithm plans every step for its 20 oz bound (about
+0.6 mm at 7.5 N/mm from 9.5 oz): on parts nobody tuned for a concave corner can come at any
+step. With a relaxed bound (`ImprovedConfig.f_bound_relaxed_n`), `CornerWatch` says where one
+is likely, from the force direction's trend
 (the turn of the normal is positive on convex stretches, tracing with the object on the left):
 a concave trend over the last few steps (the summed turn, whose direction noise does not grow
 with the window, below -concave_per_m per metre), a sudden turn (a corner just passed, more may

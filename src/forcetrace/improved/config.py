@@ -12,16 +12,26 @@ class ImprovedConfig:
     """Parameters of the improved algorithm (the paper's TraceConfig supplies the rest).
 
     Attributes:
-        f_desired_n: Desired contact force [N]: the paper's desired 10 oz ("experimentally found
-            to be 10 ounces"); compensation removes its shrink, and a lower force lets the concave
-            bound allow longer steps.
-        f_guard_n: Above this after a step the set point backs off at once [N].
-        f_bound_n: Bound on the force after a concave corner [N] (20 oz less 0.5 oz for noise
-            and the friction tilt), where one is likely (`adaptive.CornerWatch`).
-        f_bound_relaxed_n: The bound where no corner is likely [N] (25 oz, under the 27 oz
-            watchdog); None plans every step for f_bound_n.
+        f_desired_n: Desired contact force [N]: 9.5 oz, just under the paper's desired 10 oz
+            ("experimentally found to be 10 ounces"); compensation removes its shrink, and the
+            lower force lets the concave bound allow longer steps (3 % here) with the force
+            still 4.5 oz above F_contact_min.
+        f_guard_n: Above this after a step the set point backs off at once [N] (18.5 oz: a
+            step planned for f_bound_n that meets a corner lands between the two and is held
+            by the next step's normal correction, not by extra settle moves).
+        f_bound_n: Bound on the force after a concave corner [N]: 20 oz, the improved
+            algorithm's force bound on concave parts. Every step is planned for it: on parts
+            nobody tuned for (gears, crosses, slots, stars) a concave corner can come at any
+            step, and the corner watch's relaxed 25 oz let the ones it did not foresee reach
+            21.5-23.6 oz. Measured peaks on the part families stay 1.5 oz or more below it
+            (the bound assumes the second wall already touches at the step's start).
+        f_bound_relaxed_n: The bound where `adaptive.CornerWatch` sees no corner coming [N];
+            None (the default) plans every step for f_bound_n.
         step_min_m, step_max_m: Step length limits [m].
-        turn_per_step_deg: Largest turn of the force direction per step [deg].
+        turn_per_step_deg: Largest turn of the force direction per step [deg]: 20 deg, about
+            0.9 mm round a sharp convex corner (a 3 mm ball's path), where the concave bound
+            caps the step anyway; the recorded points lie on the path whatever their spacing,
+            so it costs no accuracy, and it wins back the time the 20 oz bound takes.
         turn_noise_deg: Turn per step explained by sensor noise (about 3 sigma of the direction
             noise at the desired force), not counted as curvature [deg].
         step_growth: Largest ratio of consecutive steps.
@@ -46,13 +56,13 @@ class ImprovedConfig:
             it under 17 oz for about 1 s more per trace.
     """
 
-    f_desired_n: float = float(ozf_to_newtons(10.0))
-    f_guard_n: float = float(ozf_to_newtons(17.0))
-    f_bound_n: float = float(ozf_to_newtons(19.5))
-    f_bound_relaxed_n: float | None = float(ozf_to_newtons(25.0))
+    f_desired_n: float = float(ozf_to_newtons(9.5))
+    f_guard_n: float = float(ozf_to_newtons(18.5))
+    f_bound_n: float = float(ozf_to_newtons(20.0))
+    f_bound_relaxed_n: float | None = None
     step_min_m: float = 0.0002
     step_max_m: float = 0.0012
-    turn_per_step_deg: float = 8.0
+    turn_per_step_deg: float = 20.0
     turn_noise_deg: float = 3.0
     step_growth: float = 1.3
     turn_decay: float = 0.7
