@@ -85,3 +85,12 @@ def test_trace_json_reports_the_measured_stiffness_and_no_chatter_with_the_compl
     # the ideal profile: the 8 N/mm probe in series with the drive trains, about 7.7 N/mm
     assert 6.0 < report["stiffness_n_per_mm"] < 9.5 and report["chatter_predicted"] is False
     assert "chatter" not in report["message"]
+
+
+def test_a_step_into_an_oblique_face_still_bounds_the_stiffness():
+    gauge = StiffnessGauge(PAPER_CONFIG)
+    n = np.array([np.cos(1.2), np.sin(1.2)])  # the face's normal 69 deg from the approach (x)
+    for x_m in (0.0, 0.0006):
+        depth = max(float(np.array([x_m, 0.0]) @ n) - 0.0001, 0.0)
+        gauge.observe(np.array([x_m, 0.0]), np.array([*(20000.0 * depth * n), 0.0]))
+    assert gauge.is_lower_bound and 5000.0 < gauge.stiffness_n_per_m <= 20000.0

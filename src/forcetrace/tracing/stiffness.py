@@ -67,12 +67,12 @@ class StiffnessGauge:
             return
         n = f / magnitude
         dn, df = float(dp @ n), float((f - f0) @ n)
-        if abs(dn) < ALONG_NORMAL_COS * moved:
-            return
-        if float(np.hypot(*f0)) > c.f_contact_min_n:
+        if float(np.hypot(*f0)) <= c.f_contact_min_n:
+            if dn > 1e-7 and df > 0.0:  # into contact within the move (an oblique face too):
+                self.lower_bound_n_per_m = max(df / dn, self.lower_bound_n_per_m or 0.0)
+            return  # the penetration grew by at most dn, so K is at least df / dn
+        if abs(dn) >= ALONG_NORMAL_COS * moved:
             self.samples.append((dn, df))
-        elif dn > 0.0 and df > 0.0:  # into contact within the move: K is at least this
-            self.lower_bound_n_per_m = max(df / dn, self.lower_bound_n_per_m or 0.0)
 
     @property
     def stiffness_n_per_m(self) -> float | None:
