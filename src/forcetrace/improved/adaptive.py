@@ -16,7 +16,7 @@ sliding out along one wall only lowers the spring energy. s_concave solves |F1 +
 about sqrt(f_bound^2 - |F1|^2) / |K t|, longer where the step runs along the arm's softer
 (radial) direction.
 
-Anticipating corners. The improved algorithm plans every step for its 19.5 oz bound (about
+Anticipating corners. The improved algorithm plans every step for its 20 oz bound (about
 0.6 mm at 7.5 N/mm from 9.5 oz): on parts nobody tuned for a concave corner can come at any
 step. With a relaxed bound (`ImprovedConfig.f_bound_relaxed_n`), `CornerWatch` says where one
 is likely, from the force direction's trend
