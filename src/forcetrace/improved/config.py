@@ -23,8 +23,9 @@ class ImprovedConfig:
             algorithm's force bound on concave parts. Every step is planned for it: on parts
             nobody tuned for (gears, crosses, slots, stars) a concave corner can come at any
             step, and the corner watch's relaxed 25 oz let the ones it did not foresee reach
-            21.5-23.6 oz. Measured peaks on the part families stay 1.5 oz or more below it
-            (the bound assumes the second wall already touches at the step's start).
+            21.5-23.6 oz. Measured peaks on unseen family parts: at most 20.1 oz, except one
+            gear corner in each of two seeds at 20.5 oz (also with the bound at 19.5 oz, so
+            not the bound's margin; docs/results/part-families.md).
         f_bound_relaxed_n: The bound where `adaptive.CornerWatch` sees no corner coming [N];
             None (the default) plans every step for f_bound_n.
         step_min_m, step_max_m: Step length limits [m].
