@@ -26,6 +26,7 @@ from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.safety.monitor import DEFAULT_WATCHDOG_N, ForceMonitor
 from forcetrace.tracing.config import TraceConfig
 from forcetrace.tracing.result import TraceResult, TraceStopped
+from forcetrace.tracing.stiffness import StiffnessGauge
 from forcetrace.tracing.strategies import JointSensing, Kinematics, ReadJoints
 
 EventSink = Callable[[str, float, str], None]
@@ -78,6 +79,7 @@ class TraceIO:
         f_contact: The last reading in contact (|F_xy| > F_contact_min), or None.
         xy_moves: `move_xy` calls so far.
         handler: Receives lock-ups and watchdog trips (set by `Recovery.attach`).
+        stiffness: Measures the effective stiffness from the readings (moves nothing).
     """
 
     def __init__(self, arm: Arm, sensor: ForceSensor, clock: Clock, *, config: TraceConfig,
@@ -101,6 +103,7 @@ class TraceIO:
         self.monitor = monitor or ForceMonitor.for_config(config)
         self.monitor.on_fault = lambda kind, detail: self.event(f"fault:{kind}", detail)
         self.handler: FaultHandler | None = None
+        self.stiffness = StiffnessGauge(config)
 
     def _handler(self) -> FaultHandler:
         if self.handler is None:
@@ -184,6 +187,7 @@ class TraceIO:
         """
         reading = self.channel.read_monitored(self.monitor, position_m=self.p_xy)
         f_base = self.channel.to_base(reading)
+        self.stiffness.observe(self.p_xy, f_base)
         if self.monitor.over_limit(f_base):
             return self._handler().watchdog(f_base)
         self.f_last = f_base

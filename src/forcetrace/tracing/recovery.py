@@ -24,17 +24,24 @@ OZ_N = float(ozf_to_newtons(1.0))
 """One ounce of force [N] (messages are in the paper's unit)."""
 
 
+class DescentBlocked(ForcetraceError):
+    """The probe met something on its way down to the start (the start is on the part)."""
+
+
 class Recovery:
     """Lock-up, jam, watchdog, re-approach and park for one trace (see module doc).
 
     Attributes:
         io: The trace's moves and reads.
         reapproaches: Re-approaches made so far (at most config.max_reapproaches).
+        descending: True while the probe goes down to the start: a lock-up with a force on the
+            probe then means it came down on the part (`DescentBlocked`), not a fault.
     """
 
     def __init__(self, io: TraceIO) -> None:
         self.io = io
         self.reapproaches = 0
+        self.descending = False
 
     @classmethod
     def attach(cls, io: TraceIO) -> Recovery:
@@ -47,10 +54,16 @@ class Recovery:
 
     def recover_from_lockup(self, error: ControllerLocked) -> None:
         """Reset; a jam (the full force risen past contact: `MotionChannel.unlock`) ends the
-        trace, a plain lock-up is counted."""
+        trace, a plain lock-up is counted; during the descent to the start a force on the probe
+        means it came down on the part (`DescentBlocked`)."""
         io = self.io
         jam, f = io.channel.unlock(io.f_last, config=io.config, monitor=io.monitor)
         f_now = 0.0 if f is None else float(np.linalg.norm(f))
+        if self.descending and f_now > io.config.f_contact_min_n:  # the drives stalled on it: a jam
+            io.result.max_force_n = max(io.result.max_force_n, f_now)
+            io.event("jam", f"{error} (|F| = {f_now / OZ_N:.1f} oz on the way down to the start)")
+            self.recover_from_jam()  # back up to the last set point it reached
+            raise DescentBlocked(f"the probe came down on something ({error})")
         io.result.max_force_n = max(io.result.max_force_n, f_now)  # a jam reports its force
         if jam:
             io.event("jam", f"{error} (|F| = {f_now / OZ_N:.1f} oz after the reset)")
@@ -90,6 +103,8 @@ class Recovery:
         that moved), still under the hard limit, is re-approached as well. No reading since the
         last back-off, a force over the hard limit that did not jump, or more re-approaches
         than max_reapproaches, stops the trace safely.
+        Before first contact the trip is the approach's step into the part (the first step
+        after the descent has no reading before it): backed off and re-approached in fine steps.
         """
         io, c = self.io, self.io.config
         magnitude = float(np.hypot(f_base_n[0], f_base_n[1]))
@@ -97,6 +112,7 @@ class Recovery:
         io.result.max_force_n = max(io.result.max_force_n, magnitude)
         rise_n = None if io.f_last is None else magnitude - float(np.hypot(io.f_last[0], io.f_last[1]))
         jumped = rise_n is not None and rise_n > io.monitor.f_watchdog_n - c.f_jam_n
+        jumped = jumped or not io.result.events["contact"]  # the approach's step into the part
         toward = f_base_n[:2] / magnitude
         io.f_last = f_base_n  # the force before the back-off: a lock-up on it is no jam by itself
         self.back_off(toward)
