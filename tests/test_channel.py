@@ -266,15 +266,15 @@ def _trace_json(tmp_path, *args: str) -> tuple[int, dict]:
     return done.returncode, json.loads(done.stdout.splitlines()[-1])
 
 
-def test_a_start_over_the_parts_top_ends_parked_with_the_contact_counted_as_a_jam(tmp_path):
-    """`trace --start 0.29,0` over the square's top: the descent presses down (|F| mostly in z),
-    the controller locks up; that is a jam (not three plain lock-ups with max_force_oz near
-    zero), and the trace ends failed, backed off and lifted."""
+def test_a_start_over_the_parts_top_counts_each_press_as_a_jam_and_finds_the_edge(tmp_path):
+    """`trace --start 0.29,0` over the square's top: each descent presses down (|F| mostly in z)
+    and the controller locks up; that is a jam (not plain lock-ups with max_force_oz near zero),
+    after which the start moves back against the approach until the probe comes down beside
+    the part, and the trace closes."""
     code, summary = _trace_json(tmp_path, "--shape", "square", "--profile", "paper", "--start", "0.29,0")
-    assert code == 1 and summary["status"] == "failed"
-    assert summary["jams"] == 1 and "lockup" not in summary["faults_detected"], summary
+    assert code == 0 and summary["closed"], summary
+    assert summary["jams"] >= 1 and "lockup" not in summary["faults_detected"], summary
     assert summary["max_force_oz"] > 15.0  # the press on the top, |F| in 3-D
-    assert summary["stopped_safely"] is True
 
 
 def test_a_plugin_that_rams_35_mm_into_the_part_is_sub_stepped_and_stopped(tmp_path):

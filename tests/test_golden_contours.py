@@ -12,8 +12,10 @@ from forcetrace.sweep.runone import run_one
 GOLDEN = {
     RunSpec("square", "0,0,0", 1, "paper", "paper"):
         "49c193498a20f1e9b714bec1598654882d53f6948297979966195ab971638759",
+    # the ideal profile's probe became the paper's 8 N/mm spring (default traces close on any
+    # part): its contours changed once there, the paper profile's did not
     RunSpec("star", "0,0,10", 3, "ideal", "paper"):
-        "bc2400bd5a51ddaaac35108118ec73dda53b219d020ffcef4b646171f33caf7e",
+        "05d13d26708f4c68b3e318cd45544c99818d9fe510cb28a7d47e43df24e5a9e2",
 }
 
 

@@ -25,7 +25,7 @@ from forcetrace.errors import UsageError
 from forcetrace.plugin.watch import PluginLimits
 from forcetrace.run import run
 from forcetrace.runner import Approach
-from forcetrace.safety.stop import is_parked
+from forcetrace.channel import MotionChannel
 from forcetrace.tracing.config import PAPER_CONFIG
 from forcetrace.tracing.strategies import AlgorithmSetup
 from forcetrace.kinematics import DEFAULT_GEOMETRY
@@ -101,7 +101,7 @@ def _trace(spec: str, *, timeout_s: float = 0.3):
 
 
 def _parked(ws) -> bool:
-    return is_parked(ws.arm, ws.sensor, DEFAULT_GEOMETRY, lift_z_m=PAPER_CONFIG.safe_p_base_m[2])
+    return MotionChannel(ws.arm, ws.sensor, geometry=DEFAULT_GEOMETRY).is_parked(lift_z_m=PAPER_CONFIG.safe_p_base_m[2])
 
 
 @pytest.mark.parametrize("misdeed", list(MISDEEDS))

@@ -54,7 +54,7 @@ from forcetrace.hardware.interfaces import ForceReading, ForceSensor
 from forcetrace.run import guard_arm
 from forcetrace.runner import search_start
 from forcetrace.shapes import Shape
-from forcetrace.shapes.generate import random_shape
+from forcetrace.shapes.families import FAMILIES, family_part, random_placement
 from forcetrace.shapes.library import load_shape
 from forcetrace.shapes.placement import Placement, parse_placement, place
 from forcetrace.sim.workstation import Workstation
@@ -80,8 +80,6 @@ PAPER_MOVES = ("step", "press", "ease", "regain")
 FORCE_BOUND_N = 200.0
 TORQUE_BOUND_NM = 20.0
 POSITION_BOUND_M = 0.6
-RANDOM_SHIFT_M = 0.01
-"""Random parts are shifted by up to this much on each table axis [m] (and turned at random)."""
 
 
 class _LastWrench(ForceSensor):
@@ -115,7 +113,7 @@ class ContourTraceEnv(gym.Env):
 
     Args:
         shape: A shape name (`forcetrace.shapes.named_shapes`), a shape file, a `Shape`, or None
-            for a random part on each reset.
+            for a random part of a random family (`forcetrace.shapes.families`) on each reset.
         place: Placement of the shape on the table: "DX,DY,DEG" ([m], [m], [deg]) or a
             `Placement`; None leaves a given shape where it is and places random parts at random.
         profile: The simulated workstation's profile ("paper" or "ideal").
@@ -241,12 +239,11 @@ class ContourTraceEnv(gym.Env):
 
     def _part(self, shape: str | Shape | None, placement: str | Placement | None) -> Shape:
         rng = self.np_random
-        if shape is None:
-            part = random_shape(rng, kind=str(rng.choice(["blob", "convex"])), name="random-part")
+        if shape is None:  # a part a user might bring: a random family, at a reachable placement
+            family = str(rng.choice(FAMILIES))
+            part = family_part(family, rng, name=f"random-{family}")
             if placement is None:
-                placement = Placement(dx_m=float(rng.uniform(-RANDOM_SHIFT_M, RANDOM_SHIFT_M)),
-                                      dy_m=float(rng.uniform(-RANDOM_SHIFT_M, RANDOM_SHIFT_M)),
-                                      angle_deg=float(rng.uniform(0.0, 360.0)))
+                placement = random_placement(part, rng)
         else:
             part = shape if isinstance(shape, Shape) else load_shape(str(shape))
         if isinstance(placement, str):
