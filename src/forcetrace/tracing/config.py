@@ -40,6 +40,13 @@ class TraceConfig:
         max_reapproaches: Re-approaches allowed per trace before it stops safely.
         max_lockup_retries: Times a set point is retried after a controller lock-up that was
             not a jam (reset, back to the last good point, send again) before a safe stop.
+        max_moves: Step budget: set points a trace may send before it ends as failed
+            ("step budget used up", parked), or None for no budget but max_points.
+        f_band_low_set_n: The band's lower limit [N] if not eq 71's (F_jam + F_contact_min)/2.
+        f_jam_test_n: Force [N] past which a lock-up counts as a jam (default F_contact_min).
+        f_reapproach_n: Contact threshold [N] of a re-approach (default F_contact_min).
+        f_park_n: Force [N] above which parking backs off along -F first (default
+            F_contact_min; `forcetrace.parking` takes a share of it).
     """
 
     approach_step_m: float = 0.0006
@@ -59,17 +66,35 @@ class TraceConfig:
     reapproach_step_m: float = 0.0002
     max_reapproaches: int = 3
     max_lockup_retries: int = 2
+    max_moves: int | None = None
+    f_band_low_set_n: float | None = None
+    f_jam_test_n: float | None = None
+    f_reapproach_n: float | None = None
+    f_park_n: float | None = None
 
     @property
     def f_band_low_n(self) -> float:
-        """Lower band limit (F_jam + F_contact_min) / 2 (eq 71) [N]."""
+        """Lower band limit (F_jam + F_contact_min) / 2 (eq 71) [N], or f_band_low_set_n."""
+        if self.f_band_low_set_n is not None:
+            return self.f_band_low_set_n
         return 0.5 * (self.f_jam_n + self.f_contact_min_n)
+
+    @property
+    def reapproach_contact_n(self) -> float:
+        """Contact threshold of a re-approach [N]: f_reapproach_n, else F_contact_min."""
+        return self.f_contact_min_n if self.f_reapproach_n is None else self.f_reapproach_n
+
+    @property
+    def park_contact_n(self) -> float:
+        """Contact level of parking [N]: f_park_n, else F_contact_min."""
+        return self.f_contact_min_n if self.f_park_n is None else self.f_park_n
 
     def is_jam(self, f_now_n: float, f_before_n: float) -> bool:
         """Whether a controller lock-up with |F_xy| = f_now_n [N] after the reset, where the last
         reading before it was f_before_n [N], is a jam (the probe pressed into something: the
         force past contact and risen by more than half the band) rather than a plain lock-up."""
-        return f_now_n > self.f_contact_min_n and f_now_n - f_before_n > 0.5 * (self.f_jam_n - self.f_contact_min_n)
+        past = self.f_contact_min_n if self.f_jam_test_n is None else self.f_jam_test_n
+        return f_now_n > past and f_now_n - f_before_n > 0.5 * (self.f_jam_n - self.f_contact_min_n)
 
 
 PAPER_CONFIG = TraceConfig()

@@ -61,7 +61,7 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
     t0 = clock.now()
     try:
         initialise(io, algorithm, start)
-        f_base = approach(io, direction)
+        f_base = approach_by(io, algorithm, direction)
         trace_contour(io, algorithm, f_base)
     except TraceStopped as stop:
         io.result.contour.status, io.result.message = stop.status, str(stop)
@@ -120,14 +120,34 @@ def approach(io: TraceIO, direction_xy: np.ndarray) -> np.ndarray:
     raise TraceStopped(TraceStatus.FAILED, f"no contact within {c.max_approach_m * 1e3:.0f} mm of the start")
 
 
+def approach_by(io: TraceIO, algorithm: Algorithm, direction_xy: np.ndarray) -> np.ndarray:
+    """The algorithm's own approach rule (`strategies.ApproachRule`); returns F (3,) [N]."""
+    rule = algorithm.approach
+    if rule is None:
+        return approach(io, direction_xy)
+    f_base = rule.approach(io, direction_xy / np.linalg.norm(direction_xy))
+    if f_base is None:
+        raise TraceStopped(TraceStatus.FAILED, "no contact: the approach rule found nothing")
+    io.event("contact", "first contact")
+    return np.asarray(f_base, dtype=float)
+
+
+def check_budget(io: TraceIO) -> None:
+    """End the trace as failed once it has sent more set points than config.max_moves."""
+    budget = io.config.max_moves
+    if budget is not None and io.result.moves > budget:
+        raise TraceStopped(TraceStatus.FAILED, f"step budget used up: {io.result.moves} moves of {budget}")
+
+
 def trace_contour(io: TraceIO, algorithm: Algorithm, f_base: np.ndarray) -> None:
     """The tracing phase (Figure 7) until the stopping rule (Figure 9) closes the contour."""
     c = io.config
     f_base = algorithm.finisher.start(io, f_base)
     f_base = algorithm.hold.start(io, f_base)
-    stop = StoppingCircle(c.stop_radius_m)
+    stop = algorithm.stopping or StoppingCircle(c.stop_radius_m)
     while len(io.result.contour) < c.max_points:
         io.check_abort()
+        check_budget(io)
         f_base = algorithm.hold.hold(io, f_base)
         point = io.record(f_base)
         if stop.closes(point.p_base_m[:2]):

@@ -134,7 +134,7 @@ class Recovery:
         for _ in range(int(np.ceil(c.reapproach_m / c.reapproach_step_m))):
             io.move_xy(io.p_xy + c.reapproach_step_m * toward_xy)
             f_base = io.read()
-            if np.hypot(f_base[0], f_base[1]) > c.f_contact_min_n:
+            if np.hypot(f_base[0], f_base[1]) > c.reapproach_contact_n:
                 return f_base
         self.stop_safely(f"no contact within {c.reapproach_m * 1e3:.1f} mm of the last good point")
 
@@ -178,7 +178,7 @@ class Recovery:
         try:
             io.arm.reset()
             here = io.kinematics.measure(io.arm.joints())
-            f_xy = io.f_last if touching(io.f_last, io.config.f_contact_min_n) else None
+            f_xy = io.f_last if touching(io.f_last, io.config.park_contact_n) else None
             for point in park_path(here, f_xy, lift_z_m=io.config.safe_p_base_m[2]):
                 io.arm.move(io.kinematics.command(point))
                 io.result.moves += 1

@@ -28,7 +28,7 @@ points, (2,) [m] in the base frame at the tracing height.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, NoReturn, Protocol, runtime_checkable
 
 import numpy as np
@@ -153,6 +153,24 @@ class Finisher(Protocol):
 
 
 @runtime_checkable
+class StoppingTest(Protocol):
+    """When the contour is closed (the paper: Figure 9's circle, `tracing.stopping`)."""
+
+    def closes(self, p_xy: np.ndarray) -> bool:
+        """Fed each recorded point (2,) [m] in the base frame; True ends the trace complete."""
+
+
+@runtime_checkable
+class ApproachRule(Protocol):
+    """How the probe first finds the object from the start (the paper: 0.6 mm steps until
+    |F_xy| > F_contact_min, eq 70)."""
+
+    def approach(self, tracer: Tracer, direction_xy: np.ndarray) -> np.ndarray | None:
+        """From `tracer.p_xy`, move towards the object along the unit direction (2,); the force
+        at first contact (3,) [N], or None if there was none (the trace fails)."""
+
+
+@runtime_checkable
 class SetupMoves(Protocol):
     """The long moves before the approach, high above the table."""
 
@@ -230,11 +248,13 @@ class AlgorithmSetup:
         config: The loop's parameters (the paper's by default).
         calibration: The newest stored calibration of this arm (its JSON parameters, see
             `forcetrace.improved.calibration`), or None if the arm has none.
+        params: The plug-in's own parameters from the command line (KEY=VALUE, as strings).
     """
 
     geometry: ArmGeometry = DEFAULT_GEOMETRY
     config: TraceConfig = PAPER_CONFIG
     calibration: Mapping[str, Any] | None = None
+    params: Mapping[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -243,7 +263,9 @@ class Algorithm:
 
     Strategies may keep state for one trace, so build a fresh Algorithm per trace (a factory,
     see `forcetrace.run.ALGORITHMS`). ``uses_calibration`` says whether the algorithm used
-    the setup's calibration (reported as ``calibration_id``).
+    the setup's calibration (reported as ``calibration_id``). ``stopping`` and ``approach``
+    replace the loop's stopping circle (Figure 9) and approach (eq 70) when given (None: the
+    paper's, with the config's radius, step and threshold).
     """
 
     name: str
@@ -256,3 +278,5 @@ class Algorithm:
     setup: SetupMoves = ShortSetupMoves()
     sensing: JointSensing = ReadJoints()
     uses_calibration: bool = False
+    stopping: StoppingTest | None = None
+    approach: ApproachRule | None = None
