@@ -47,6 +47,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help="drive a real arm (serial:PORT) for the tracer checks; needs --sensor")
     check.add_argument("--sensor", default=None, metavar="URL", help="the force sensor with --robot")
     check.set_defaults(run=run_check)
+    trace = verbs.add_parser("run", help="trace a lab part with the workspace's tracer, save the run in DIR/runs")
+    trace.add_argument("directory", metavar="DIR", help="the workspace")
+    trace.add_argument("--part", default="square", metavar="NAME|FILE",
+                       help="a lab part by name (square) or a lab part file (.json) (default square)")
+    trace.add_argument("--probe", choices=("compliant", "stiff"), default="compliant",
+                       help="the probe (default compliant; stiff for the chatter exercise)")
+    trace.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                       help="a tracer parameter (tracer.PARAMS), e.g. --param step_m=0.0005; repeatable")
+    trace.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    trace.set_defaults(run=run_trace)
 
 
 def run_new(args: argparse.Namespace) -> int:
@@ -56,6 +66,11 @@ def run_new(args: argparse.Namespace) -> int:
     written = new_workspace(Path(args.directory), with_solutions=args.with_solutions, arm=args.arm)
     kind = "with the reference solutions" if args.with_solutions else "for a student"
     wrote(args.directory, f"lab workspace {kind}: {', '.join(p.name for p in written)}")
+    if args.with_solutions:
+        from forcetrace.lab.analysis import fill_reference_analysis
+
+        fill_reference_analysis(Path(args.directory))
+        wrote(Path(args.directory) / "analysis.toml", "the figures of the reference runs (runs/*.json)")
     return 0
 
 
@@ -85,3 +100,19 @@ def run_check(args: argparse.Namespace) -> int:
         if args.gradescope:
             wrote(args.gradescope, "Gradescope results")
     return 0 if result.full_marks else 1
+
+
+def run_trace(args: argparse.Namespace) -> int:
+    """Trace a lab part with the workspace's tracer, retrace it, save the run; exit 0 if it
+    closed, else 1."""
+    from forcetrace.lab.runs import trace_and_save
+
+    summary = trace_and_save(Path(args.directory), part=args.part, probe=args.probe, params=args.param)
+    if args.json:
+        sys.stdout.write(dumps(summary) + "\n")
+    else:
+        for key in ("part", "probe", "closed", "message", "points", "peak_force_oz", "readings_in_band",
+                    "x_shrink_mm", "y_shrink_mm", "edge_distortion_mm", "jaggedness_mm", "chatter_oz",
+                    "retrace_time_ratio", "saved"):
+            print(f"{key}: {summary.get(key)}")
+    return 0 if summary.get("closed") else 1

@@ -11,6 +11,6 @@ code only ever runs in a subprocess (`sandbox`) with a time limit, behind the sa
 envelope, force watchdog and parking as every trace.
 """
 
-EXERCISES = ("kinematics",)
+EXERCISES = ("kinematics", "interfaces", "tracer", "analysis")
 """The exercises in the paper's order (section 2: kinematics and interfaces; 3: the tracer;
 4: the analysis of results)."""

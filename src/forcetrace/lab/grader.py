@@ -70,7 +70,7 @@ def grade(workspace: Path, options: GradeOptions = GradeOptions()) -> Grade:
 
 def run_exercise(name: str, settings: dict[str, Any]) -> Exercise:
     """One exercise in a child process with a time limit; never raises for the student's code."""
-    specs = checks_of(name)
+    specs = checks_of(name, settings)
     cap = settings.get("time_limit_s")
     limit_s = STARTUP_S + sum(min(s.time_limit_s, float(cap or s.time_limit_s)) for s in specs)
     command = [sys.executable, "-m", "forcetrace.lab.sandbox", name, json.dumps(settings)]

@@ -65,11 +65,14 @@ class Context:
         options: The grader's options ("parts", "robot", "sensor", "passed": exercises with full
             marks so far, ...).
         cache: Anything a check leaves for the next ones (e.g. the student's traces).
+        cleanups: Called (last first) when the exercise's checks are done (close ports, stop
+            the emulator), each failure ignored.
     """
 
     workspace: Path
     options: dict[str, Any]
     cache: dict[str, Any] = field(default_factory=dict)
+    cleanups: list[Callable[[], object]] = field(default_factory=list)
     _modules: dict[str, ModuleType] = field(default_factory=dict)
 
     def student(self, name: str) -> ModuleType:
@@ -155,9 +158,12 @@ def run_check(spec: CheckSpec, context: Context) -> Check:
     return Check.of(spec.name, passed, hint, weight=spec.weight)
 
 
-def checks_of(exercise: str) -> list[CheckSpec]:
-    """The checks of an exercise (`forcetrace.lab.checks_<exercise>.CHECKS`)."""
+def checks_of(exercise: str, options: dict[str, Any]) -> list[CheckSpec]:
+    """The checks of an exercise: `forcetrace.lab.checks_<exercise>.checks(options)` if the
+    module has it (e.g. one set per lab part), else its ``CHECKS``."""
     module = importlib.import_module(f"forcetrace.lab.checks_{exercise}")
+    if hasattr(module, "checks"):
+        return list(module.checks(options))
     return list(module.CHECKS)
 
 
@@ -178,11 +184,16 @@ def main(argv: list[str]) -> int:
     exercise, options = argv[0], json.loads(argv[1])
     context = Context(Path(options["workspace"]), options)
     only = options.get("check")
-    for spec in checks_of(exercise):
+    for spec in checks_of(exercise, options):
         if only and spec.name != only:
             continue
         emit({"running": spec.name})
         emit({"check": run_check(spec, context).as_dict()})
+    for cleanup in reversed(context.cleanups):
+        try:
+            cleanup()
+        except Exception:  # a student's close() that raises: the checks are already reported
+            pass
     return 0
 
 
