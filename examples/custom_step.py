@@ -6,6 +6,7 @@ STRAIGHT_DEG of the previous point's, and falls back to the paper's dr as soon a
 (a corner). Everything else is the paper's: band hold, bisection, recoveries, stopping circle.
 
     forcetrace trace --shape square --algorithm examples/custom_step.py:make_algorithm --json
+    forcetrace trace --shape square --algorithm "examples/custom_step.py:make_algorithm?growth=1.5&max_factor=3" --json
     python benchmarks/trace_suite.py --algorithm examples/custom_step.py:make_algorithm
 
 The factory gets an `AlgorithmSetup` (nominal geometry, the loop's config, a calibration or
@@ -36,7 +37,8 @@ STRAIGHT_DEG = 4.0
 class LongerOnStraights(RightAngleStep):
     """The paper's right-angle step with the step length rule replaced."""
 
-    def __init__(self) -> None:
+    def __init__(self, *, growth: float = GROWTH, max_factor: float = MAX_FACTOR) -> None:
+        self.growth, self.max_factor = growth, max_factor
         self.factor = 1.0
         self.n_last: np.ndarray | None = None
 
@@ -44,12 +46,15 @@ class LongerOnStraights(RightAngleStep):
         """dr [m]: grows on straight stretches, the paper's after a turn."""
         n = f_base_n[:2] / magnitude_xy(f_base_n)
         straight = self.n_last is not None and float(n @ self.n_last) >= math.cos(math.radians(STRAIGHT_DEG))
-        self.factor = min(self.factor * GROWTH, MAX_FACTOR) if straight else 1.0
+        self.factor = min(self.factor * self.growth, self.max_factor) if straight else 1.0
         self.n_last = n
         return tracer.config.step_m * self.factor
 
 
 def make_algorithm(setup: AlgorithmSetup) -> Algorithm:
-    """The plug-in's factory: the paper's algorithm with `LongerOnStraights` as its stepper."""
+    """The plug-in's factory: the paper's algorithm with `LongerOnStraights` as its stepper;
+    ``?growth=G&max_factor=M`` on the command line (`setup.params`) set its two numbers."""
     paper = paper_algorithm(geometry=setup.geometry, config=setup.config)
-    return replace(paper, name="custom-step", stepper=LongerOnStraights())
+    stepper = LongerOnStraights(growth=float(setup.params.get("growth", GROWTH)),
+                                max_factor=float(setup.params.get("max_factor", MAX_FACTOR)))
+    return replace(paper, name="custom-step", stepper=stepper)

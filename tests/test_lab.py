@@ -133,3 +133,131 @@ def test_bad_input_is_exit_2(tmp_path: Path) -> None:
     assert forcetrace("lab", "check", str(tmp_path / "missing")).returncode == 2
     done = forcetrace("lab", "check", str(tmp_path), "--exercise", "nosuch")
     assert done.returncode == 2 and "Traceback" not in done.stderr
+
+
+# -- interfaces, tracer, analysis, the student API --------------------------------------------
+
+
+def test_reference_drivers_pass_and_an_unscaled_force_fails(tmp_path: Path) -> None:
+    ws = tmp_path / "ws"
+    new_workspace(ws, with_solutions=True)
+    assert grade(ws, GradeOptions(exercises=("interfaces",))).full_marks
+    text = (ws / "interfaces.py").read_text()
+    (ws / "interfaces.py").write_text(text.replace("return (fx * OZF_PER_COUNT, fy * OZF_PER_COUNT, fz * OZF_PER_COUNT)",
+                                                   "return (fx, fy, fz)"))
+    checks = {c.name: c for c in grade(ws, GradeOptions(exercises=("interfaces",))).exercises[0].checks}
+    assert not checks["force: OP/FT, bias, read"].passed
+    assert "1 count = 0.01 ozf" in checks["force: OP/FT, bias, read"].hint
+    assert checks["move and home"].passed
+
+
+def _one_part(tmp_path: Path) -> Path:
+    from importlib import resources
+
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    cam = resources.files("forcetrace.lab").joinpath("parts", "cam.json").read_text()
+    (parts / "cam.json").write_text(cam)
+    return parts
+
+
+@pytest.mark.slow
+def test_a_tracer_pushing_into_the_part_is_stopped_parked_and_scores_0(tmp_path: Path) -> None:
+    ws = tmp_path / "ws"
+    new_workspace(ws, with_solutions=True)
+    replace_body(ws / "tracer.py", "right_angle_step", "size = magnitude(f)\nreturn (dr * f[0] / size, dr * f[1] / size)")
+    result = grade(ws, GradeOptions(exercises=("tracer",), parts=_one_part(tmp_path)))
+    checks = {c.name: c for c in result.exercises[0].checks}
+    closed = checks["cam: closed"]
+    assert not closed.passed and closed.points == 0
+    assert "force watchdog" in closed.hint and "backed off and lifted" in closed.hint
+    assert "not left parked" not in closed.hint
+    assert not checks["cam: peak force"].passed
+
+
+@pytest.mark.slow
+def test_step_budget_ends_a_student_trace_failed_and_parked() -> None:
+    from forcetrace.lab.lab_parts import load_parts
+    from forcetrace.lab.runs import trace_part
+    from forcetrace.lab.sandbox import load_student_module
+    from forcetrace.lab.student_api import parse_params, student_algorithm
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        ws = Path(tmp) / "ws"
+        new_workspace(ws, with_solutions=True)
+        tracer = load_student_module(ws / "tracer.py", "tracer")
+        params = parse_params(["max_moves=150", "f_band_low_oz=9"], tracer.PARAMS)
+        run = trace_part(load_parts(None)[1], student_algorithm(tracer, params))
+    assert run["status"] == "failed" and "step budget used up" in run["message"]
+    assert run["parked"] and run["moves"] <= 151
+
+
+def test_parameters_from_the_command_line() -> None:
+    from forcetrace.errors import UsageError
+    from forcetrace.lab.student_api import config_from_params, parse_params
+
+    defaults = {"step_m": 0.0004, "max_moves": 6000, "f_band_low_oz": None}
+    assert parse_params(["step_m=0.0005", "max_moves=100", "f_band_low_oz=none"], defaults) == {
+        "step_m": 0.0005, "max_moves": 100, "f_band_low_oz": None}
+    for bad in ("step_m", "nosuch=1", "step_m=fast", "step_m=-1", "step_m=nan"):
+        with pytest.raises(UsageError):
+            parse_params([bad], defaults)
+    params = {"f_contact_min_oz": 5.0, "f_jam_oz": 15.0, "f_band_low_oz": 8.0, "f_reapproach_oz": 3.0,
+              "approach_step_m": 0.0003, "max_approach_m": 0.04, "step_m": 0.0005, "band_step_m": 0.0001,
+              "max_band_corrections": 10, "stop_radius_m": 0.002, "max_halvings": 5, "max_moves": 900}
+    config = config_from_params(params)
+    oz = 0.278013851
+    assert config.f_band_low_n == pytest.approx(8 * oz) and config.reapproach_contact_n == pytest.approx(3 * oz)
+    assert config.f_contact_min_n == pytest.approx(5 * oz) and config.park_contact_n == pytest.approx(5 * oz)
+    assert config.max_moves == 900 and config.approach_step_m == 0.0003
+
+
+def test_lab_run_bad_parameter_is_exit_2(tmp_path: Path) -> None:
+    new_workspace(tmp_path / "ws", with_solutions=False)
+    done = forcetrace("lab", "run", str(tmp_path / "ws"), "--param", "speed=3")
+    assert done.returncode == 2 and "KEY=VALUE" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_mutants_change_one_token_of_a_solution_body() -> None:
+    from forcetrace.lab.mutants import mutants_of
+
+    reference = render(template_text("tracer.py.tmpl"), with_solutions=True)
+    found = mutants_of("tracer")
+    assert len(found) > 30
+    for mutant in found[:10]:
+        source = mutant.source()
+        compile(source, "tracer.py", "exec")
+        assert source != reference and len(source) - len(reference) in (-1, 0, 1)
+
+
+@pytest.mark.slow
+def test_full_solutions_full_marks_then_a_wrong_figure_is_caught(tmp_path: Path) -> None:
+    ws = tmp_path / "ws"
+    done = forcetrace("lab", "new", str(ws), "--with-solutions")
+    assert done.returncode == 0, done.stderr
+    out = tmp_path / "results.json"
+    done = forcetrace("lab", "check", str(ws), "--json", "--gradescope", str(out))
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["score"] == result["max_score"] > 30
+    assert [e["name"] for e in result["exercises"]] == ["kinematics", "interfaces", "tracer", "analysis"]
+    assert json.loads(out.read_text())["score"] == result["score"]
+    text = (ws / "analysis.toml").read_text()
+    (ws / "analysis.toml").write_text(re.sub(r"x_shrink_mm = [0-9.e+-]+", "x_shrink_mm = 3.5", text))
+    analysis = grade(ws, GradeOptions(exercises=("analysis",))).exercises[0]
+    shrink = next(c for c in analysis.checks if c.name == "x and y shrink")
+    assert not shrink.passed and "x_shrink_mm = 3.5, but your run measures" in shrink.hint
+
+
+@pytest.mark.slow
+def test_skeleton_lists_every_exercise_with_a_hint(tmp_path: Path) -> None:
+    new_workspace(tmp_path / "ws", with_solutions=False)
+    done = forcetrace("lab", "check", str(tmp_path / "ws"), "--json")
+    assert done.returncode == 1
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["score"] < result["max_score"]
+    assert [e["name"] for e in result["exercises"]] == ["kinematics", "interfaces", "tracer", "analysis"]
+    for exercise in result["exercises"]:
+        assert exercise["score"] < exercise["max_score"]
+        assert any(not c["passed"] and c["hint"] for c in exercise["checks"])

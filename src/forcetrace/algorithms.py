@@ -6,7 +6,10 @@
                       installed package registers in the entry-point group
                       ``forcetrace.algorithms`` (``name = "package.module:factory"``);
     PATH.py:FACTORY   a factory in a Python file (e.g. examples/custom_step.py:make_algorithm);
-    MODULE:FACTORY    a factory in an importable module.
+    MODULE:FACTORY    a factory in an importable module;
+
+each optionally followed by ``?KEY=VALUE&KEY=VALUE`` (e.g. ``PATH.py:make?growth=1.5``): the
+plug-in's own parameters, given to the factory as `AlgorithmSetup.params` (strings).
 
 A factory takes an `AlgorithmSetup` (nominal geometry, the loop's config, the arm's stored
 calibration or None) and returns a fresh `Algorithm` (`forcetrace.tracing.strategies`) for one
@@ -23,7 +26,7 @@ import importlib.metadata
 import importlib.util
 import sys
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import ModuleType
 from typing import Any, Protocol
@@ -74,6 +77,7 @@ class AlgorithmChoice:
 
     spec: str
     factory: AlgorithmFactory
+    params: Mapping[str, str] = field(default_factory=dict)
 
     def build(self, setup: AlgorithmSetup) -> Algorithm:
         """A fresh algorithm for one trace, checked to be one.
@@ -82,6 +86,8 @@ class AlgorithmChoice:
             UsageError: the factory failed or returned something that is not an Algorithm
                 with the five strategies.
         """
+        if self.params:
+            setup = replace(setup, params={**setup.params, **self.params})
         try:
             algorithm = self.factory(setup)
         except Exception as error:  # a plug-in's bug: one line, before anything moves
@@ -97,11 +103,30 @@ class AlgorithmChoice:
 
 
 def resolve(spec: str) -> AlgorithmChoice:
-    """The algorithm ``--algorithm SPEC`` names (see module doc).
+    """The algorithm ``--algorithm SPEC[?KEY=VALUE&...]`` names (see module doc).
 
     Raises:
-        UsageError: unknown name, missing file, failed import, no such factory.
+        UsageError: unknown name, missing file, failed import, no such factory, a parameter
+            that is not KEY=VALUE.
     """
+    base, sep, query = spec.partition("?")
+    if not sep:
+        return _resolve(spec)
+    return replace(_resolve(base), spec=spec, params=_query_params(spec, query))
+
+
+def _query_params(spec: str, query: str) -> dict[str, str]:
+    """{KEY: VALUE} of "KEY=VALUE&KEY=VALUE"."""
+    params = {}
+    for pair in query.split("&"):
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"--algorithm {spec!r}: parameters are ?KEY=VALUE&KEY=VALUE, got {pair!r}")
+        params[key.strip()] = value.strip()
+    return params
+
+
+def _resolve(spec: str) -> AlgorithmChoice:
     if spec in ALGORITHMS:
         return AlgorithmChoice(spec, ALGORITHMS[spec])
     installed = _entry_points()

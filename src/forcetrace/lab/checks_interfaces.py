@@ -155,6 +155,78 @@ def check_force(ctx: Context) -> CheckResult:
     biased = tuple(sensor.read_force())
     if max(abs(v) for v in biased) > 0.5:
         return False, f"read_force() after bias is {biased!r}, should be about (0, 0, 0) ozf"
+    sensor.close()
+    want = table_weight_ozf(emulator(ctx)["sensor_port"])
+    if abs(weight[2] - want) > 0.5:
+        return False, (f"read_force() after initialise gave Fz = {weight[2]:.2f} ozf, the table's weight is "
+                       f"{want:.2f} ozf (1 count = 0.01 ozf; counts are signed big-endian)")
+    return True, ""
+
+
+def table_weight_ozf(port: str) -> float:
+    """The unbiased Fz [ozf] read by the grader itself (OP, FT: clears any bias; one frame)."""
+    import serial
+
+    with serial.serial_for_url(port, baudrate=9600, timeout=2.0) as line:
+        for command in (b"OP\r", b"FT\r"):
+            line.reset_input_buffer()
+            line.write(command)
+            line.readline()
+        line.reset_input_buffer()
+        line.write(b"\x05")
+        frame = line.read(18)
+    return int.from_bytes(frame[8:10], "big", signed=True) * 0.01
+
+
+CRAFTED_COUNTS = (123, -4567, 2537, 11, -22, 33)
+"""The counts of the frame `check_crafted_frame` serves: Fx, Fy, Fz, Tx, Ty, Tz."""
+
+
+def check_crafted_frame(ctx: Context) -> CheckResult:
+    """read_force on a port that answers every ENQ with one crafted frame (each component
+    different, a negative one): the right components, signs and scale, without waiting for
+    the timeout."""
+    import os
+    import struct
+    import threading
+    import time
+
+    from forcetrace.sim.emulator import PseudoTerminal
+
+    drivers = ctx.student("interfaces")
+    body = bytes([9, 2]) + struct.pack(">6h", *CRAFTED_COUNTS)
+    frame = b"\xa5\x5a" + body + _crc(body)
+    with PseudoTerminal() as pty:
+        master = pty.master_fd
+        if master is None or pty.port is None:
+            raise RuntimeError("no pseudo-terminal")
+        stop = threading.Event()
+
+        def serve() -> None:
+            while not stop.is_set():
+                try:
+                    data = os.read(master, 64)
+                except OSError:
+                    return
+                os.write(master, frame * data.count(b"\x05"))
+        server = threading.Thread(target=serve, daemon=True)
+        server.start()
+        sensor = drivers.ForceController(pty.port, timeout_s=1.0)
+        sensor.connect()
+        try:
+            t0 = time.monotonic()
+            got = tuple(sensor.read_force())
+            took = time.monotonic() - t0
+        finally:
+            sensor.close()
+            stop.set()
+    want = tuple(v * 0.01 for v in CRAFTED_COUNTS[:3])
+    if len(got) != 3 or any(abs(g - w) > 1e-9 for g, w in zip(got, want)):
+        return False, (f"read_force() of a frame with counts Fx {CRAFTED_COUNTS[0]}, Fy {CRAFTED_COUNTS[1]}, Fz "
+                       f"{CRAFTED_COUNTS[2]} is {got!r}, should be {want} ozf")
+    if took > 0.5:
+        return False, (f"read_force() took {took:.2f} s for one frame: read exactly 18 bytes "
+                       "(it waited for the port's timeout)")
     return True, ""
 
 
@@ -164,5 +236,6 @@ CHECKS = (
     CheckSpec("move and home", 1, check_move, 60),
     CheckSpec("error replies", 1, check_errors, 30),
     CheckSpec("force: OP/FT, bias, read", 2, check_force, 30),
+    CheckSpec("read_force decodes a frame", 1, check_crafted_frame, 10),
 )
-"""The interfaces exercise: 6 points."""
+"""The interfaces exercise: 7 points."""

@@ -120,9 +120,52 @@ def rms_error(index: int) -> Any:
     return check
 
 
+PAPER_PARAMS = {"f_contact_min_oz": 5.0, "f_jam_oz": 15.0, "f_band_low_oz": None}
+"""The paper's thresholds (eqs 70-71) for the unit checks."""
+
+
+def check_rules(ctx: Context) -> CheckResult:
+    """The pure functions on cases worked by hand: eqs 70-75, Figures 9-10."""
+    import math
+
+    t = ctx.student("tracer")
+    for f, params, want in (((3.0, 4.0), PAPER_PARAMS, False), ((3.0, 4.1), PAPER_PARAMS, True),
+                            ((-6.0, 0.0), PAPER_PARAMS, True), ((0.0, 6.0), {**PAPER_PARAMS, "f_contact_min_oz": 7.0}, False)):
+        if bool(t.is_contact(f, params)) != want:
+            return False, f"is_contact({f}) with F_contact_min {params['f_contact_min_oz']} oz should be {want} (eq 70: |F_xy| > F_contact_min)"
+    for params, low_high in ((PAPER_PARAMS, (10.0, 15.0)), ({**PAPER_PARAMS, "f_band_low_oz": 12.0}, (12.0, 15.0)),
+                             ({**PAPER_PARAMS, "f_contact_min_oz": 3.0, "f_jam_oz": 13.0}, (8.0, 13.0))):
+        got = tuple(t.band(params))
+        if not _close(got, low_high, 1e-9):
+            return False, f"band() with {params} is {got!r}, should be {low_high} (eq 71)"
+    for f, dr, move in (((0.0, 10.0), 0.001, (0.001, 0.0)), ((10.0, 0.0), 0.001, (0.0, -0.001)),
+                        ((3.0, -4.0), 0.0005, (-0.0004, -0.0003))):
+        got = tuple(t.right_angle_step(f, dr))
+        if not _close(got, move, 1e-12):
+            return False, (f"right_angle_step({f}, {dr}) is {got!r}, should be {move}: F turned clockwise by "
+                           "90 deg, length dr (eqs 72-75 in the base frame)")
+    half = math.sqrt(0.5)
+    for a, b, unit in (((1.0, 0.0), (0.0, 2.0), (half, half)), ((0.0, -3.0), (4.0, 0.0), (half, -half))):
+        got = tuple(t.bisect(a, b))
+        if not _close(got, unit, 1e-9):
+            return False, f"bisect({a}, {b}) is {got!r}, should be the unit bisector {unit} (Figure 10)"
+    circle = t.StopCircle(0.002)
+    path = [((0.0, 0.0), False), ((0.001, 0.0), False), ((0.005, 0.0), False), ((0.003, 0.0), False),
+            ((0.0015, 0.0), True)]
+    for p, want in path:
+        if bool(circle.closes(p)) != want:
+            return False, (f"StopCircle(0.002).closes({p}) after {[q for q, _ in path[:path.index((p, want))]]} "
+                           f"should be {want} (Figure 9: closed on re-entering after having left)")
+    return True, ""
+
+
+def _close(got: tuple[Any, ...], want: tuple[float, float], tolerance: float) -> bool:
+    return len(got) == 2 and all(abs(float(g) - w) <= tolerance for g, w in zip(got, want))
+
+
 def checks_for(count: int, names: tuple[str, ...]) -> tuple[CheckSpec, ...]:
-    """Four checks per part (closed, readings in the band, peak force, rms error)."""
-    specs = []
+    """The rules' check, then four checks per part (closed, readings in the band, peak force, rms error)."""
+    specs = [CheckSpec("eqs 70-75, Figures 9-10", 2, check_rules, 10)]
     for index in range(count):
         label = names[index] if index < len(names) else f"part {index + 1}"
         specs += [CheckSpec(f"{label}: closed", 1, closed(index), TRACE_LIMIT_S),
@@ -133,7 +176,7 @@ def checks_for(count: int, names: tuple[str, ...]) -> tuple[CheckSpec, ...]:
 
 
 def checks(options: dict[str, Any]) -> tuple[CheckSpec, ...]:
-    """The tracer exercise: four points per part (the built-in set: 12).
+    """The tracer exercise: two points for the rules, four per part (the built-in set: 14).
 
     Raises:
         UsageError: --parts names no directory of lab parts (before anything runs).

@@ -85,6 +85,9 @@ def run_exercise(name: str, settings: dict[str, Any]) -> Exercise:
             _kill_group(child)
             out, err = child.communicate()
             reason = f"did not finish within {time.monotonic() - t0:.0f} s and was stopped"
+        except BaseException:  # interrupted: never leave the child (and its emulator) running
+            _kill_group(child)
+            raise
     return collect(name, specs, out, reason, err)
 
 

@@ -63,7 +63,8 @@ class Context:
     Attributes:
         workspace: The student's directory.
         options: The grader's options ("parts", "robot", "sensor", "passed": exercises with full
-            marks so far, ...).
+            marks so far, "time_limit_s": a cap on every check's limit, "first_failure": skip
+            the checks after the first failed one, ...).
         cache: Anything a check leaves for the next ones (e.g. the student's traces).
         cleanups: Called (last first) when the exercise's checks are done (close ports, stop
             the emulator), each failure ignored.
@@ -184,11 +185,18 @@ def main(argv: list[str]) -> int:
     exercise, options = argv[0], json.loads(argv[1])
     context = Context(Path(options["workspace"]), options)
     only = options.get("check")
+    failed = False
     for spec in checks_of(exercise, options):
         if only and spec.name != only:
             continue
+        if failed and options.get("first_failure"):
+            emit({"check": Check.of(spec.name, False, "not run (stopped at the first failure)",
+                                    weight=spec.weight).as_dict()})
+            continue
         emit({"running": spec.name})
-        emit({"check": run_check(spec, context).as_dict()})
+        check = run_check(spec, context)
+        failed = failed or not check.passed
+        emit({"check": check.as_dict()})
     for cleanup in reversed(context.cleanups):
         try:
             cleanup()
