@@ -133,6 +133,16 @@ def test_bad_input_is_exit_2(tmp_path: Path) -> None:
     assert forcetrace("lab", "check", str(tmp_path / "missing")).returncode == 2
     done = forcetrace("lab", "check", str(tmp_path), "--exercise", "nosuch")
     assert done.returncode == 2 and "Traceback" not in done.stderr
+    new_workspace(tmp_path / "ws", with_solutions=False)
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    (parts / "p.json").write_text('{"shape": {"circle": {"radius": 0.02}}, "start": [0.3, -0.05]}')
+    for args, said in ((["--robot", "serial:/dev/null"], "--robot and --sensor go together"),
+                       (["--parts", str(tmp_path / "nothing")], "not a directory"),
+                       (["--parts", str(parts)], "missing key toward"),
+                       (["--gradescope", str(tmp_path / "ws" / "tracer.py")], "ending in .json")):
+        done = forcetrace("lab", "check", str(tmp_path / "ws"), *args)
+        assert done.returncode == 2 and said in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
 
 
 # -- interfaces, tracer, analysis, the student API --------------------------------------------

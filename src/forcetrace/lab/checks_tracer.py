@@ -25,7 +25,11 @@ MAX_RMS_MM = 1.0
 about 0.6 mm on the paper profile, mostly the compliance's shrink)."""
 
 TRACE_LIMIT_S = 120.0
-"""Time limit of one part's trace [s] (the reference: about 10 s on one loaded core)."""
+"""Time limit of one part's trace [s] on the simulator (the reference: about 10 s on one loaded
+core)."""
+
+HARDWARE_LIMIT_S = 1800.0
+"""Time limit of one part's trace [s] with --robot (a real arm moves in real time)."""
 
 
 def student_kinematics_ready(ctx: Context) -> bool:
@@ -63,7 +67,7 @@ def traced(ctx: Context, index: int) -> dict[str, Any]:
         algorithm = student_algorithm(tracer, dict(tracer.PARAMS), kinematics_module=kinematics)
         ctx.cache[key] = None  # a trace that raises or runs out of time leaves None
         run = trace_part(parts(ctx)[index], algorithm, robot=ctx.options.get("robot"), sensor=ctx.options.get("sensor"))
-        run["kinematics"] = "yours" if kinematics is not None else "nominal (yours do not pass yet)"
+        run["kinematics"] = "your" if kinematics is not None else "the nominal (yours do not pass yet)"
         ctx.cache[key] = run
     run = ctx.cache[key]
     if run is None:
@@ -163,12 +167,12 @@ def _close(got: tuple[Any, ...], want: tuple[float, float], tolerance: float) ->
     return len(got) == 2 and all(abs(float(g) - w) <= tolerance for g, w in zip(got, want))
 
 
-def checks_for(count: int, names: tuple[str, ...]) -> tuple[CheckSpec, ...]:
+def checks_for(count: int, names: tuple[str, ...], *, trace_limit_s: float = TRACE_LIMIT_S) -> tuple[CheckSpec, ...]:
     """The rules' check, then four checks per part (closed, readings in the band, peak force, rms error)."""
     specs = [CheckSpec("eqs 70-75, Figures 9-10", 2, check_rules, 10)]
     for index in range(count):
         label = names[index] if index < len(names) else f"part {index + 1}"
-        specs += [CheckSpec(f"{label}: closed", 1, closed(index), TRACE_LIMIT_S),
+        specs += [CheckSpec(f"{label}: closed", 1, closed(index), trace_limit_s),
                   CheckSpec(f"{label}: readings in the band", 1, in_band(index), 10),
                   CheckSpec(f"{label}: peak force", 1, peak_force(index), 10),
                   CheckSpec(f"{label}: rms error", 1, rms_error(index), 10)]
@@ -185,4 +189,4 @@ def checks(options: dict[str, Any]) -> tuple[CheckSpec, ...]:
 
     where = options.get("parts")
     names = tuple(p.name for p in load_parts(None if where is None else Path(where)))
-    return checks_for(len(names), names)
+    return checks_for(len(names), names, trace_limit_s=HARDWARE_LIMIT_S if options.get("robot") else TRACE_LIMIT_S)

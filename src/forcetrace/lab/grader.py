@@ -49,13 +49,18 @@ def grade(workspace: Path, options: GradeOptions = GradeOptions()) -> Grade:
     """Run the checks of each exercise in `options` on the workspace.
 
     Raises:
-        UsageError: the workspace is not a directory, or an exercise name is unknown.
+        UsageError: the workspace is not a directory, an exercise name is unknown, or --parts
+            holds no valid lab parts.
     """
     if not workspace.is_dir():
         raise UsageError(f"{workspace}: not a directory; give a workspace made by `forcetrace lab new`")
     unknown = [e for e in options.exercises if e not in EXERCISES]
     if unknown:
         raise UsageError(f"--exercise {unknown[0]!r}: unknown; give one of {', '.join(EXERCISES)}")
+    if "tracer" in options.exercises:  # a bad --parts is bad input: say so before anything runs
+        from forcetrace.lab.lab_parts import load_parts
+
+        load_parts(options.parts)
     passed: list[str] = []
     exercises = []
     for name in options.exercises:
