@@ -212,6 +212,7 @@ def _tuple_error(got: Any, want: np.ndarray, size: int, bound: float) -> str | N
 
 
 UNREACHABLE_POINTS = ((6000, 0, 200, "beyond the arm's reach, |C3| > 1"),
+                      (4420, 0, 1100, "just beyond the arm's reach, |C3| = 1.02"),
                       (0, 0, 7000, "straight above the waist, beyond reach, |C3| > 1"),
                       (-3000, 500, 200, "behind the robot: theta1 past the waist's limit"),
                       (500, 0, 1100, "folded: theta3 past the elbow's limit"))

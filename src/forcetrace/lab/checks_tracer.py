@@ -149,7 +149,9 @@ def check_rules(ctx: Context) -> CheckResult:
             return False, (f"right_angle_step({f}, {dr}) is {got!r}, should be {move}: F turned clockwise by "
                            "90 deg, length dr (eqs 72-75 in the base frame)")
     half = math.sqrt(0.5)
-    for a, b, unit in (((1.0, 0.0), (0.0, 2.0), (half, half)), ((0.0, -3.0), (4.0, 0.0), (half, -half))):
+    skew = (-1.0 / math.sqrt(50.0), 7.0 / math.sqrt(50.0))
+    for a, b, unit in (((1.0, 0.0), (0.0, 2.0), (half, half)), ((0.0, -3.0), (4.0, 0.0), (half, -half)),
+                       ((6.0, 8.0), (-0.4, 0.3), skew)):
         got = tuple(t.bisect(a, b))
         if not _close(got, unit, 1e-9):
             return False, f"bisect({a}, {b}) is {got!r}, should be the unit bisector {unit} (Figure 10)"
@@ -163,13 +165,106 @@ def check_rules(ctx: Context) -> CheckResult:
     return True, ""
 
 
+class ScriptedProbe:
+    """A probe for the moves checks: records every move; force(p) comes from a rule."""
+
+    def __init__(self, start: tuple[float, float], rule: Any) -> None:
+        self.p, self.rule = start, rule
+        self.moves: list[tuple[float, float]] = []
+        self.notes: list[str] = []
+
+    def position(self) -> tuple[float, float]:
+        return self.p
+
+    def move_to(self, x: float, y: float) -> None:
+        if len(self.moves) >= 200:
+            raise RuntimeError("more than 200 moves on a scripted probe")
+        self.p = (float(x), float(y))
+        self.moves.append(self.p)
+
+    def move_by(self, dx: float, dy: float) -> None:
+        self.move_to(self.p[0] + dx, self.p[1] + dy)
+
+    def force(self) -> tuple[float, float]:
+        fx, fy = self.rule(self.p, len(self.moves))
+        return (float(fx), float(fy))
+
+    def note(self, kind: str, detail: str = "") -> None:
+        self.notes.append(kind)
+
+
+MOVES_PARAMS = {"f_contact_min_oz": 5.0, "f_jam_oz": 15.0, "f_band_low_oz": None, "approach_step_m": 0.0006,
+                "max_approach_m": 0.006, "step_m": 0.0004, "band_step_m": 0.0001, "max_band_corrections": 12,
+                "stop_radius_m": 0.0015, "max_halvings": 6, "max_moves": 6000}
+"""The parameters of the scripted-probe checks."""
+
+
+def check_moves(ctx: Context) -> CheckResult:
+    """approach, hold_band, step and regain on scripted probes: the moves Figures 7-10 make."""
+    t, c = ctx.student("tracer"), MOVES_PARAMS
+    probe = ScriptedProbe((0.0, 0.0), lambda p, n: (0.0, 8.0) if n >= 5 else (0.0, 0.0))
+    f = t.approach(probe, (0.0, 1.0), dict(c))
+    want = [(0.0, 0.0006 * k) for k in range(1, 6)]
+    if f is None or not _path(probe.moves, want):
+        return False, f"approach from (0, 0) along +y, contact after 5 steps: moves {_show(probe.moves)}, force {f!r}; want {_show(want)} and the force"
+    probe = ScriptedProbe((0.0, 0.0), lambda p, n: (0.0, 0.0))
+    if t.approach(probe, (1.0, 0.0), dict(c)) is not None or len(probe.moves) > 11:
+        return False, f"approach with nothing to touch must return None after max_approach_m (6 mm: 10 or 11 steps), made {len(probe.moves)} moves"
+    for f0, slope, want_y in ((7.0, 2.0, [0.0001, 0.0002]), (17.0, 2.0, [-0.0001, -0.0002])):
+        probe = ScriptedProbe((0.0, 0.0), lambda p, n, f0=f0: (0.0, f0 + p[1] / 0.0001 * 2.0))
+        f = t.hold_band(probe, (0.0, f0), dict(c))
+        want = [(0.0, y) for y in want_y]
+        if not _path(probe.moves, want) or f is None or abs(magnitude_of(f) - (11.0 if f0 < 10 else 13.0)) > 1e-6:
+            return False, (f"hold_band from |F| = {f0} oz (F along +y, 2 oz per 0.1 mm): moves {_show(probe.moves)}, "
+                           f"force {f!r}; want {_show(want)} then |F| {11.0 if f0 < 10 else 13.0} oz (eq 71)")
+    probe = ScriptedProbe((0.01, 0.02), lambda p, n: (0.0, 9.0))
+    f = t.step(probe, (0.0, 10.0), dict(c))
+    if not _path(probe.moves, [(0.0104, 0.02)]) or f is None:
+        return False, f"step from (0.01, 0.02) with F = (0, 10) oz moved {_show(probe.moves)}, want [(0.0104, 0.0200)] (F turned clockwise) and the force"
+    probe = ScriptedProbe((0.0, 0.0), lambda p, n: (0.0, 2.0))
+    if t.step(probe, (0.0, 10.0), dict(c)) is not None:
+        return False, "step must return None when the force after the move is below F_contact_min (lost)"
+    direction, toward, want = (1.0, 0.0), (0.0, 1.0), []
+    for _ in range(3):
+        direction = _unit(direction[0] + toward[0], direction[1] + toward[1])
+        want.append((0.0004 * direction[0], 0.0004 * direction[1]))
+    probe = ScriptedProbe((0.0004, 0.0), lambda p, n: (0.0, 7.0) if n >= 3 else (0.0, 0.0))
+    f = t.regain(probe, (0.0, 0.0), (1.0, 0.0), (0.0, 1.0), dict(c))
+    if f is None or not _path(probe.moves, want):
+        return False, (f"regain from (0, 0) after a lost step along +x, the force along +y, contact on the third "
+                       f"try: moves {_show(probe.moves)}, want {_show(want)} (Figure 10: halve towards the force, "
+                       "each try from the origin)")
+    probe = ScriptedProbe((0.0004, 0.0), lambda p, n: (0.0, 0.0))
+    if t.regain(probe, (0.0, 0.0), (1.0, 0.0), (0.0, 1.0), dict(c)) is not None or len(probe.moves) != 6:
+        return False, f"regain with no contact to find must try max_halvings (6) times and return None; it moved {len(probe.moves)} times"
+    return True, ""
+
+
+def _unit(x: float, y: float) -> tuple[float, float]:
+    size = (x * x + y * y) ** 0.5
+    return (x / size, y / size)
+
+
+def magnitude_of(f: Any) -> float:
+    return float((float(f[0]) ** 2 + float(f[1]) ** 2) ** 0.5)
+
+
+def _path(got: list[tuple[float, float]], want: list[tuple[float, float]]) -> bool:
+    return len(got) == len(want) and all(_close(g, w, 1e-9) for g, w in zip(got, want))
+
+
+def _show(points: list[tuple[float, float]]) -> str:
+    return "[" + ", ".join(f"({x:.4f}, {y:.4f})" for x, y in points[:8]) + (", ..." if len(points) > 8 else "") + "]"
+
+
 def _close(got: tuple[Any, ...], want: tuple[float, float], tolerance: float) -> bool:
     return len(got) == 2 and all(abs(float(g) - w) <= tolerance for g, w in zip(got, want))
 
 
 def checks_for(count: int, names: tuple[str, ...], *, trace_limit_s: float = TRACE_LIMIT_S) -> tuple[CheckSpec, ...]:
-    """The rules' check, then four checks per part (closed, readings in the band, peak force, rms error)."""
-    specs = [CheckSpec("eqs 70-75, Figures 9-10", 2, check_rules, 10)]
+    """The rules' and the moves' checks, then four checks per part (closed, readings in the band, peak force, rms error)."""
+    specs = [CheckSpec("eqs 70-75, Figures 9-10", 2, check_rules, 10),
+             CheckSpec("approach, band, step, bisection moves", 2, check_moves, 10)]
     for index in range(count):
         label = names[index] if index < len(names) else f"part {index + 1}"
         specs += [CheckSpec(f"{label}: closed", 1, closed(index), trace_limit_s),
@@ -180,7 +275,7 @@ def checks_for(count: int, names: tuple[str, ...], *, trace_limit_s: float = TRA
 
 
 def checks(options: dict[str, Any]) -> tuple[CheckSpec, ...]:
-    """The tracer exercise: two points for the rules, four per part (the built-in set: 14).
+    """The tracer exercise: two points each for the rules and the moves, four per part (the built-in set: 16).
 
     Raises:
         UsageError: --parts names no directory of lab parts (before anything runs).

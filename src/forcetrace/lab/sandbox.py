@@ -87,6 +87,10 @@ class Context:
         return self._modules[name]
 
 
+_STUDENT_FILES: set[str] = set()
+"""The student's files imported so far (a traceback's line is shown from the innermost of them)."""
+
+
 def load_student_module(path: Path, name: str) -> ModuleType:
     """Import a student's file under a private module name (so it never shadows forcetrace's).
 
@@ -101,6 +105,7 @@ def load_student_module(path: Path, name: str) -> ModuleType:
         raise StudentCodeError(f"{path.name} is not a Python file")
     module = importlib.util.module_from_spec(spec)
     sys.modules[module_name] = module
+    _STUDENT_FILES.add(str(path))
     try:
         spec.loader.exec_module(module)
     except BaseException as error:  # a student's SyntaxError, NameError, SystemExit ...
@@ -113,7 +118,7 @@ def last_line(error: BaseException) -> str:
     """The last line of the traceback of `error`, with the student file's line if there is one."""
     where = ""
     for frame in reversed(traceback.extract_tb(error.__traceback__)):
-        if "forcetrace_student" in frame.filename or "/forcetrace/" not in frame.filename:
+        if frame.filename in _STUDENT_FILES:
             where = f" ({Path(frame.filename).name}, line {frame.lineno})"
             break
     if isinstance(error, SyntaxError) and error.lineno:
