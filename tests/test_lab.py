@@ -137,10 +137,13 @@ def test_bad_input_is_exit_2(tmp_path: Path) -> None:
     parts = tmp_path / "parts"
     parts.mkdir()
     (parts / "p.json").write_text('{"shape": {"circle": {"radius": 0.02}}, "start": [0.3, -0.05]}')
+    runs_file = tmp_path / "ws" / "runs" / "square-compliant.json"
+    runs_file.write_text("{}")
     for args, said in ((["--robot", "serial:/dev/null"], "--robot and --sensor go together"),
                        (["--parts", str(tmp_path / "nothing")], "not a directory"),
                        (["--parts", str(parts)], "missing key toward"),
-                       (["--gradescope", str(tmp_path / "ws" / "tracer.py")], "ending in .json")):
+                       (["--gradescope", str(tmp_path / "ws" / "tracer.py")], "ending in .json"),
+                       (["--gradescope", str(runs_file)], "would overwrite a file of the workspace")):
         done = forcetrace("lab", "check", str(tmp_path / "ws"), *args)
         assert done.returncode == 2 and said in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
 
@@ -271,3 +274,13 @@ def test_skeleton_lists_every_exercise_with_a_hint(tmp_path: Path) -> None:
     for exercise in result["exercises"]:
         assert exercise["score"] < exercise["max_score"]
         assert any(not c["passed"] and c["hint"] for c in exercise["checks"])
+
+
+def test_lab_run_of_an_unwritten_tracer_fails_cleanly(tmp_path: Path) -> None:
+    new_workspace(tmp_path / "ws", with_solutions=False)
+    done = forcetrace("lab", "run", str(tmp_path / "ws"), "--json")
+    assert done.returncode == 1 and "Traceback" not in done.stderr
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    assert summary["closed"] is False and "not written yet" in summary["message"]
+    assert "backed off and lifted" in summary["message"] and summary["saved"] is None
+    assert not any((tmp_path / "ws" / "runs").iterdir())

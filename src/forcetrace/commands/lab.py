@@ -85,10 +85,9 @@ def run_check(args: argparse.Namespace) -> int:
     parts = None if args.parts is None else Path(args.parts)
     if parts is not None and not parts.is_dir():
         raise UsageError(f"--parts {args.parts!r}: not a directory of lab parts (*.json)")
-    if args.gradescope and workspace.is_dir() and Path(args.gradescope).resolve().parent == workspace.resolve() \
-            and Path(args.gradescope).name in {"kinematics.py", "interfaces.py", "tracer.py", "analysis.toml",
-                                               "README.md", "lab.toml"}:
-        raise UsageError(f"--gradescope {args.gradescope!r} would overwrite the student's file; give another name")
+    if args.gradescope and _inside_existing(Path(args.gradescope), workspace):
+        raise UsageError(f"--gradescope {args.gradescope!r} would overwrite a file of the workspace (an input: "
+                         "e.g. a saved run); give a new file")
     exercises = (args.exercise,) if args.exercise else EXERCISES
     result = grade(workspace, GradeOptions(exercises=exercises, parts=parts, robot=args.robot, sensor=args.sensor))
     if args.gradescope:
@@ -102,17 +101,24 @@ def run_check(args: argparse.Namespace) -> int:
     return 0 if result.full_marks else 1
 
 
+def _inside_existing(path: Path, workspace: Path) -> bool:
+    """Whether `path` is an existing file inside the workspace."""
+    return workspace.is_dir() and path.exists() and path.resolve().is_relative_to(workspace.resolve())
+
+
 def run_trace(args: argparse.Namespace) -> int:
     """Trace a lab part with the workspace's tracer, retrace it, save the run; exit 0 if it
     closed, else 1."""
     from forcetrace.lab.runs import trace_and_save
 
     summary = trace_and_save(Path(args.directory), part=args.part, probe=args.probe, params=args.param)
+    if summary.get("saved") is None:
+        print(f"forcetrace: {summary['message']}", file=sys.stderr)
     if args.json:
         sys.stdout.write(dumps(summary) + "\n")
     else:
         for key in ("part", "probe", "closed", "message", "points", "peak_force_oz", "readings_in_band",
                     "x_shrink_mm", "y_shrink_mm", "edge_distortion_mm", "jaggedness_mm", "chatter_oz",
-                    "retrace_time_ratio", "saved"):
+                    "retrace_time_ratio", "kinematics", "saved"):
             print(f"{key}: {summary.get(key)}")
     return 0 if summary.get("closed") else 1

@@ -78,14 +78,16 @@ def run_file(workspace: Path, part: str, probe: str) -> Path:
 
 
 def trace_and_save(workspace: Path, *, part: str, probe: str, params: list[str]) -> dict[str, Any]:
-    """`lab run`: trace a part with the workspace's tracer (and its kinematics if they load),
-    retrace it, save the run; returns its summary without the points.
+    """`lab run`: trace a part with the workspace's tracer (and its kinematics once they pass the
+    kinematics checks, else the nominal ones), retrace it, save the run; returns its summary
+    without the points (or, if the student's code raised, a failed summary and nothing saved).
 
     Raises:
         UsageError: not a workspace, a bad part or parameter, or the tracer does not import.
     """
     from forcetrace.lab.student_api import parse_params, student_algorithm
-    from forcetrace.lab.sandbox import StudentCodeError, load_student_module
+    from forcetrace.lab.checks_tracer import student_kinematics_ready
+    from forcetrace.lab.sandbox import Context, StudentCodeError, last_line, load_student_module
     from forcetrace.errors import UsageError
 
     if not (workspace / "tracer.py").is_file():
@@ -93,11 +95,18 @@ def trace_and_save(workspace: Path, *, part: str, probe: str, params: list[str])
     lab_part = report_part(part).with_probe(probe)
     try:
         tracer = load_student_module(workspace / "tracer.py", "tracer")
-        kinematics = load_student_module(workspace / "kinematics.py", "kinematics")
     except StudentCodeError as error:
         raise UsageError(str(error)) from None
-    algorithm = student_algorithm(tracer, parse_params(params, tracer.PARAMS), kinematics_module=kinematics)
-    summary = trace_part(lab_part, algorithm, retrace=True)
+    context = Context(workspace, {})
+    kinematics = context.student("kinematics") if student_kinematics_ready(context) else None
+    algorithm = student_algorithm(tracer, parse_params(params, getattr(tracer, "PARAMS", {})),
+                                  kinematics_module=kinematics)
+    try:
+        summary = trace_part(lab_part, algorithm, retrace=True)
+    except Exception as error:  # the student's code raised: the loop parked the arm; nothing saved
+        return {"part": lab_part.name, "probe": probe, "closed": False, "status": "failed",
+                "message": f"your code raised {last_line(error)}; the arm was backed off and lifted", "saved": None}
+    summary["kinematics"] = "yours" if kinematics is not None else "the nominal ones (yours do not pass yet)"
     out = run_file(workspace, part, probe)
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(summary, allow_nan=False) + "\n", encoding="utf-8")
