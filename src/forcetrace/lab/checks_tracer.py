@@ -156,8 +156,8 @@ def check_rules(ctx: Context) -> CheckResult:
         if not _close(got, unit, 1e-9):
             return False, f"bisect({a}, {b}) is {got!r}, should be the unit bisector {unit} (Figure 10)"
     circle = t.StopCircle(0.002)
-    path = [((0.0, 0.0), False), ((0.001, 0.0), False), ((0.005, 0.0), False), ((0.003, 0.0), False),
-            ((0.0015, 0.0), True)]
+    path = [((0.3, -0.05), False), ((0.301, -0.05), False), ((0.305, -0.05), False), ((0.303, -0.05), False),
+            ((0.3, -0.0515), True)]
     for p, want in path:
         if bool(circle.closes(p)) != want:
             return False, (f"StopCircle(0.002).closes({p}) after {[q for q, _ in path[:path.index((p, want))]]} "
@@ -227,11 +227,11 @@ def check_moves(ctx: Context) -> CheckResult:
     direction, toward, want = (1.0, 0.0), (0.0, 1.0), []
     for _ in range(3):
         direction = _unit(direction[0] + toward[0], direction[1] + toward[1])
-        want.append((0.0004 * direction[0], 0.0004 * direction[1]))
-    probe = ScriptedProbe((0.0004, 0.0), lambda p, n: (0.0, 7.0) if n >= 3 else (0.0, 0.0))
-    f = t.regain(probe, (0.0, 0.0), (1.0, 0.0), (0.0, 1.0), dict(c))
+        want.append((0.002 + 0.0004 * direction[0], -0.001 + 0.0004 * direction[1]))
+    probe = ScriptedProbe((0.0024, -0.001), lambda p, n: (0.0, 7.0) if n >= 3 else (0.0, 0.0))
+    f = t.regain(probe, (0.002, -0.001), (1.0, 0.0), (0.0, 1.0), dict(c))
     if f is None or not _path(probe.moves, want):
-        return False, (f"regain from (0, 0) after a lost step along +x, the force along +y, contact on the third "
+        return False, (f"regain from (0.002, -0.001) after a lost step along +x, the force along +y, contact on the third "
                        f"try: moves {_show(probe.moves)}, want {_show(want)} (Figure 10: halve towards the force, "
                        "each try from the origin)")
     probe = ScriptedProbe((0.0004, 0.0), lambda p, n: (0.0, 0.0))
