@@ -284,3 +284,48 @@ def test_lab_run_of_an_unwritten_tracer_fails_cleanly(tmp_path: Path) -> None:
     assert summary["closed"] is False and "not written yet" in summary["message"]
     assert "backed off and lifted" in summary["message"] and summary["saved"] is None
     assert not any((tmp_path / "ws" / "runs").iterdir())
+
+
+def test_table_search_steps_with_the_plugin_config(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A plug-in's approach step and contact threshold shape the table search (not 0.6 mm / 5 oz)."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    import forcetrace.runner as runner
+    from forcetrace.search import SearchResult
+    from forcetrace.tracing.config import PAPER_CONFIG
+    from forcetrace.tracing.paper import paper_algorithm
+
+    seen = {}
+
+    def fake_search(*args, config, **kwargs):
+        seen["config"] = config
+        return SearchResult(None, None, lanes=0, moves=0, sim_time_s=0.0, max_force_n=0.0, message="nothing")
+
+    monkeypatch.setattr(runner, "search_start", fake_search)
+    own = replace(PAPER_CONFIG, approach_step_m=0.0002, f_contact_min_n=0.5)
+    ws = SimpleNamespace(arm=None, sensor=None, clock=None, table_origin_m=(0.3, 0.0), probe_radius_m=0.003,
+                         nominal_geometry=None)
+    outcome, start = runner.locate_and_run(ws, paper_algorithm(config=own), None, config=PAPER_CONFIG)
+    assert seen["config"].approach_step_m == 0.0002 and seen["config"].f_contact_min_n == 0.5
+    assert start["from"] == "search" and not outcome.metrics["closed"]
+
+
+def test_step_budget_ends_the_trace_failed() -> None:
+    """The plug-in API's step budget (TraceConfig.max_moves): past it the loop ends the trace as
+    failed (the loop then backs off and lifts, as after any failure)."""
+    from dataclasses import replace
+
+    from forcetrace.tracing.config import PAPER_CONFIG
+    from forcetrace.tracing.loop import check_budget
+    from forcetrace.tracing.result import TraceStopped
+
+    class Io:
+        def __init__(self, moves: int, budget: int | None) -> None:
+            self.config = replace(PAPER_CONFIG, max_moves=budget)
+            self.result = type("R", (), {"moves": moves})()
+
+    check_budget(Io(10, None))  # no budget: nothing happens
+    check_budget(Io(10, 10))
+    with pytest.raises(TraceStopped, match="step budget used up: 11 moves of 10"):
+        check_budget(Io(11, 10))

@@ -108,7 +108,9 @@ def locate_and_run(ws: Workstation, algorithm: Algorithm, approach: Approach | N
         algorithm: A fresh algorithm for this trace.
         approach: The operator's start (base frame), or None to search the force table first;
             nothing found: `nothing_found`'s outcome, the arm at SAFE.
-        config: The search's parameters.
+        config: The parameters of the outcome when nothing is found (the search itself steps and
+            senses contact with the algorithm's own config: a plug-in's approach step and
+            contact threshold shape it).
         sinks: The trace's sinks; their abort poll also stops the search.
         traced: The workstation the trace runs on (default `ws`; e.g. its sensor seen through
             a peak log).
@@ -121,7 +123,7 @@ def locate_and_run(ws: Workstation, algorithm: Algorithm, approach: Approach | N
     start: dict[str, Any] = {"from": "operator"}
     if approach is None:
         search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
-                              probe_radius_m=ws.probe_radius_m, config=config,
+                              probe_radius_m=ws.probe_radius_m, config=algorithm.config,
                               geometry=ws.nominal_geometry, should_abort=sinks.should_abort)
         start = {"from": "search", **search.as_dict()}
         if on_search is not None:
