@@ -6,7 +6,10 @@
                       installed package registers in the entry-point group
                       ``forcetrace.algorithms`` (``name = "package.module:factory"``);
     PATH.py:FACTORY   a factory in a Python file (e.g. examples/custom_step.py:make_algorithm);
-    MODULE:FACTORY    a factory in an importable module.
+    MODULE:FACTORY    a factory in an importable module;
+
+each optionally followed by ``?KEY=VALUE&KEY=VALUE`` (e.g. ``PATH.py:make?growth=1.5``): the
+plug-in's own parameters, given to the factory as `AlgorithmSetup.params` (strings).
 
 A factory takes an `AlgorithmSetup` (nominal geometry, the loop's config, the arm's stored
 calibration or None) and returns a fresh `Algorithm` (`forcetrace.tracing.strategies`) for one
@@ -26,7 +29,7 @@ import importlib.metadata
 import importlib.util
 import sys
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import ModuleType
 from typing import Any, Protocol
@@ -83,6 +86,7 @@ class AlgorithmChoice:
     factory: AlgorithmFactory
     plugin: bool = False
     limits: PluginLimits = PluginLimits()
+    params: Mapping[str, str] = field(default_factory=dict)
 
     def limited(self, limits: PluginLimits) -> AlgorithmChoice:
         """The same choice with these limits per plug-in call (``--step-timeout``)."""
@@ -96,6 +100,8 @@ class AlgorithmChoice:
                 returned something that is not an Algorithm with the strategies and a valid
                 config.
         """
+        if self.params:
+            setup = replace(setup, params={**setup.params, **self.params})
         if self.plugin:
             algorithm = self._from_plugin(setup)
         else:
@@ -136,11 +142,30 @@ class AlgorithmChoice:
 
 
 def resolve(spec: str) -> AlgorithmChoice:
-    """The algorithm ``--algorithm SPEC`` names (see module doc).
+    """The algorithm ``--algorithm SPEC[?KEY=VALUE&...]`` names (see module doc).
 
     Raises:
-        UsageError: unknown name, missing file, failed import, no such factory.
+        UsageError: unknown name, missing file, failed import, no such factory, a parameter
+            that is not KEY=VALUE.
     """
+    base, sep, query = spec.partition("?")
+    if not sep:
+        return _resolve(spec)
+    return replace(_resolve(base), spec=spec, params=_query_params(spec, query))
+
+
+def _query_params(spec: str, query: str) -> dict[str, str]:
+    """{KEY: VALUE} of "KEY=VALUE&KEY=VALUE"."""
+    params = {}
+    for pair in query.split("&"):
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"--algorithm {spec!r}: parameters are ?KEY=VALUE&KEY=VALUE, got {pair!r}")
+        params[key.strip()] = value.strip()
+    return params
+
+
+def _resolve(spec: str) -> AlgorithmChoice:
     if spec in ALGORITHMS:
         return AlgorithmChoice(spec, ALGORITHMS[spec])
     installed = _entry_points()
