@@ -180,18 +180,19 @@ def _outcome(solve, *args):
 
 
 _ODD_GEOMETRIES = {
-    "no forearm": ArmGeometry(l3=0.0), "no upper arm": ArmGeometry(l2=0.0),
-    "one limit for all joints": ArmGeometry(lower_rad=(-1.0,), upper_rad=(1.0,)),
-    "six limits": ArmGeometry(lower_rad=(-1.0,) * 6, upper_rad=(1.0,) * 6),
+    "links whose product underflows": ArmGeometry(l2=1e-200, l3=1e-200),
+    "links just long enough": ArmGeometry(l2=1e-160, l3=1e-160),
 }
+"""Geometries the float code cannot divide by (2 l2 l3 underflows to 0) or nearly; a zero link,
+or limits numpy would broadcast, are refused when the geometry is made (test_arm_geometry.py)."""
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 @pytest.mark.parametrize("geometry", list(_ODD_GEOMETRIES.values()), ids=list(_ODD_GEOMETRIES))
 @pytest.mark.parametrize("p", [[0.3, 0.0, 0.12], [0.2, 0.1, 0.3], [0.0, 0.0, 0.35], [0.1, -0.25, 0.11]])
 def test_one_point_is_solved_like_a_batch_on_degenerate_geometries(geometry, p):
-    # a zero link or limits that numpy broadcasts: the single-point path must not raise its
-    # own error (ZeroDivisionError) nor check fewer joints than the batch code
+    # links too short to divide by: the single-point path must not raise its own error
+    # (ZeroDivisionError)
     # (the reference: the batch code on this one point, as `inverse` and `check_limits` ran it)
     p = np.array(p)
     assert _outcome(inverse, p, geometry) == _outcome(lambda b: inverse(b, geometry)[0], p[None])

@@ -51,6 +51,11 @@ class RecordingFailed(TraceFailed, StoreError):
     """The part library failed while a trace was being recorded."""
 
 
+class ArmError(ForcetraceError, ValueError):
+    """An arm description that cannot be used (`forcetrace.kinematics.ArmGeometry`, an arm file of
+    `forcetrace.arms`): the message names the field or key and what is valid."""
+
+
 class UsageError(ForcetraceError, ValueError):
     """A command-line argument or typed input that is not valid."""
 

@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcetrace.errors import ArrayError, Unreachable
+from forcetrace.errors import ArmError, ArrayError, Unreachable
 
 JOINT_NAMES = ("waist", "shoulder", "elbow", "wrist pitch", "wrist roll")
 
@@ -59,12 +61,26 @@ class ArmGeometry:
     units_per_rad: tuple[float, ...] = (100 / _DEG,) * 5
     direction: tuple[int, ...] = (1, -1, 1, -1, 1)
 
-    @property
-    def limits_per_joint(self) -> bool:
-        """True if lower_rad and upper_rad hold one limit for each of the five joints (numpy
-        code broadcasts a single limit over all of them; plain-float code pairing them joint
-        by joint must not be used otherwise)."""
-        return len(self.lower_rad) == 5 and len(self.upper_rad) == 5
+    def __post_init__(self) -> None:
+        """Check every field, so no function downstream meets a geometry it cannot use.
+
+        Raises:
+            ArmError: naming the field and what is valid: l1, l2, l3 > 0 and l5 >= 0 (l4, an
+                offset to either side, any finite length) [m]; five finite limits each side with
+                lower < upper [rad]; five finite zero_units; five finite, nonzero units_per_rad;
+                five directions of +1 or -1. Sequences are kept as tuples.
+        """
+        for name, least in _LENGTH_RULES.items():
+            checked_length(name, getattr(self, name), least=least, unit="m")
+        lower = checked_joints("lower_rad", self.lower_rad, unit="rad")
+        upper = checked_joints("upper_rad", self.upper_rad, unit="rad")
+        check_limit_order(("lower_rad", lower), ("upper_rad", upper), unit="rad")
+        fields = {"lower_rad": lower, "upper_rad": upper,
+                  "zero_units": checked_joints("zero_units", self.zero_units, unit="controller units"),
+                  "units_per_rad": checked_gears("units_per_rad", self.units_per_rad, unit="units/rad"),
+                  "direction": checked_directions("direction", self.direction)}
+        for name, value in fields.items():
+            object.__setattr__(self, name, value)
 
     def to_controller(self, q: ArrayLike) -> np.ndarray:
         """Equation angles -> controller set points.
@@ -92,6 +108,106 @@ class ArmGeometry:
     def _units_per_rad(self) -> np.ndarray:
         """direction * units_per_rad, (5,) [units/rad]: the signed scale (built once)."""
         return _read_only(np.asarray(self.direction) * np.asarray(self.units_per_rad))
+
+
+_LENGTH_RULES = {"l1": ">", "l2": ">", "l3": ">", "l4": None, "l5": ">="}
+"""Which links must be positive (">"), which may be zero (">="), which may be of either sign
+(None: l4, the offset along the normal to the tool): the inverse divides by l2 and l3 (eqs
+29-30), the shoulder stands above the table and the probe points down from the wrist."""
+
+
+def _fail(field: str, value: object, valid: str) -> ArmError:
+    """The error naming `field`, the `value` given (on one line, at most 60 characters) and what
+    is `valid`."""
+    shown = " ".join(repr(value).split())
+    shown = shown if len(shown) <= 60 else shown[:57] + "..."
+    return ArmError(f"{field} = {shown}: valid: {valid}")
+
+
+def checked_number(field: str, value: object, *, unit: str, valid: str = "") -> float:
+    """`value` if it is a finite real number [unit] (an int or a float, not a bool or a string).
+
+    Raises:
+        ArmError: naming `field` and what is `valid` (default: a finite number [unit]).
+    """
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+            or not math.isfinite(float(value))):
+        raise _fail(field, value, valid or f"a finite number [{unit}]")
+    return value  # type: ignore[return-value]  # a Real, kept as given (int or float)
+
+
+MAX_LINK_M = 10.0
+"""The longest link (and the largest offset) an arm may have [m]: far beyond a table-top arm, and
+short enough that no square of a length overflows."""
+
+
+def checked_length(field: str, value: object, *, least: str | None, unit: str = "m") -> float:
+    """`value`, a number [m] that is > 0 (`least` ">"), >= 0 (">=") or of any sign (None), at
+    most MAX_LINK_M in size.
+
+    Raises:
+        ArmError: naming `field` and what is valid.
+    """
+    valid = (f"a number {least} 0 and <= {MAX_LINK_M:g} [{unit}]" if least
+             else f"a number from -{MAX_LINK_M:g} to {MAX_LINK_M:g} [{unit}]")
+    number = checked_number(field, value, unit=unit, valid=valid)
+    if (least == ">" and not number > 0) or (least == ">=" and not number >= 0) or abs(number) > MAX_LINK_M:
+        raise _fail(field, value, valid)
+    return number
+
+
+def checked_joints(field: str, values: object, *, unit: str) -> tuple[float, ...]:
+    """`values` as a tuple of exactly five finite numbers [unit], one per joint (never one number
+    numpy would broadcast over all five).
+
+    Raises:
+        ArmError: naming `field` (and the joint) and what is valid.
+    """
+    if isinstance(values, (str, bytes)) or not isinstance(values, (Sequence, np.ndarray)) \
+            or np.ndim(values) != 1 or len(values) != len(JOINT_NAMES):
+        raise _fail(field, values, f"five finite numbers [{unit}], one per joint ({', '.join(JOINT_NAMES)})")
+    return tuple(checked_number(f"{field}[{i}] ({JOINT_NAMES[i]})", v, unit=unit) for i, v in enumerate(values))
+
+
+def check_limit_order(lower: tuple[str, tuple[float, ...]], upper: tuple[str, tuple[float, ...]], *,
+                      unit: str) -> None:
+    """Each joint's lower limit below its upper one; `lower` and `upper` are (field, limits).
+
+    Raises:
+        ArmError: naming the joint, both limits and what is valid.
+    """
+    (low_field, lows), (high_field, highs) = lower, upper
+    for name, low, high in zip(JOINT_NAMES, lows, highs):
+        if not low < high:
+            raise ArmError(f"{high_field} of the {name} = {high!r} is not above {low_field} = "
+                           f"{low!r}: valid: lower < upper [{unit}] for every joint")
+
+
+def checked_gears(field: str, values: object, *, unit: str) -> tuple[float, ...]:
+    """`values` as five finite, nonzero numbers [unit] (a zero gear ratio maps every angle to
+    one controller reading).
+
+    Raises:
+        ArmError: naming `field` (and the joint) and what is valid.
+    """
+    gears = checked_joints(field, values, unit=unit)
+    for i, gear in enumerate(gears):
+        if gear == 0:
+            raise _fail(f"{field}[{i}] ({JOINT_NAMES[i]})", gear, f"a finite number other than 0 [{unit}]")
+    return gears
+
+
+def checked_directions(field: str, values: object) -> tuple[int, ...]:
+    """`values` as five senses of rotation, each +1 or -1.
+
+    Raises:
+        ArmError: naming `field` (and the joint) and what is valid.
+    """
+    signs = checked_joints(field, values, unit="+1 or -1")
+    for i, sign in enumerate(signs):
+        if sign not in (1, -1):
+            raise _fail(f"{field}[{i}] ({JOINT_NAMES[i]})", sign, "+1 or -1")
+    return tuple(int(sign) for sign in signs)
 
 
 DEFAULT_GEOMETRY = ArmGeometry()
@@ -292,9 +408,9 @@ def _inverse_one(p: np.ndarray, g: ArmGeometry) -> np.ndarray:
 
     Plain floats, the same operations in the same order as `_inverse_block` (so the same
     angles to the last bit). np.arctan2 and np.hypot stay: math.atan2 and math.hypot differ
-    from them in the last bit. A point out of reach or limits, or a geometry the float code
-    cannot divide by (a zero link), goes through `_inverse_block`, which raises the error
-    naming it (or solves it, for limits numpy broadcasts).
+    from them in the last bit. A point out of reach or limits, or links so short that 2 l2 l3
+    underflows to zero (the float code cannot divide by it), goes through `_inverse_block`,
+    which raises the error naming it.
     """
     try:
         q = _inverse_one_or_none(p, g)
@@ -326,7 +442,7 @@ def _inverse_one_or_none(p: np.ndarray, g: ArmGeometry) -> list[float] | None:
 
 def _inverse_failing(p: np.ndarray, g: ArmGeometry) -> np.ndarray:
     """`inverse` of one point (3,) [m] that `_inverse_one` could not accept, by the block
-    code: raises its Unreachable (returns its angles for limits numpy broadcasts)."""
+    code: raises its Unreachable."""
     q = np.empty((1, 5))
     _inverse_block(p.reshape(1, 3), q, g)
     return q[0]
@@ -462,10 +578,7 @@ def check_limits(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None
 
 
 def _within_limits(q: list[float], g: ArmGeometry) -> bool:
-    """True if no angle of q (5 floats) [rad] is below or above its limit (NaN is not); False
-    also for limits that are not five numbers each side (numpy broadcasts one over all joints)."""
-    if not g.limits_per_joint:
-        return False
+    """True if no angle of q (5 floats) [rad] is below or above its limit (NaN is not)."""
     for angle, low, high in zip(q, g.lower_rad, g.upper_rad):
         if angle < low or angle > high:
             return False

@@ -279,8 +279,6 @@ def _limits(envelope: Envelope, g: ArmGeometry) -> _Limits:
     of them.
     """
     tol = envelope.joint_tolerance_rad
-    if not g.limits_per_joint:  # zip would check only some joints
-        raise ValueError(f"need five joint limits each side, got {g.lower_rad!r} and {g.upper_rad!r}")
     margin = 1e-12 * (1.0 + sum(abs(v) for v in (g.l1, g.l2, g.l3, g.l4, g.l5, envelope.probe_radius_m)))
     return _Limits(
         low_rad=tuple((np.asarray(g.lower_rad) - tol).tolist()),
