@@ -24,7 +24,7 @@ class FakeClock(Clock):
 
 
 class FakeWorkstation:
-    """Probe centre at forward(q); a prism of height_m pushes back with k_n_per_m * penetration."""
+    """Probe centre at forward(q, DEFAULT_GEOMETRY); a prism of height_m pushes back with k_n_per_m * penetration."""
 
     def __init__(self, outline_base: Polygon, *, probe_radius_m=0.003, k_n_per_m=5000.0,
                  f_jam_max_n=12.5, move_time_s=0.2, height_m=0.04):

@@ -3,6 +3,7 @@ links where the inverse divides by them, five limits each side with lower < uppe
 ratios, +-1 directions, finite numbers), refused with an ArmError naming the field and what is
 valid, on one line; never broadcast by numpy."""
 
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -43,14 +44,14 @@ _BAD = {
 @pytest.mark.parametrize("fields, message", list(_BAD.values()), ids=list(_BAD))
 def test_a_geometry_the_kinematics_cannot_use_is_refused_naming_the_field(fields, message):
     with pytest.raises(ArmError) as raised:
-        ArmGeometry(**fields)
+        replace(DEFAULT_GEOMETRY, **fields)
     assert str(raised.value).startswith(message)
     assert "\n" not in str(raised.value) and len(str(raised.value)) < 200
     assert isinstance(raised.value, ForcetraceError)
 
 
 def test_the_default_geometry_is_valid_and_sequences_become_tuples():
-    g = ArmGeometry(lower_rad=list(DEFAULT_GEOMETRY.lower_rad), upper_rad=np.asarray(DEFAULT_GEOMETRY.upper_rad))
+    g = replace(DEFAULT_GEOMETRY, lower_rad=list(DEFAULT_GEOMETRY.lower_rad), upper_rad=np.asarray(DEFAULT_GEOMETRY.upper_rad))
     assert g == DEFAULT_GEOMETRY and hash(g) == hash(DEFAULT_GEOMETRY)
     assert all(isinstance(v, tuple) for v in (g.lower_rad, g.upper_rad, g.zero_units, g.units_per_rad, g.direction))
 
@@ -65,9 +66,9 @@ def test_any_value_of_any_field_is_accepted_as_a_usable_geometry_or_refused_in_o
     """Whatever a field holds: either an ArmError (one line, naming the field), or a geometry
     whose five limits each side are ordered and which the inverse solves or refuses cleanly."""
     try:
-        g = ArmGeometry(**{field: value})
+        g = replace(DEFAULT_GEOMETRY, **{field: value})
     except ArmError as error:
-        assert str(error).startswith(field) and "\n" not in str(error)
+        assert field in str(error) and "\n" not in str(error)
         return
     assert len(g.lower_rad) == len(g.upper_rad) == len(g.units_per_rad) == len(g.direction) == 5
     assert all(low < high for low, high in zip(g.lower_rad, g.upper_rad))

@@ -76,7 +76,7 @@ def host_side(server):
 @pytest.fixture
 def arm_line():
     arm = StepArm()
-    server = ArmControllerServer(arm, clock=type("C", (), {"now": lambda self: 2.5})())
+    server = ArmControllerServer(arm, clock=type("C", (), {"now": lambda self: 2.5})(), geometry=DEFAULT_GEOMETRY)
     for host in host_side(server):
         yield arm, host, server
 
@@ -169,7 +169,7 @@ def test_requests_in_one_burst_get_one_frame_each(sensor_line):
 def test_a_server_serves_a_pyserial_port_and_stops_promptly():
     with PseudoTerminal() as pty:
         port = serial.serial_for_url(pty.port, timeout=0.1)
-        server = ArmControllerServer(StepArm()).start(port)
+        server = ArmControllerServer(StepArm(), geometry=DEFAULT_GEOMETRY).start(port)
         try:
             assert talk(pty.master_fd, b"ST\n") == b"S READY\n"
         finally:
@@ -188,7 +188,7 @@ def test_emulate_prints_its_ports_serves_them_and_ends_cleanly_on_sigterm():
                  env=env) as process:
         ports = json.loads(process.stdout.readline())
         assert set(ports) == {"arm_port", "sensor_port"}
-        with SerialArm.from_url(ports["arm_port"], timeout_s=5.0) as arm, \
+        with SerialArm.from_url(ports["arm_port"], timeout_s=5.0, geometry=DEFAULT_GEOMETRY) as arm, \
                 SerialForceSensor.from_url(ports["sensor_port"], timeout_s=5.0, clock=arm.clock()) as sensor:
             assert arm.status() == "READY"
             q = arm.joints()

@@ -6,6 +6,7 @@ fast path must hand the decision to the exact check)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -15,7 +16,7 @@ from forcetrace.errors import SafetyViolation
 from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, ToolPose, inverse, tool_pose
 from forcetrace.safety.envelope import Envelope, check_set_point
 
-ENVELOPE = Envelope.for_probe(0.003)
+ENVELOPE = Envelope.for_probe(0.003, geometry=DEFAULT_GEOMETRY)
 LOWER, UPPER = np.array(DEFAULT_GEOMETRY.lower_rad), np.array(DEFAULT_GEOMETRY.upper_rad)
 
 
@@ -38,7 +39,7 @@ def assert_same(envelope: Envelope, q, q_prev, geometry: ArmGeometry = DEFAULT_G
 # Tracing poses: the ball 0-40 mm above the table over the workspace, the wrist off by a little.
 _TRACING = st.tuples(st.floats(0.12, 0.42), st.floats(-0.5, 0.5), st.floats(-0.002, 0.045),
                      st.lists(st.floats(-0.05, 0.05), min_size=5, max_size=5)).map(
-    lambda a: inverse(np.array([a[0] * np.cos(a[1]), a[0] * np.sin(a[1]), a[2]])) + np.array(a[3]))
+    lambda a: inverse(np.array([a[0] * np.cos(a[1]), a[0] * np.sin(a[1]), a[2]]), DEFAULT_GEOMETRY) + np.array(a[3]))
 _ANYWHERE = st.lists(st.floats(0.0, 1.0), min_size=5, max_size=5).map(
     lambda u: LOWER - 0.02 + (UPPER - LOWER + 0.04) * np.array(u))
 _POSE = st.one_of(_TRACING, _ANYWHERE)
@@ -61,7 +62,7 @@ _FIELDS = ("r_min_m", "r_max_m", "z_max_m", "max_step_m", "turret_clearance_m", 
 def _at_the_limit(field: str, q: np.ndarray, q_prev: np.ndarray) -> tuple[str, float]:
     """The envelope field and the value at which `field`'s check of (q, q_prev) is exactly at
     its limit, from the numpy poses."""
-    pose, start = tool_pose(q), tool_pose(q_prev)
+    pose, start = tool_pose(q, DEFAULT_GEOMETRY), tool_pose(q_prev, DEFAULT_GEOMETRY)
     points = pose.probe_points_m()
     z = points[:, 2].copy()
     z[-1] -= ENVELOPE.probe_radius_m
@@ -99,7 +100,7 @@ def test_the_same_decision_and_message_a_few_ulps_from_every_limit(q, dq, field,
     [0.0] * 5, [np.nan] + [0.0] * 4, [0, 0, 0, 0, np.inf], [0.0] * 6, [[0.0] * 5], [1e300] * 5,
     "safe", "tilted"])
 def test_the_same_decision_and_message_on_malformed_or_extreme_input(q, q_prev):
-    safe = inverse(np.array([0.264, 0.0, 0.09]))
+    safe = inverse(np.array([0.264, 0.0, 0.09]), DEFAULT_GEOMETRY)
     q = safe if q == "safe" else safe + [0, 0, 0, 0.3, 1e3] if q == "tilted" else q
     if q_prev == [0, 0, 0, 0, 0.5]:  # the roll turned: a long sweep (58 samples), the ball still
         q_prev = np.asarray(q, dtype=float) + np.array(q_prev) if np.shape(q) == (5,) else q_prev
@@ -110,7 +111,7 @@ def test_the_same_decision_and_message_on_malformed_or_extreme_input(q, q_prev):
 # offset l4, limits wide enough for angles whose sums overflow; envelopes with any field anywhere.
 _GEOMETRY = st.tuples(st.floats(-0.01, 0.01), st.floats(-0.01, 0.01), st.sampled_from([0.0, 0.01, -0.02]),
                       st.floats(0.08, 0.15)).map(
-    lambda a: ArmGeometry(l2=0.22 + a[0], l3=0.22 + a[1], l4=a[2], l5=a[3]))
+    lambda a: replace(DEFAULT_GEOMETRY, l2=0.22 + a[0], l3=0.22 + a[1], l4=a[2], l5=a[3]))
 _LENGTHS = st.floats(-1.0, 1.0) | st.sampled_from([0.0, -0.0, np.inf, -np.inf, np.nan, 1e300])
 _ENVELOPE = st.fixed_dictionaries({name: _LENGTHS for name in (
     "probe_radius_m", "table_margin_m", "r_min_m", "r_max_m", "z_max_m", "max_step_m", "turret_clearance_m")}).map(
@@ -128,8 +129,8 @@ def test_the_same_decision_and_message_for_other_geometries_and_envelopes(q, dq,
 def test_angles_whose_sums_overflow_are_refused_as_before(dq):
     """With the widest finite joint limits, huge angles: the pose is NaN, refused as a SafetyViolation."""
     widest = float(np.finfo(float).max)
-    geometry = ArmGeometry(lower_rad=(-widest,) * 5, upper_rad=(widest,) * 5)
-    q = inverse(np.array([0.264, 0.0, 0.09])) + np.array(dq)
+    geometry = replace(DEFAULT_GEOMETRY, lower_rad=(-widest,) * 5, upper_rad=(widest,) * 5)
+    q = inverse(np.array([0.264, 0.0, 0.09]), DEFAULT_GEOMETRY) + np.array(dq)
     for q_prev in (None, q):
         assert_same(ENVELOPE, q, q_prev, geometry)
 

@@ -23,7 +23,7 @@ from forcetrace.contour import TraceStatus
 from forcetrace.errors import SensorFault, UsageError
 from forcetrace.hardware.interfaces import ForceReading, ForceSensor
 from forcetrace.hardware.protocol import FrameScanner, encode_frame
-from forcetrace.kinematics import forward
+from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
 from fakes import operator_start
 from forcetrace.runner import faults_detected
 from forcetrace.safety import ForceMonitor, GuardedArm
@@ -54,7 +54,7 @@ class TorqueSensor(ForceSensor):
     def read(self):
         reading = self.inner.read()
         f_base = self.ws.force_base()
-        r = forward(self.ws.q)[:2] - self.origin
+        r = forward(self.ws.q, DEFAULT_GEOMETRY)[:2] - self.origin
         tau_z = r[0] * f_base[1] - r[1] * f_base[0]
         wrench = np.array([*reading.force, 0.0, 0.0, -tau_z])  # sensor z is down
         counts = np.array([*reading.counts[:3], 0, 0, np.rint(-tau_z / (LSB_N * 0.0254))], dtype=np.int16)
@@ -68,8 +68,8 @@ def faulty_trace(kinds, *, seed=1, plan=PLAN, bump=None, k_n_per_m=5000.0):
     sensor = FaultySensor(TorqueSensor(ws), kinds, rng, log, plan=plan, bump=bump)
     arm = FaultyArm(ws.arm, rng, log, plan=plan) if "lockup" in kinds else ws.arm
     approach = operator_start(SQUARE, 0.003)
-    result = trace(GuardedArm(arm), sensor, ws.clock, start_xy_m=approach.start_xy_m,
-                   approach_dir_xy=approach.direction_xy)
+    result = trace(GuardedArm(arm, geometry=DEFAULT_GEOMETRY), sensor, ws.clock, start_xy_m=approach.start_xy_m,
+                   approach_dir_xy=approach.direction_xy, geometry=DEFAULT_GEOMETRY)
     return result, log, ws
 
 
@@ -124,8 +124,8 @@ def test_a_slip_is_detected_and_re_approached(sign):
     sensor = FaultySensor(TorqueSensor(ws), ("slip",), rng, log, plan=PLAN,
                           bump=bump_along_force(ws, sign))
     approach = operator_start(SQUARE, 0.003)
-    result = trace(GuardedArm(ws.arm), sensor, ws.clock, start_xy_m=approach.start_xy_m,
-                   approach_dir_xy=approach.direction_xy)
+    result = trace(GuardedArm(ws.arm, geometry=DEFAULT_GEOMETRY), sensor, ws.clock, start_xy_m=approach.start_xy_m,
+                   approach_dir_xy=approach.direction_xy, geometry=DEFAULT_GEOMETRY)
     assert log["slip"] == 1
     assert faults_detected(result).get("slip", 0) >= 1, dict(result.events)
     assert result.contour.status is TraceStatus.COMPLETE, result.message
@@ -166,8 +166,8 @@ def test_a_slip_right_after_a_reading_above_the_band_is_re_approached():
     ws = FakeWorkstation(SQUARE, k_n_per_m=5000.0)
     sensor = BumpAboveTheBand(ws)
     approach = operator_start(SQUARE, 0.003)
-    result = trace(GuardedArm(ws.arm), sensor, ws.clock, start_xy_m=approach.start_xy_m,
-                   approach_dir_xy=approach.direction_xy)
+    result = trace(GuardedArm(ws.arm, geometry=DEFAULT_GEOMETRY), sensor, ws.clock, start_xy_m=approach.start_xy_m,
+                   approach_dir_xy=approach.direction_xy, geometry=DEFAULT_GEOMETRY)
     assert sensor.f_above_band_oz is not None and sensor.f_above_band_oz < 27.0
     assert faults_detected(result).get("slip", 0) >= 1, (result.message, dict(result.events))
     assert result.contour.status is TraceStatus.COMPLETE, result.message

@@ -1,6 +1,8 @@
 """Fixed-point arithmetic (paper, "Fixed Point Arithmetic"): widths, truncation, the worked
 example, integer trig against numpy, the fixed/float kinematics bound, formatted I/O."""
 
+from forcetrace.kinematics import DEFAULT_GEOMETRY
+from dataclasses import replace
 import math
 from fractions import Fraction
 
@@ -184,7 +186,7 @@ points_tenths = st.tuples(
 def test_fixed_inverse_through_float_forward_within_the_bound(p):
     q = fp.inverse(p)
     assert q.dtype == np.int64 and q.shape == (5,)
-    back = kinematics.forward(q / SCALE)
+    back = kinematics.forward(q / SCALE, DEFAULT_GEOMETRY)
     assert np.linalg.norm(back - p * 1e-4) <= BOUND_M
 
 
@@ -194,7 +196,7 @@ def test_fixed_float_bound_on_a_dense_grid_meets_the_goal():
     )
     p = np.stack([x, y, z], axis=-1)  # 401 x 401 x 8 points, 0.4 mm apart in x and y
     q = fp.inverse(p)
-    error = np.linalg.norm(kinematics.forward(q / SCALE) - p * 1e-4, axis=-1)
+    error = np.linalg.norm(kinematics.forward(q / SCALE, DEFAULT_GEOMETRY) - p * 1e-4, axis=-1)
     assert np.max(error) <= GOAL_M
     np.testing.assert_array_equal(q[..., 3], -(q[..., 1] + q[..., 2]))  # theta234 = 0
     np.testing.assert_array_equal(q[..., 4], -q[..., 0])  # theta15 = 0
@@ -205,7 +207,7 @@ def test_fixed_forward_matches_float_forward(p):
     q = fp.inverse(p)
     x = fp.forward(q)
     assert x.dtype == np.int64
-    assert np.linalg.norm(x * 1e-4 - kinematics.forward(q / SCALE)) <= FIXED_FORWARD_MAX_M
+    assert np.linalg.norm(x * 1e-4 - kinematics.forward(q / SCALE, DEFAULT_GEOMETRY)) <= FIXED_FORWARD_MAX_M
 
 
 @given(st.lists(points_tenths, min_size=1, max_size=6))
@@ -226,7 +228,7 @@ def test_fixed_unreachable_points_raise():
 
 
 def test_fixed_geometry_with_l2_not_l3_has_a_hole_at_the_shoulder():
-    g = fp.FixedGeometry.from_geometry(kinematics.ArmGeometry(l2=0.2, l3=0.24))
+    g = fp.FixedGeometry.from_geometry(replace(DEFAULT_GEOMETRY, l2=0.2, l3=0.24))
     with pytest.raises(Unreachable, match="too close"):
         fp.inverse([200, 0, g.l1 - g.l5], geometry=g)
 

@@ -18,7 +18,7 @@ from forcetrace.units import ozf_to_newtons
 
 def test_floor_compliance_is_the_simulated_arms_within_two_percent():
     with Workstation.from_profile("paper", shape=load_shape("square"), seed=0) as ws:
-        ws.plant.set_motor_rad(inverse(np.array(REFERENCE_POSE_M)))
+        ws.plant.set_motor_rad(inverse(np.array(REFERENCE_POSE_M), DEFAULT_GEOMETRY))
         c = tip_compliance_m_per_n(ws.plant, ws.profile) * 1e3
     radial, tangential = compliance_mm_per_n(PAPER, DEFAULT_GEOMETRY)
     assert radial == pytest.approx(c[0, 0], rel=0.02)

@@ -79,7 +79,7 @@ def test_fake_workstation_stiffness_and_compensated_contour():
     reads, read = [], ws.arm.joints
     ws.arm.joints = lambda: reads.append(1) or read()
     result = trace_improved(ws.arm, ws.sensor, ws.clock, start_xy_m=approach.start_xy_m,
-                            approach_dir_xy=approach.direction_xy)
+                            approach_dir_xy=approach.direction_xy, geometry=DEFAULT_GEOMETRY)
     assert result.contour.status == "complete"
     # the joint reading is the completed set point's echo: verified at contact and every 25th point
     assert len(reads) <= len(result.contour) / 10 and not result.events["fault:joint_echo"]
@@ -186,7 +186,7 @@ def _reference_at_forces(true_geometry, outline, c_local, forces_n, rng, *, radi
         target = ball + np.einsum("nij,nj->ni", compliance.matrix_base(np.arctan2(ball[:, 1], ball[:, 0])), f)
         cmd = target.copy()
         for _ in range(3):  # set points that put the true rigid-arm tip at target
-            units = DEFAULT_GEOMETRY.to_controller(inverse(np.column_stack([cmd, np.full(n, 0.02)])))
+            units = DEFAULT_GEOMETRY.to_controller(inverse(np.column_stack([cmd, np.full(n, 0.02)]), DEFAULT_GEOMETRY))
             cmd += target - tip_xy(true_geometry.from_controller(units), true_geometry)
         q_all.append(DEFAULT_GEOMETRY.from_controller(units))
         f_all.append(f + rng.normal(0.0, 0.07, f.shape))
@@ -266,7 +266,7 @@ def test_echo_arm_reads_only_to_verify_and_stops_trusting_a_wrong_echo():
 
     inner = Arm()
     arm = EchoArm(inner, DEFAULT_GEOMETRY, verify_every=10)
-    q = inverse(np.array([0.30, 0.01, 0.02]))
+    q = inverse(np.array([0.30, 0.01, 0.02]), DEFAULT_GEOMETRY)
     for i in range(30):
         arm.move(q + 1e-5 * i)
         assert np.allclose(arm.reading(), inner.q, atol=1e-12)
@@ -290,13 +290,13 @@ def test_setup_paths_respect_the_envelope_step():
     from forcetrace.kinematics import forward
     from forcetrace.safety.envelope import DEFAULT_ENVELOPE, check_set_point
 
-    q_safe = inverse(np.array([0.22, 0.0, 0.09]))
+    q_safe = inverse(np.array([0.22, 0.0, 0.09]), DEFAULT_GEOMETRY)
     path = long_joint_path(np.zeros(5), q_safe, DEFAULT_GEOMETRY)
     assert np.allclose(path[-1], q_safe) and len(path) <= 12  # the baseline's 5 deg steps: 24
     previous = np.zeros(5)
     for q in path:
-        check_set_point(DEFAULT_ENVELOPE, q, previous)
+        check_set_point(DEFAULT_ENVELOPE, q, previous, geometry=DEFAULT_GEOMETRY)
         previous = q
     line = long_line_path(np.array([0.22, 0.0, 0.09]), np.array([0.264, 0.0, 0.09]))
     assert len(line) == 2 and np.allclose(line[-1], [0.264, 0.0, 0.09])
-    assert np.max(np.linalg.norm(np.diff(forward(inverse(line)), axis=0), axis=1)) <= 0.036
+    assert np.max(np.linalg.norm(np.diff(forward(inverse(line, DEFAULT_GEOMETRY), DEFAULT_GEOMETRY), axis=0), axis=1)) <= 0.036

@@ -1,6 +1,7 @@
 """Float kinematics (paper eqs 11-14, 16-20, 29-31, 46, 60b, 67-69): round trips, wrist pose,
 reach errors, vectorisation, controller units, and an independent homogeneous-transform check."""
 
+from dataclasses import replace
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -39,19 +40,19 @@ def _workspace_grid(n: int = 9) -> np.ndarray:
 
 @given(workspace_points)
 def test_inverse_then_forward_returns_the_point(p):
-    assert np.linalg.norm(forward(inverse(p)) - p) <= ROUND_TRIP_M
+    assert np.linalg.norm(forward(inverse(p, DEFAULT_GEOMETRY), DEFAULT_GEOMETRY) - p) <= ROUND_TRIP_M
 
 
 def test_round_trip_on_a_grid_keeps_the_shape():
     p = _workspace_grid()
-    q = inverse(p)
+    q = inverse(p, DEFAULT_GEOMETRY)
     assert q.shape == (9, 9, 9, 5)
-    assert np.max(np.linalg.norm(forward(q) - p, axis=-1)) <= ROUND_TRIP_M
+    assert np.max(np.linalg.norm(forward(q, DEFAULT_GEOMETRY) - p, axis=-1)) <= ROUND_TRIP_M
 
 
 @given(workspace_points)
 def test_wrist_constraints_hold(p):
-    q = inverse(p)
+    q = inverse(p, DEFAULT_GEOMETRY)
     assert abs(q[1] + q[2] + q[3]) <= 1e-12  # theta234 = 0 (eq 8)
     assert abs(q[0] + q[4]) <= 1e-12  # theta15 = 0 (eq 9)
     assert q[2] <= 0.0  # shoulder up, elbow down (S3 <= 0, eq 30)
@@ -60,10 +61,10 @@ def test_wrist_constraints_hold(p):
 @given(workspace_points)
 def test_vectorised_equals_scalar(p):
     batch = np.stack([p, p * [1.0, -1.0, 1.0], p + [0.001, 0.0, 0.002]])
-    q_batch = inverse(batch)
+    q_batch = inverse(batch, DEFAULT_GEOMETRY)
     for point, q in zip(batch, q_batch):
-        np.testing.assert_allclose(inverse(point), q, rtol=0, atol=1e-14)
-        np.testing.assert_allclose(inverse(point.tolist()), q, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(inverse(point, DEFAULT_GEOMETRY), q, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(inverse(point.tolist(), DEFAULT_GEOMETRY), q, rtol=0, atol=1e-14)
 
 
 reach = DEFAULT_GEOMETRY.l2 + DEFAULT_GEOMETRY.l3
@@ -74,39 +75,39 @@ def test_beyond_reach_raises_unreachable(azimuth, radius, z):
     # l4 = 0: K1 = radius > l2 + l3, so the wrist is out of reach whatever K2 is
     p = np.array([radius * np.cos(azimuth), radius * np.sin(azimuth), z])
     with pytest.raises(Unreachable, match="unreachable"):
-        inverse(p)
+        inverse(p, DEFAULT_GEOMETRY)
 
 
 def test_too_close_to_the_shoulder_raises_unreachable():
-    g = ArmGeometry(l1=0.25, l2=0.2, l3=0.24, l4=0.0, l5=0.1)  # l2 != l3: a hole around the shoulder
+    g = replace(DEFAULT_GEOMETRY, l1=0.25, l2=0.2, l3=0.24, l4=0.0, l5=0.1)  # l2 != l3: a hole around the shoulder
     near_shoulder = [0.02, 0.0, g.l1 - g.l5]  # C3 = (0.02^2 - l2^2 - l3^2) / (2 l2 l3) < -1
     with pytest.raises(Unreachable, match="too close"):
         inverse(near_shoulder, g)
     with pytest.raises(Unreachable, match="beyond"):
-        inverse(np.stack([_workspace_grid(3).reshape(-1, 3)[0], [1.0, 0.0, 0.0]]))
+        inverse(np.stack([_workspace_grid(3).reshape(-1, 3)[0], [1.0, 0.0, 0.0]]), DEFAULT_GEOMETRY)
 
 
 def test_non_finite_points_raise_unreachable():
     for bad in ([np.nan, 0.0, 0.0], [0.3, np.inf, 0.01]):
         with pytest.raises(Unreachable):
-            inverse(bad)
+            inverse(bad, DEFAULT_GEOMETRY)
 
 
 @settings(max_examples=200)
 @given(hnp.arrays(float, (4, 3), elements=st.floats(-1.0, 1.0)))
 def test_inverse_never_returns_nan(p):
     try:
-        q = inverse(p)
+        q = inverse(p, DEFAULT_GEOMETRY)
     except Unreachable:
         return
     assert np.all(np.isfinite(q))
-    assert np.max(np.linalg.norm(forward(q) - p, axis=-1)) <= ROUND_TRIP_M
+    assert np.max(np.linalg.norm(forward(q, DEFAULT_GEOMETRY) - p, axis=-1)) <= ROUND_TRIP_M
 
 
 def test_joint_limit_is_unreachable_and_named():
     behind = [-0.3, 0.01, 0.02]  # waist at about 178 degrees, limit 150
     with pytest.raises(Unreachable, match="joint 1 \\(waist\\)"):
-        inverse(behind)
+        inverse(behind, DEFAULT_GEOMETRY)
 
 
 def _rot_z(a):
@@ -139,7 +140,7 @@ def chain(q, g: ArmGeometry) -> np.ndarray:
     )
 
 
-offset_geometry = ArmGeometry(l1=0.25, l2=0.2, l3=0.24, l4=0.015, l5=0.1)
+offset_geometry = replace(DEFAULT_GEOMETRY, l1=0.25, l2=0.2, l3=0.24, l4=0.015, l5=0.1)
 
 
 def _solved(solve, *args):
@@ -180,8 +181,8 @@ def _outcome(solve, *args):
 
 
 _ODD_GEOMETRIES = {
-    "links whose product underflows": ArmGeometry(l2=1e-200, l3=1e-200),
-    "links just long enough": ArmGeometry(l2=1e-160, l3=1e-160),
+    "links whose product underflows": replace(DEFAULT_GEOMETRY, l2=1e-200, l3=1e-200),
+    "links just long enough": replace(DEFAULT_GEOMETRY, l2=1e-160, l3=1e-160),
 }
 """Geometries the float code cannot divide by (2 l2 l3 underflows to 0) or nearly; a zero link,
 or limits numpy would broadcast, are refused when the geometry is made (test_arm_geometry.py)."""
@@ -210,7 +211,7 @@ def test_forward_matches_the_homogeneous_transform_chain(geometry, q):
 
 @given(workspace_points)
 def test_inverse_gives_the_tracing_pose_in_the_chain(p):
-    t = chain(inverse(p), DEFAULT_GEOMETRY)
+    t = chain(inverse(p, DEFAULT_GEOMETRY), DEFAULT_GEOMETRY)
     np.testing.assert_allclose(t[:3, 3], p, rtol=0, atol=ROUND_TRIP_M)
     # approach vector down, roll plane parallel to y: the tool frame is the base frame's axes
     np.testing.assert_allclose(t[:3, :3], np.eye(3), rtol=0, atol=1e-12)
@@ -228,7 +229,7 @@ def test_correct_puts_the_wrist_in_the_tracing_pose(q):
     assert wrist_error_rad(fixed) <= 1e-15
     np.testing.assert_array_equal(fixed[:3], q[:3])
     np.testing.assert_array_equal(correct(fixed), fixed)  # idempotent
-    np.testing.assert_array_equal(forward(fixed), forward(q))  # the tip does not move
+    np.testing.assert_array_equal(forward(fixed, DEFAULT_GEOMETRY), forward(q, DEFAULT_GEOMETRY))  # the tip does not move
     t = chain(fixed, DEFAULT_GEOMETRY)
     np.testing.assert_allclose(t[:3, :3], np.eye(3), rtol=0, atol=1e-12)
 
@@ -264,9 +265,9 @@ def test_software_zero_maps_to_the_controller_zero_offsets():
 
 def test_wrong_shapes_are_refused():
     with pytest.raises(ValueError, match=r"\(\.\.\., 3\)"):
-        inverse([0.3, 0.0])
+        inverse([0.3, 0.0], DEFAULT_GEOMETRY)
     with pytest.raises(ValueError, match=r"\(\.\.\., 5\)"):
-        forward([0.0, 0.0, 0.0])
+        forward([0.0, 0.0, 0.0], DEFAULT_GEOMETRY)
 
 
 @pytest.mark.parametrize("bad_index", [5, 700, 16383, 16384, 20000 - 1])
@@ -274,12 +275,12 @@ def test_large_batches_are_solved_and_checked_in_every_block(bad_index):
     rng = np.random.default_rng(bad_index)
     p = np.stack([rng.uniform(0.22, 0.38, 20000), rng.uniform(-0.08, 0.08, 20000),
                   rng.uniform(0.005, 0.04, 20000)], axis=-1)
-    q = inverse(p)  # more poses than one block of inverse
-    assert np.max(np.linalg.norm(forward(q) - p, axis=-1)) <= ROUND_TRIP_M
-    np.testing.assert_allclose(q[bad_index], inverse(p[bad_index]), rtol=0, atol=1e-14)
+    q = inverse(p, DEFAULT_GEOMETRY)  # more poses than one block of inverse
+    assert np.max(np.linalg.norm(forward(q, DEFAULT_GEOMETRY) - p, axis=-1)) <= ROUND_TRIP_M
+    np.testing.assert_allclose(q[bad_index], inverse(p[bad_index], DEFAULT_GEOMETRY), rtol=0, atol=1e-14)
     p[bad_index] = [-0.3, 0.01, 0.02]  # waist beyond its limit
     with pytest.raises(Unreachable, match=r"\(-0.3000, 0.0100, 0.0200\).*joint 1"):
-        inverse(p)
+        inverse(p, DEFAULT_GEOMETRY)
     p[bad_index] = [0.3, np.nan, 0.02]
     with pytest.raises(Unreachable, match="not finite"):
-        inverse(p)
+        inverse(p, DEFAULT_GEOMETRY)

@@ -19,6 +19,7 @@ import pytest
 from fakes import operator_start
 from test_store import SRC, begin, circle_contour, stored_circle
 
+from forcetrace.kinematics import DEFAULT_GEOMETRY
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import StoreError
 from forcetrace.store import Library, export_csv
@@ -284,7 +285,7 @@ def test_import_accepts_the_unit_suffixed_column_names(tmp_path):
                          "fx_n", "fy_n", "fz_n"])
         for p in contour.points:
             writer.writerow([p.t_s, *p.p_base_m, *p.q_rad, *p.f_base_n])
-    back = import_csv(path)
+    back = import_csv(path, geometry=DEFAULT_GEOMETRY)
     assert np.allclose(back.q_rad, contour.q_rad, rtol=0, atol=1e-15)
     assert np.allclose(back.f_base_n, contour.f_base_n, rtol=0, atol=1e-15)
 
@@ -351,7 +352,7 @@ def test_faults_injected_and_calibration_id_are_stored_with_the_trace(tmp_path):
     ws = FakeWorkstation(shape.placed((0.3, 0)))
     from forcetrace.tracing.config import PAPER_CONFIG
 
-    algorithm = replace(paper_algorithm(config=replace(PAPER_CONFIG, max_points=3)), finisher=Injecting())
+    algorithm = replace(paper_algorithm(config=replace(PAPER_CONFIG, max_points=3), geometry=DEFAULT_GEOMETRY), finisher=Injecting())
     with Library.open(tmp_path / "lib.db") as library:
         outcome = trace_and_store(ws, library, approach=operator_start(shape.placed((0.3, 0))),
                                   shape=shape.name, outline_table_m=shape.vertices_m.tolist(),

@@ -50,16 +50,16 @@ def test_tool_pose_is_where_mujoco_puts_the_ball_with_any_wrist():
     with Workstation.from_profile("ideal", shape=load_shape("square")) as ws:  # true = nominal
         for q in rng.uniform([-1, 0.2, -2.0, -1.5, -3], [1, 1.2, -0.5, 1.5, 3], (20, 5)):
             ws.plant.set_motor_rad(q)
-            assert np.allclose(tool_pose(q).tip_m, ws.tip_true_base_m(), atol=1e-9)  # [m]
+            assert np.allclose(tool_pose(q, DEFAULT_GEOMETRY).tip_m, ws.tip_true_base_m(), atol=1e-9)  # [m]
 
 
 def test_a_wrist_turned_into_the_turret_is_refused_although_forward_looks_fine():
-    q = inverse(np.array([0.13, 0.0, 0.02]))
+    q = inverse(np.array([0.13, 0.0, 0.02]), DEFAULT_GEOMETRY)
     q[3] -= np.pi / 2  # the tool now points back at the waist axis
-    assert np.hypot(*forward(q)[:2]) == pytest.approx(0.13)  # the shortcut would accept it
-    assert np.hypot(*tool_pose(q).tip_m[:2]) < 0.02
+    assert np.hypot(*forward(q, DEFAULT_GEOMETRY)[:2]) == pytest.approx(0.13)  # the shortcut would accept it
+    assert np.hypot(*tool_pose(q, DEFAULT_GEOMETRY).tip_m[:2]) < 0.02
     with pytest.raises(SafetyViolation, match="turret|workspace radius"):
-        check_set_point(Envelope(), q, None)
+        check_set_point(Envelope(), q, None, geometry=DEFAULT_GEOMETRY)
 
 
 def _square_contour(ws) -> Contour:
@@ -70,7 +70,7 @@ def _square_contour(ws) -> Contour:
     for i, (x, y) in enumerate(xy):
         p = np.array([x, y, PAPER_CONFIG.z_m])
         f = np.r_[ws.table_origin_m - p[:2], 0.0]
-        contour.append(ContourPoint(inverse(p), p, 3.0 * f / np.linalg.norm(f), 0.3 * i))
+        contour.append(ContourPoint(inverse(p, DEFAULT_GEOMETRY), p, 3.0 * f / np.linalg.norm(f), 0.3 * i))
     return contour
 
 
@@ -110,7 +110,7 @@ def test_a_retrace_that_presses_into_the_part_stops_backed_off_and_lifted():
             q = p.p_base_m.copy()
             towards = sim.table_origin_m - q[:2]
             q[:2] += 0.004 * towards / np.linalg.norm(towards)
-            inside.append(ContourPoint(inverse(q), q, p.f_base_n, p.t_s))
+            inside.append(ContourPoint(inverse(q, DEFAULT_GEOMETRY), q, p.f_base_n, p.t_s))
         summary = replay_stored(ws, inside, safe_p_base_m=SAFE)
         assert not summary["completed"] and summary["stopped_safely"], summary
         assert summary["max_force_oz"] > 20.0 and "lifted" in summary["message"]
@@ -222,7 +222,7 @@ def test_force_will_not_bias_with_the_probe_down(monkeypatch, capsys):
     origin = np.array([0.30, 0.0])
     ws = FakeWorkstation(shape.placed(origin))
     ws.table_origin_m, ws.probe_radius_m, ws.nominal_geometry = origin, 0.003, DEFAULT_GEOMETRY
-    ws.q = inverse(np.array([0.27, 0.0, 0.02]))  # pressed against the square's side
+    ws.q = inverse(np.array([0.27, 0.0, 0.02]), DEFAULT_GEOMETRY)  # pressed against the square's side
     ctx = ShellContext(ws=ws, shape=shape, profile="fake", seed=0, db=":memory:")
     answers = iter(["y", "n"])
     monkeypatch.setattr("builtins.input", lambda prompt="": next(answers))

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from test_store import SRC, begin, stored_circle
 
+from forcetrace.kinematics import DEFAULT_GEOMETRY
 from forcetrace.store import Library
 
 from forcetrace.cli import main
@@ -236,7 +237,7 @@ def test_exported_csv_imports_back_with_the_same_points(tmp_path, capsys):
         trace_id = begin(library)
         for i, angle in enumerate(np.linspace(0, 2 * np.pi, 12, endpoint=False)):
             p = np.array([0.3 + 0.028 * np.cos(angle), 0.028 * np.sin(angle), 0.02])
-            library.add_point(trace_id, ContourPoint(inverse(p), p, np.array([-2.5, 0.1, 0.3]), 0.25 * i))
+            library.add_point(trace_id, ContourPoint(inverse(p, DEFAULT_GEOMETRY), p, np.array([-2.5, 0.1, 0.3]), 0.25 * i))
         library.finish_trace(trace_id, TraceStatus.COMPLETE, {})
     assert run(capsys, "parts", "export", str(trace_id), "--db", db, "--csv", csv_path)[0] == 0
     code, out, err = run(capsys, "parts", "import", str(csv_path), "--db", db)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from forcetrace.kinematics import DEFAULT_GEOMETRY
 from forcetrace.cli import main
 from forcetrace.errors import ShapeError
 from forcetrace.shapes import Placement, check_reach, load_shape, parse_placement, place
@@ -41,7 +42,7 @@ def test_off_table_placement_refused():
 
 def test_out_of_reach_table_refused():
     with pytest.raises(ShapeError, match="reach"):
-        check_reach(load_shape("square"), (0.60, 0.0), 0.003)
+        check_reach(load_shape("square"), (0.60, 0.0), 0.003, geometry=DEFAULT_GEOMETRY)
 
 
 @pytest.mark.parametrize("command", [

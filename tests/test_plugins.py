@@ -26,8 +26,8 @@ START = Approach(start_xy_m=np.array([0.30 - 0.031, 0.001]), direction_xy=np.arr
 
 def _trace(spec: str):
     ws = FakeWorkstation(SQUARE)
-    algorithm = algorithms.resolve(spec).build(AlgorithmSetup())
-    outcome = run(Devices(ws.arm, ws.sensor, ws.clock, probe_radius_m=0.003), algorithm, START)
+    algorithm = algorithms.resolve(spec).build(AlgorithmSetup(geometry=DEFAULT_GEOMETRY))
+    outcome = run(Devices(ws.arm, ws.sensor, ws.clock, probe_radius_m=0.003, nominal_geometry=ws.nominal_geometry), algorithm, START)
     outcome.metrics["name"] = algorithm.name
     path = SQUARE.buffer(0.003, quad_segs=64).exterior
     errors = np.array([path.distance(Point(p)) for p in outcome.result.contour.p_base_m[:, :2]])
@@ -66,7 +66,7 @@ def test_bad_plugins_are_one_line_usage_errors(tmp_path, source, spec, says):
     if source is not None:
         path.write_text(source)
     with pytest.raises(UsageError) as error:
-        algorithms.resolve(spec.format(path=path)).build(AlgorithmSetup())
+        algorithms.resolve(spec.format(path=path)).build(AlgorithmSetup(geometry=DEFAULT_GEOMETRY))
     assert says in str(error.value) and "\n" not in str(error.value)
 
 
@@ -75,9 +75,9 @@ def test_a_plugin_strategy_must_be_one(tmp_path):
     path.write_text("from dataclasses import replace\n"
                     "from forcetrace.tracing.paper import paper_algorithm\n"
                     "def make_algorithm(setup):\n"
-                    "    return replace(paper_algorithm(), stepper=object())\n")
+                    "    return replace(paper_algorithm(geometry=setup.geometry), stepper=object())\n")
     with pytest.raises(UsageError, match="its stepper is not a Stepper"):
-        algorithms.resolve(f"{path}:make_algorithm").build(AlgorithmSetup())
+        algorithms.resolve(f"{path}:make_algorithm").build(AlgorithmSetup(geometry=DEFAULT_GEOMETRY))
 
 
 def test_whether_an_algorithm_uses_a_calibration_is_the_algorithms_own_answer(tmp_path):
@@ -85,7 +85,7 @@ def test_whether_an_algorithm_uses_a_calibration_is_the_algorithms_own_answer(tm
     path.write_text("from forcetrace.algorithms import improved\n"
                     "def calibrated(setup):\n"
                     "    return improved(setup)\n")
-    uses = {spec: algorithms.uses_calibration(algorithms.resolve(spec)) for spec in
+    uses = {spec: algorithms.uses_calibration(algorithms.resolve(spec), geometry=DEFAULT_GEOMETRY) for spec in
             ("paper", "improved", f"{EXAMPLE}:make_algorithm", f"{path}:calibrated")}
     assert list(uses.values()) == [False, True, False, True]
     # a calibration kept outside the part library (a sweep's) has no id: used, and no id reported

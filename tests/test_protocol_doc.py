@@ -120,13 +120,13 @@ def test_the_documents_joint_table_and_link_lengths_are_the_geometrys():
 def test_the_worked_example_is_what_the_kinematics_give():
     block = DOC.split("<!-- worked-example -->")[1].split("```")[1]
     point = np.array([0.300, 0.050, 0.060])
-    q = inverse(point)
+    q = inverse(point, DEFAULT_GEOMETRY)
     mj = [int(u) for u in re.search(r"-> MJ ((?:-?\d+ ?){5})", block).group(1).split()]
     assert mj == DEFAULT_GEOMETRY.to_controller(q).tolist()
     angles = [float(a) for a in re.findall(r"= +(-?\d+\.\d{4}) deg", block)]
     assert angles == pytest.approx(np.degrees(q[[0, 2, 1, 3, 4]]), abs=1e-4)  # θ1, θ3, θ2, θ4, θ5
     back = [float(v) for v in re.search(r"\(x, y, z\) = \((.*)\) m", block).group(1).split(", ")]
-    assert back == pytest.approx(forward(DEFAULT_GEOMETRY.from_controller(mj)), abs=1e-5)
+    assert back == pytest.approx(forward(DEFAULT_GEOMETRY.from_controller(mj), DEFAULT_GEOMETRY), abs=1e-5)
     assert to_units(doc_inverse_deg(*point)) == mj  # the document's formulas, as the client has them
 
 
@@ -196,7 +196,7 @@ def test_every_error_example_of_the_document(emulated, caplog):
     table = DOC.split("### Error replies")[1].split("### Lock-up")[0]
     examples = re.findall(r"`> ([^`]+)` `< (E \d [^`]+)`", table)
     assert sorted({reply[:3] for _, reply in examples}) == [f"E {code}" for code in range(1, 8)]
-    with PseudoTerminal() as pty, ArmControllerServer(JammingArm(), lock_mode="report").serving(pty.master_fd):
+    with PseudoTerminal() as pty, ArmControllerServer(JammingArm(), lock_mode="report", geometry=DEFAULT_GEOMETRY).serving(pty.master_fd):
         reporting = open_raw(pty.port)
         try:
             for sent, reply in examples:

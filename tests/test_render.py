@@ -21,7 +21,7 @@ import pytest
 from forcetrace.cli import main
 from forcetrace.contour import ContourPoint
 from forcetrace.errors import RenderError
-from forcetrace.kinematics import inverse
+from forcetrace.kinematics import DEFAULT_GEOMETRY, inverse
 from forcetrace.render import gl
 from forcetrace.render.offscreen import parse_size
 from forcetrace.render.picture import WorkstationCamera, pose_arm, save_picture
@@ -271,7 +271,7 @@ def test_render_of_a_stored_trace_draws_its_contour_and_poses_the_arm(ws, tmp_pa
             table_origin_m=tuple(ws.table_origin_m), probe_radius_m=ws.probe_radius_m,
             profile="ideal", algorithm="paper", parameters={"probe": None}, seed=0)
         for p in path:
-            library.add_point(trace_id, ContourPoint(inverse(p), p, np.array([2.0, 0, 0]), 0.0))
+            library.add_point(trace_id, ContourPoint(inverse(p, DEFAULT_GEOMETRY), p, np.array([2.0, 0, 0]), 0.0))
     shots = {}
     for name, extra in (("trace", ["--trace", str(trace_id), "--db", str(db)]), ("bare", ["--shape", "square"])):
         out = tmp_path / f"{name}.png"

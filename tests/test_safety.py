@@ -26,7 +26,7 @@ from forcetrace.shapes import random_shape
 from forcetrace.trace import PAPER_CONFIG, trace
 from forcetrace.units import ozf_to_newtons
 
-ENVELOPE = Envelope.for_probe(0.003)
+ENVELOPE = Envelope.for_probe(0.003, geometry=DEFAULT_GEOMETRY)
 Q_SAFE = inverse(np.array(PAPER_CONFIG.safe_p_base_m), DEFAULT_GEOMETRY)
 
 
@@ -102,7 +102,7 @@ def test_a_long_step_is_refused_but_the_same_move_in_short_steps_passes():
 def test_a_joint_move_that_sweeps_through_the_table_is_refused():
     """Two points 12 mm above the table whose joint-space segment dips below the clearance."""
     inner = RecordingArm(inverse(np.array([0.40, -0.02, 0.012]), DEFAULT_GEOMETRY))
-    arm = GuardedArm(inner, Envelope.for_probe(0.003, max_step_m=0.3), geometry=DEFAULT_GEOMETRY)
+    arm = GuardedArm(inner, Envelope.for_probe(0.003, geometry=DEFAULT_GEOMETRY, max_step_m=0.3), geometry=DEFAULT_GEOMETRY)
     with pytest.raises(SafetyViolation, match="sweeps the ball down"):
         arm.move(inverse(np.array([0.15, 0.02, 0.012]), DEFAULT_GEOMETRY))
     assert inner.received == []
@@ -133,7 +133,7 @@ def test_no_command_of_a_trace_leaves_the_envelope(seed, dx, dy, angle):
     q_start = ws.q.copy()
     arm = GuardedArm(ws.arm, ENVELOPE, geometry=DEFAULT_GEOMETRY, record=True)
     result = trace(arm, ws.sensor, ws.clock, start_xy_m=approach.start_xy_m,
-                   approach_dir_xy=approach.direction_xy)
+                   approach_dir_xy=approach.direction_xy, geometry=DEFAULT_GEOMETRY)
     assert arm.refused == 0, result.message
     assert_inside(ENVELOPE, arm.sent, q_start)
     assert result.events["jam"] == 0
@@ -166,7 +166,7 @@ def test_random_force_sequences_never_send_a_command_outside(forces_n):
     arm = GuardedArm(inner, ENVELOPE, geometry=DEFAULT_GEOMETRY)
     config = PAPER_CONFIG.__class__(max_points=300)
     result = trace(arm, ScriptedSensor(forces_n), FakeWorkstation(box(0, 0, 1e-3, 1e-3)).clock,
-                   start_xy_m=(0.26, 0.0), approach_dir_xy=(1.0, 0.0), config=config)
+                   start_xy_m=(0.26, 0.0), approach_dir_xy=(1.0, 0.0), config=config, geometry=DEFAULT_GEOMETRY)
     assert result.contour.status in (TraceStatus.COMPLETE, TraceStatus.FAILED, TraceStatus.ABORTED)
     assert_inside(ENVELOPE, inner.received, np.zeros(5))
 
@@ -181,19 +181,19 @@ def test_watchdog_backs_off_and_stops_safely_on_a_sustained_overload():
     config = PAPER_CONFIG.__class__(max_reapproaches=0)
     arm = GuardedArm(ws.arm, ENVELOPE, geometry=DEFAULT_GEOMETRY)
     result = trace(arm, ws.sensor, ws.clock, start_xy_m=approach.start_xy_m,
-                   approach_dir_xy=approach.direction_xy, config=config)
+                   approach_dir_xy=approach.direction_xy, config=config, geometry=DEFAULT_GEOMETRY)
     assert result.events["watchdog"] >= 1
     assert result.stopped_safely and result.contour.status is TraceStatus.ABORTED
     assert "watchdog" in result.message
     assert np.hypot(*ws.force_base()[:2]) == 0.0  # backed off the object
-    assert forward(ws.q)[2] >= PAPER_CONFIG.safe_p_base_m[2] - 1e-6  # and lifted
+    assert forward(ws.q, DEFAULT_GEOMETRY)[2] >= PAPER_CONFIG.safe_p_base_m[2] - 1e-6  # and lifted
 
 
 @pytest.mark.parametrize("q_prev", [[np.nan, 0, 0, 0, 0], [0, 0, 0, np.inf, 0], [0.0] * 4])
 def test_a_move_from_a_broken_start_is_refused_as_a_safety_violation(q_prev):
     # (NaN or inf used to escape as ValueError/OverflowError: a traceback instead of a stop)
     with pytest.raises(SafetyViolation, match="move's start needs five finite joint angles"):
-        check_set_point(ENVELOPE, Q_SAFE, np.array(q_prev, dtype=float))
+        check_set_point(ENVELOPE, Q_SAFE, np.array(q_prev, dtype=float), geometry=DEFAULT_GEOMETRY)
 
 
 _NEAR_SAFE = st.lists(st.floats(-0.6, 0.6), min_size=5, max_size=5).map(lambda d: Q_SAFE + np.array(d))
@@ -207,16 +207,16 @@ def test_an_accepted_move_keeps_the_probe_clear_pose_by_pose(q, dq, scale):
     envelope (or the move's start) at every sample of the segment (short and long moves)."""
     q_prev = q + scale * np.array(dq)
     try:
-        check_set_point(ENVELOPE, q, q_prev)
+        check_set_point(ENVELOPE, q, q_prev, geometry=DEFAULT_GEOMETRY)
     except SafetyViolation:
         return
     n = max(int(np.ceil(np.max(np.abs(q - q_prev)) / SWEEP_SAMPLE_RAD)), 1)
-    floor_m = min(ENVELOPE.z_min_m, float(tool_pose(q_prev).tip_m[2]))
+    floor_m = min(ENVELOPE.z_min_m, float(tool_pose(q_prev, DEFAULT_GEOMETRY).tip_m[2]))
     for k in range(1, n + 1):
-        pose = tool_pose(q_prev + k / n * (q - q_prev))
+        pose = tool_pose(q_prev + k / n * (q - q_prev), DEFAULT_GEOMETRY)
         assert pose.tip_m[2] >= floor_m - 1e-9, (k, n)
-    points = tool_pose(q).probe_points_m()
+    points = tool_pose(q, DEFAULT_GEOMETRY).probe_points_m()
     assert points[-1, 2] - ENVELOPE.probe_radius_m >= ENVELOPE.table_margin_m - 1e-9
     assert points[:-1, 2].min() >= ENVELOPE.table_margin_m - 1e-9
     assert np.hypot(points[:, 0], points[:, 1]).min() >= ENVELOPE.turret_clearance_m
-    assert np.linalg.norm(tool_pose(q).tip_m - tool_pose(q_prev).tip_m) <= ENVELOPE.max_step_m
+    assert np.linalg.norm(tool_pose(q, DEFAULT_GEOMETRY).tip_m - tool_pose(q_prev, DEFAULT_GEOMETRY).tip_m) <= ENVELOPE.max_step_m

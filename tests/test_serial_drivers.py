@@ -99,6 +99,8 @@ class TinySensor(ForceSensor):
 def served(server, **driver_options):
     """A server on a pty master and a driver (SerialArm or SerialForceSensor) on its slave."""
     driver_class = SerialArm if isinstance(server, ArmControllerServer) else SerialForceSensor
+    if driver_class is SerialArm:
+        driver_options = {"geometry": DEFAULT_GEOMETRY, **driver_options}
     with PseudoTerminal() as pty, server.serving(pty.master_fd):
         with driver_class.from_url(pty.port, **driver_options) as driver:
             yield driver
@@ -115,7 +117,7 @@ def test_moves_and_joint_readings_round_trip_within_one_controller_unit(tiny):
     arm.jam_above_rad = np.inf
     rng = np.random.default_rng(8)
     lower, upper = np.array(DEFAULT_GEOMETRY.lower_rad), np.array(DEFAULT_GEOMETRY.upper_rad)
-    with served(ArmControllerServer(arm), timeout_s=1.0, move_timeout_s=2.0) as serial_arm:
+    with served(ArmControllerServer(arm, geometry=DEFAULT_GEOMETRY), timeout_s=1.0, move_timeout_s=2.0) as serial_arm:
         for q in rng.uniform(lower, upper, size=(40, 5)):
             serial_arm.move(q)
             assert np.all(np.abs(arm.q - q) <= ONE_UNIT_RAD / 2 + 1e-12)
@@ -125,7 +127,7 @@ def test_moves_and_joint_readings_round_trip_within_one_controller_unit(tiny):
 
 def test_a_silent_locked_controller_is_detected_within_the_timeout_and_reset_clears_it(tiny):
     _, arm, _ = tiny
-    with served(ArmControllerServer(arm), move_timeout_s=0.4, timeout_s=0.3) as serial_arm:
+    with served(ArmControllerServer(arm, geometry=DEFAULT_GEOMETRY), move_timeout_s=0.4, timeout_s=0.3) as serial_arm:
         serial_arm.move(Q_READY)
         start = time.monotonic()
         with pytest.raises(ControllerLocked, match="did not answer MJ within 0.4 s"):
@@ -144,7 +146,7 @@ def test_a_silent_locked_controller_is_detected_within_the_timeout_and_reset_cle
 
 def test_a_controller_that_reports_its_lock_is_detected_at_once(tiny):
     _, arm, _ = tiny
-    with served(ArmControllerServer(arm, lock_mode="report"), move_timeout_s=5.0) as serial_arm:
+    with served(ArmControllerServer(arm, lock_mode="report", geometry=DEFAULT_GEOMETRY), move_timeout_s=5.0) as serial_arm:
         start = time.monotonic()
         with pytest.raises(ControllerLocked, match="reports"):
             serial_arm.move(Q_READY + [0, 1.0, -1.0, 0, 0])
@@ -156,7 +158,7 @@ def test_a_controller_that_reports_its_lock_is_detected_at_once(tiny):
 
 def test_set_points_outside_the_travel_limits_are_refused_and_the_arm_stays(tiny):
     _, arm, _ = tiny
-    with served(ArmControllerServer(arm), move_timeout_s=2.0) as serial_arm:
+    with served(ArmControllerServer(arm, geometry=DEFAULT_GEOMETRY), move_timeout_s=2.0) as serial_arm:
         with pytest.raises(Unreachable, match="joint 3"):
             serial_arm.move(np.array([0.0, 0.5, 0.2, 0.0, 0.0]))  # elbow above its 0 deg limit
         with pytest.raises(Unreachable, match="range"):
@@ -166,16 +168,16 @@ def test_set_points_outside_the_travel_limits_are_refused_and_the_arm_stays(tiny
 
 def test_workstation_time_comes_over_the_line(tiny):
     clock, arm, sensor = tiny
-    with served(ArmControllerServer(arm, clock=clock)) as serial_arm:
+    with served(ArmControllerServer(arm, clock=clock, geometry=DEFAULT_GEOMETRY)) as serial_arm:
         serial_arm.move(Q_READY)
         assert serial_arm.clock().now() == pytest.approx(0.25, abs=1e-6)
-    with served(ArmControllerServer(arm)) as serial_arm:
+    with served(ArmControllerServer(arm, geometry=DEFAULT_GEOMETRY)) as serial_arm:
         with pytest.raises(ProtocolError, match="E 1"):
             serial_arm.workstation_time()
 
 
 def test_a_driver_opens_nothing_until_asked_and_a_loopback_is_not_a_controller():
-    serial_arm = SerialArm.from_url("loop://", timeout_s=0.2)
+    serial_arm = SerialArm.from_url("loop://", timeout_s=0.2, geometry=DEFAULT_GEOMETRY)
     assert not serial_arm._port.is_open
     with pytest.raises(ProtocolError, match="not open"):
         serial_arm.joints()
@@ -215,6 +217,8 @@ def scripted(script, driver_class, **options):
     stack = contextlib.ExitStack()
     pty = stack.enter_context(PseudoTerminal())
     device = stack.enter_context(ScriptedDevice(pty.master_fd, script))
+    if driver_class is SerialArm:
+        options = {"geometry": DEFAULT_GEOMETRY, **options}
     driver = stack.enter_context(driver_class.from_url(pty.port, **options))
     return stack, driver, device
 
@@ -322,9 +326,9 @@ def test_reinitialising_mid_trace_keeps_a_host_bias(tiny):
 def test_readings_carry_the_workstation_time_from_the_arm_line(tiny):
     clock, arm, sensor = tiny
     with PseudoTerminal() as arm_pty, PseudoTerminal() as sensor_pty, \
-            ArmControllerServer(arm, clock=clock).serving(arm_pty.master_fd), \
+            ArmControllerServer(arm, clock=clock, geometry=DEFAULT_GEOMETRY).serving(arm_pty.master_fd), \
             ForceControllerServer(sensor).serving(sensor_pty.master_fd), \
-            SerialArm.from_url(arm_pty.port) as serial_arm, \
+            SerialArm.from_url(arm_pty.port, geometry=DEFAULT_GEOMETRY) as serial_arm, \
             SerialForceSensor.from_url(sensor_pty.port, clock=serial_arm.clock()) as serial_sensor:
         serial_sensor.initialise()
         serial_arm.move(Q_READY)
@@ -337,16 +341,16 @@ SQUARE = box(0.275, -0.025, 0.325, 0.025)
 
 def test_a_trace_over_the_serial_drivers_matches_the_in_process_trace():
     direct = FakeWorkstation(SQUARE)
-    expected = trace(direct.arm, direct.sensor, direct.clock, start_xy_m=(0.264, 0.001), approach_dir_xy=(1, 0))
+    expected = trace(direct.arm, direct.sensor, direct.clock, start_xy_m=(0.264, 0.001), approach_dir_xy=(1, 0), geometry=DEFAULT_GEOMETRY)
     ws = FakeWorkstation(SQUARE)
     lock = threading.Lock()
     with PseudoTerminal() as arm_pty, PseudoTerminal() as sensor_pty, \
-            ArmControllerServer(ws.arm, clock=ws.clock, device_lock=lock).serving(arm_pty.master_fd), \
+            ArmControllerServer(ws.arm, clock=ws.clock, device_lock=lock, geometry=DEFAULT_GEOMETRY).serving(arm_pty.master_fd), \
             ForceControllerServer(ws.sensor, device_lock=lock).serving(sensor_pty.master_fd), \
-            SerialArm.from_url(arm_pty.port) as serial_arm, \
+            SerialArm.from_url(arm_pty.port, geometry=DEFAULT_GEOMETRY) as serial_arm, \
             SerialForceSensor.from_url(sensor_pty.port, clock=serial_arm.clock()) as serial_sensor:
         result = trace(serial_arm, serial_sensor, serial_arm.clock(), start_xy_m=(0.264, 0.001),
-                       approach_dir_xy=(1, 0))
+                       approach_dir_xy=(1, 0), geometry=DEFAULT_GEOMETRY)
     assert expected.contour.status is TraceStatus.COMPLETE
     assert result.contour.status is TraceStatus.COMPLETE, result.message
     ring = LinearRing(expected.contour.p_base_m[:, :2])
@@ -359,13 +363,13 @@ def test_a_trace_over_the_serial_drivers_matches_the_in_process_trace():
 def test_a_jam_over_the_serial_line_stops_the_trace_within_the_move_timeout():
     ws = FakeWorkstation(SQUARE, f_jam_max_n=1.5)  # jams as soon as it touches
     with PseudoTerminal() as arm_pty, PseudoTerminal() as sensor_pty, \
-            ArmControllerServer(ws.arm, clock=ws.clock).serving(arm_pty.master_fd), \
+            ArmControllerServer(ws.arm, clock=ws.clock, geometry=DEFAULT_GEOMETRY).serving(arm_pty.master_fd), \
             ForceControllerServer(ws.sensor).serving(sensor_pty.master_fd), \
-            SerialArm.from_url(arm_pty.port, move_timeout_s=0.5) as serial_arm, \
+            SerialArm.from_url(arm_pty.port, move_timeout_s=0.5, geometry=DEFAULT_GEOMETRY) as serial_arm, \
             SerialForceSensor.from_url(sensor_pty.port, clock=serial_arm.clock()) as serial_sensor:
         start = time.monotonic()
         result = trace(serial_arm, serial_sensor, serial_arm.clock(), start_xy_m=(0.264, 0.001),
-                       approach_dir_xy=(1, 0))
+                       approach_dir_xy=(1, 0), geometry=DEFAULT_GEOMETRY)
         elapsed_s = time.monotonic() - start
         assert serial_arm.status() == "READY"  # the tracer reset the controller and backed off
         assert not ws.locked

@@ -226,7 +226,7 @@ def test_any_typed_line_is_a_command_or_a_usage_error(line):
 
 
 def test_here_warns_when_the_wrist_is_not_straight_down_and_correct_fixes_it(ctx, capsys):
-    q = inverse(np.array([0.28, 0.05, 0.06]))
+    q = inverse(np.array([0.28, 0.05, 0.06]), DEFAULT_GEOMETRY)
     ctx.ws.q = q + np.radians([0, 0, 0, 3.0, -2.0])
     commands.here(ctx, "")
     assert "warning: the wrist is 3.0 deg from pointing straight down" in capsys.readouterr().out
@@ -238,7 +238,7 @@ def test_here_warns_when_the_wrist_is_not_straight_down_and_correct_fixes_it(ctx
 
 
 def test_unreachable_move_leaves_the_arm_where_it_was(ctx):
-    ctx.ws.q = inverse(np.array([0.25, 0.0, 0.05]))
+    ctx.ws.q = inverse(np.array([0.25, 0.0, 0.05]), DEFAULT_GEOMETRY)
     before = ctx.ws.q.copy()
     with pytest.raises(Unreachable):
         commands.move(ctx, "0.05 0 0.3")
@@ -246,10 +246,10 @@ def test_unreachable_move_leaves_the_arm_where_it_was(ctx):
 
 
 def test_safe_goes_straight_up_before_crossing_over(ctx):
-    ctx.ws.q = inverse(np.array([0.27, 0.02, 0.02]))
+    ctx.ws.q = inverse(np.array([0.27, 0.02, 0.02]), DEFAULT_GEOMETRY)
     visited = []
     move = ctx.ws.arm.move
-    ctx.ws.arm.move = lambda q: (visited.append(forward(q)), move(q))
+    ctx.ws.arm.move = lambda q: (visited.append(forward(q, DEFAULT_GEOMETRY)), move(q))
     commands.safe(ctx, "")
     visited = np.array(visited)
     rising = visited[: np.argmax(visited[:, 2] >= SAFE_Z_M - 1e-9) + 1]  # up to the safe height
@@ -263,10 +263,10 @@ def test_safe_goes_straight_up_before_crossing_over(ctx):
 def test_retreat_backs_off_the_object_then_lifts(ctx):
     ctx.ws.sensor.initialise()
     x_face = 0.30 - 0.025 - 0.003  # the square's near face, less the probe radius [m]
-    ctx.ws.q = inverse(np.array([x_face + 0.0015, 0.0, PAPER_CONFIG.z_m]))  # pressing 1.5 mm in
+    ctx.ws.q = inverse(np.array([x_face + 0.0015, 0.0, PAPER_CONFIG.z_m]), DEFAULT_GEOMETRY)  # pressing 1.5 mm in
     assert np.hypot(*ctx.ws.force_base()[:2]) > PAPER_CONFIG.f_contact_min_n
     motion.retreat(ctx)
-    p = forward(ctx.ws.q)
+    p = forward(ctx.ws.q, DEFAULT_GEOMETRY)
     assert np.allclose(p, [x_face + 0.0015 - parking.BACK_OFF_M, 0.0, SAFE_Z_M], atol=1e-6)
     assert not ctx.ws.force_base().any()
 

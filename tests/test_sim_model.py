@@ -8,7 +8,7 @@ import pytest
 
 from forcetrace.cli import main
 from forcetrace.errors import Unreachable, UsageError
-from forcetrace.kinematics import correct, forward, inverse
+from forcetrace.kinematics import DEFAULT_GEOMETRY, correct, forward, inverse
 from forcetrace.shapes import load_shape
 from forcetrace.sim import PROFILE_NAMES, Profile, Workstation
 from forcetrace.sim.model import ARM_JOINTS
@@ -138,7 +138,7 @@ def test_the_written_mjcf_reloads_into_the_very_model_the_simulator_runs(tmp_pat
     argv = ["--shape", shape, "--profile", "paper", "--seed", "2", "--place", "0.01,-0.01,20"]
     assert main(["model", "--mjcf", str(path), *argv]) == 0
     written = mujoco.MjModel.from_xml_path(str(path))
-    placed = load_placed_shape(shape, parse_placement("0.01,-0.01,20"), profile="paper")
+    placed = load_placed_shape(shape, parse_placement("0.01,-0.01,20"), profile="paper", geometry=DEFAULT_GEOMETRY)
     with Workstation.from_profile("paper", shape=placed, seed=2) as ws:
         assert ws.model.geom("object_0").type[0] == piece_type
         simulated = _arrays(ws.model)

@@ -14,7 +14,7 @@ from shapely.geometry import Polygon, box
 from fakes import FakeWorkstation
 from forcetrace.contour import TraceStatus
 from forcetrace.hardware.interfaces import ForceSensor
-from forcetrace.kinematics import forward
+from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
 from forcetrace.evaluation import contour_metrics
 from forcetrace.retrace import retrace
 from forcetrace.runner import band_fraction
@@ -54,13 +54,13 @@ def test_closes_round_convex_and_concave_outlines(outline):
     ws = FakeWorkstation(outline, k_n_per_m=5000.0)
     recorded = []
     result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION,
-                   on_point=recorded.append)
+                   on_point=recorded.append, geometry=DEFAULT_GEOMETRY)
     assert result.contour.status is TraceStatus.COMPLETE, result.message
     assert len(recorded) == len(result.contour)
     assert result.events["unrecovered_loss"] == 0 and result.events["jam"] == 0
     # the arm is not left pressing on the part: backed off and lifted to SAFE's height
     assert np.hypot(*ws.force_base()[:2]) == 0.0
-    assert forward(ws.q)[2] == pytest.approx(PAPER_CONFIG.safe_p_base_m[2], abs=1e-6)
+    assert forward(ws.q, DEFAULT_GEOMETRY)[2] == pytest.approx(PAPER_CONFIG.safe_p_base_m[2], abs=1e-6)
     m = contour_metrics(result.contour, outline_base=outline, probe_radius_m=0.003)
     # exact kinematics: the only error is the spring deflection F/K, 10-15 oz at 5 N/mm
     assert -0.85 < m.mean_signed_error_mm < -0.5
@@ -91,7 +91,7 @@ def test_an_abort_between_two_set_points_of_one_point_is_honoured_before_the_nex
     at_loss, at_record = [], []
     trace(plain.arm, plain.sensor, plain.clock, start_xy_m=START, approach_dir_xy=DIRECTION,
           on_point=lambda point: at_record.append(len(sent)),
-          on_event=lambda kind, t_s, detail: kind == "loss" and at_loss.append(len(sent)))
+          on_event=lambda kind, t_s, detail: kind == "loss" and at_loss.append(len(sent)), geometry=DEFAULT_GEOMETRY)
     points_before = sum(n <= at_loss[0] for n in at_record)
     assert at_record[points_before] - at_loss[0] >= 2  # that point takes more set points
 
@@ -100,12 +100,12 @@ def test_an_abort_between_two_set_points_of_one_point_is_honoured_before_the_nex
     asked: list[int] = []
     result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION,
                    on_event=lambda kind, t_s, detail: kind == "loss" and asked.append(len(sent)),
-                   should_abort=lambda: bool(asked))
+                   should_abort=lambda: bool(asked), geometry=DEFAULT_GEOMETRY)
     assert asked == at_loss[:1]  # the same trace up to the request
     assert result.contour.status is TraceStatus.ABORTED and "aborted" in result.message
     assert len(result.contour) == points_before  # every point recorded before the stop kept
     assert result.moves == asked[0]  # the tracer sent nothing after it (the park is not counted)
-    z_m = np.array([forward(q)[2] for q in sent[asked[0] - 1:]])
+    z_m = np.array([forward(q, DEFAULT_GEOMETRY)[2] for q in sent[asked[0] - 1:]])
     assert np.all(np.diff(z_m) >= -1e-9)  # then only the park: off the object, then up
     assert z_m[-1] == pytest.approx(PAPER_CONFIG.safe_p_base_m[2], abs=1e-6)
     assert np.hypot(*ws.force_base()[:2]) == 0.0
@@ -113,14 +113,14 @@ def test_an_abort_between_two_set_points_of_one_point_is_honoured_before_the_nex
 
 def test_no_object_in_the_way_fails_with_a_message():
     ws = FakeWorkstation(SQUARE)
-    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=(-1.0, 0.0))
+    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=(-1.0, 0.0), geometry=DEFAULT_GEOMETRY)
     assert result.contour.status is TraceStatus.FAILED
     assert "no contact" in result.message
 
 
 def test_a_jam_stops_the_trace_and_is_counted():
     ws = FakeWorkstation(SQUARE, f_jam_max_n=1.5)  # jams as soon as it touches
-    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION)
+    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION, geometry=DEFAULT_GEOMETRY)
     assert result.contour.status is TraceStatus.FAILED
     assert result.events["jam"] == 1 and "locked" in result.message
     assert not ws.locked and np.hypot(*ws.force_base()[:2]) < 1.5  # reset and backed off
@@ -128,7 +128,7 @@ def test_a_jam_stops_the_trace_and_is_counted():
 
 def test_sharp_corners_lose_contact_and_recover_by_bisection():
     ws = FakeWorkstation(SQUARE, probe_radius_m=0.0001, k_n_per_m=5000.0)
-    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION)
+    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION, geometry=DEFAULT_GEOMETRY)
     assert result.contour.status is TraceStatus.COMPLETE, result.message
     assert result.events["loss"] >= 2  # sharp corners cost contact (not every one: it depends on where a step lands)
     assert result.events["recovery"] == result.events["loss"]
@@ -136,7 +136,7 @@ def test_sharp_corners_lose_contact_and_recover_by_bisection():
 
 def test_retrace_replays_the_joint_angles_in_less_time():
     ws = FakeWorkstation(SQUARE)
-    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION)
+    result = trace(ws.arm, ws.sensor, ws.clock, start_xy_m=START, approach_dir_xy=DIRECTION, geometry=DEFAULT_GEOMETRY)
     replay = retrace(ws.arm, ws.clock, result.contour)
     assert replay.completed and replay.moves == len(result.contour)
     assert np.allclose(ws.q, result.contour.q_rad[-1])

@@ -22,7 +22,7 @@ OFFSET_M = np.array([0.0004, -0.0003, 0.0])  # a "calibration" that differs from
 
 
 class ShiftedKinematics:
-    """Commands inverse(p + OFFSET) and measures forward(q) - OFFSET; keeps every command."""
+    """Commands inverse(p + OFFSET, DEFAULT_GEOMETRY) and measures forward(q, DEFAULT_GEOMETRY) - OFFSET; keeps every command."""
 
     def __init__(self) -> None:
         self.commanded: list[np.ndarray] = []
@@ -62,7 +62,7 @@ class LockingArm(Arm):
 def test_recoveries_and_the_park_use_the_algorithms_kinematics():
     ws = FakeWorkstation(SQUARE)
     kinematics = ShiftedKinematics()
-    algorithm = replace(paper_algorithm(), kinematics=kinematics)
+    algorithm = replace(paper_algorithm(geometry=DEFAULT_GEOMETRY), kinematics=kinematics)
     arm = LockingArm(ws.arm, lock_on={60, 200})
     initialised = []
     sensor_initialise = ws.sensor.initialise
@@ -100,7 +100,7 @@ def test_an_improved_trace_is_one_trace_whose_stored_points_are_the_scored_ones(
     ws = FakeWorkstation(outline, k_n_per_m=5000.0)
     truth = Truth("disc", outline, (0.0, 0.0))
     with Library.open(tmp_path / "lib.db") as library:
-        outcome = trace_and_store(ws, library, approach=operator_start(outline), algorithm=improved_algorithm(),
+        outcome = trace_and_store(ws, library, approach=operator_start(outline), algorithm=improved_algorithm(geometry=DEFAULT_GEOMETRY),
                                   profile="fake", probe=None, seed=0, shape="disc",
                                   measure=partial(score_outcome, truth=truth, probe_radius_m=0.003))
         stored = library.contour(outcome.trace_id)

@@ -112,20 +112,20 @@ def test_search_lanes_cover_the_table_closer_than_the_smallest_part():
 
 def test_search_of_an_empty_table_finds_nothing_and_ends_at_safe():
     ws = fake_ws(box(0.60, 0.30, 0.62, 0.32))  # nowhere near the force table
-    result = search_table(ws.arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003)
+    result = search_table(ws.arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003, geometry=DEFAULT_GEOMETRY)
     assert result.approach is None and result.message == NOTHING_FOUND
     assert result.lanes == len(DEFAULT_PATTERN.lane_offsets_m())
-    assert np.allclose(forward(ws.q), SAFE, atol=1e-9)
+    assert np.allclose(forward(ws.q, DEFAULT_GEOMETRY), SAFE, atol=1e-9)
 
 
 def test_the_search_leaves_the_part_it_touched_as_every_park_does():
     """On contact the search backs off the part by parking's BACK_OFF_M along -F and lifts
     straight up to SAFE's height: the arm waits beside the part, unloaded."""
     ws = fake_ws(box(0.275, -0.025, 0.325, 0.025))
-    result = search_table(ws.arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003)
+    result = search_table(ws.arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003, geometry=DEFAULT_GEOMETRY)
     assert result.approach is not None and result.lanes == 1
     backed = result.contact_xy_m - np.array([BACK_OFF_M, 0.0])  # the x face pushes back along -x
-    assert np.allclose(forward(ws.q), [*backed, SAFE[2]], atol=1e-9)
+    assert np.allclose(forward(ws.q, DEFAULT_GEOMETRY), [*backed, SAFE[2]], atol=1e-9)
     assert np.hypot(*ws.force_base()[:2]) == 0.0
 
 
@@ -135,10 +135,10 @@ def test_a_search_that_jams_on_the_part_backs_off_it_and_ends_at_safe():
     SAFE; it does not lift straight up along the wall into a second jam."""
     ws = FakeWorkstation(box(0.275, -0.025, 0.325, 0.025), k_n_per_m=1e6)  # 0.6 mm step: 600 N
     ws.table_origin_m, ws.probe_radius_m, ws.nominal_geometry = ORIGIN, 0.003, DEFAULT_GEOMETRY
-    result = search_table(ws.arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003)
+    result = search_table(ws.arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003, geometry=DEFAULT_GEOMETRY)
     assert result.aborted and result.approach is None
     assert result.message.startswith("search stopped") and result.message.endswith("the arm is at SAFE")
-    assert not ws.locked and np.allclose(forward(ws.q), SAFE, atol=1e-9)
+    assert not ws.locked and np.allclose(forward(ws.q, DEFAULT_GEOMETRY), SAFE, atol=1e-9)
     assert np.hypot(*ws.force_base()[:2]) == 0.0
 
 
@@ -150,10 +150,10 @@ def test_a_lock_up_in_the_search_is_reset_and_the_search_goes_on(at_move):
     part = box(0.275, -0.025, 0.325, 0.025)
     reference_ws = fake_ws(part)
     reference = search_table(reference_ws.arm, reference_ws.sensor, reference_ws.clock,
-                             table_origin_m=ORIGIN, probe_radius_m=0.003)
+                             table_origin_m=ORIGIN, probe_radius_m=0.003, geometry=DEFAULT_GEOMETRY)
     ws, log = fake_ws(part), FaultLog()
     arm = FaultyArm(ws.arm, np.random.default_rng(0), log, plan=FaultPlan(lockups=1, window=(at_move, at_move + 1)))
-    result = search_table(arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003)
+    result = search_table(arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003, geometry=DEFAULT_GEOMETRY)
     assert log["lockup"] == 1
     assert result.faults == {"lockup": 1} and result.as_dict()["faults_detected"] == {"lockup": 1}
     assert result.approach is not None and np.array_equal(result.contact_xy_m, reference.contact_xy_m)
@@ -167,11 +167,11 @@ def test_a_spike_in_the_search_is_no_contact():
     part = box(0.275, -0.025, 0.325, 0.025)
     reference_ws = fake_ws(part)
     reference = search_table(reference_ws.arm, reference_ws.sensor, reference_ws.clock,
-                             table_origin_m=ORIGIN, probe_radius_m=0.003)
+                             table_origin_m=ORIGIN, probe_radius_m=0.003, geometry=DEFAULT_GEOMETRY)
     ws, log = fake_ws(part), FaultLog()
     sensor = FaultySensor(ws.sensor, ("spike",), np.random.default_rng(1), log,
                           plan=FaultPlan(spikes=1, window=(2, 3)))
-    result = search_table(ws.arm, sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003)
+    result = search_table(ws.arm, sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003, geometry=DEFAULT_GEOMETRY)
     assert log["spike"] == 1 and result.faults == {"spike": 1}
     assert np.array_equal(result.contact_xy_m, reference.contact_xy_m)
 
@@ -185,15 +185,15 @@ def test_a_search_stopped_on_its_way_down_sends_no_lower_set_point_and_ends_at_s
 
     def recording(q):
         if ws.sensor.ready:
-            down_m.append(float(forward(q)[2]))
+            down_m.append(float(forward(q, DEFAULT_GEOMETRY)[2]))
         move(q)
     ws.arm.move = recording
     result = search_table(ws.arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003,
-                          should_abort=lambda: any(z < SAFE[2] - 1e-9 for z in down_m))
+                          should_abort=lambda: any(z < SAFE[2] - 1e-9 for z in down_m), geometry=DEFAULT_GEOMETRY)
     assert result.aborted and result.approach is None and "aborted by the user" in result.message
     first_down = next(z for z in down_m if z < SAFE[2] - 1e-9)
     assert min(down_m) == first_down == pytest.approx(SAFE[2] - 0.005, abs=1e-6)  # one 5 mm step
-    assert np.allclose(forward(ws.q), SAFE, atol=1e-9)
+    assert np.allclose(forward(ws.q, DEFAULT_GEOMETRY), SAFE, atol=1e-9)
 
 
 # --- the command line ---------------------------------------------------------------------------
@@ -268,9 +268,9 @@ def test_a_start_pointing_away_is_exit_1_strict_json_no_points_arm_safe(tmp_path
     assert "no contact" in report["message"]
     ws = fake_ws(box(0.275, -0.025, 0.325, 0.025))
     outcome = run_trace(ws.arm, ws.sensor, ws.clock, probe_radius_m=0.003,
-                        approach=approach_from((0.24, 0.0), (-1.0, 0.0), table_origin_m=ORIGIN))
+                        approach=approach_from((0.24, 0.0), (-1.0, 0.0), table_origin_m=ORIGIN), geometry=DEFAULT_GEOMETRY)
     assert len(outcome.result.contour) == 0
-    assert np.hypot(*ws.force_base()[:2]) == 0.0 and forward(ws.q)[2] >= SAFE[2] - 1e-9  # lifted
+    assert np.hypot(*ws.force_base()[:2]) == 0.0 and forward(ws.q, DEFAULT_GEOMETRY)[2] >= SAFE[2] - 1e-9  # lifted
 
 
 def test_shape_over_serial_is_exit_2_with_the_exact_message(tmp_path, capsys):

@@ -29,7 +29,7 @@ from types import ModuleType
 from typing import Any, Protocol
 
 from forcetrace.errors import UsageError
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.paper import paper_algorithm
 from forcetrace.tracing.strategies import (Algorithm, AlgorithmSetup, Finisher, ForceHold,
@@ -196,7 +196,7 @@ def build_for_arm(choice: AlgorithmChoice, calibrations: CalibrationStore, *, ar
     return algorithm, int(stored["id"])
 
 
-def uses_calibration(choice: AlgorithmChoice, *, geometry: ArmGeometry = DEFAULT_GEOMETRY,
+def uses_calibration(choice: AlgorithmChoice, *, geometry: ArmGeometry,
                      config: TraceConfig = PAPER_CONFIG) -> bool:
     """Whether `choice` uses an arm's calibration (so a sweep calibrates each arm for it first):
     built as `build_for_arm` builds it for an arm that has one (here `nominal_calibration`, in

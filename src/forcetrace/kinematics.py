@@ -20,7 +20,8 @@ import functools
 import math
 import numbers
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -29,12 +30,12 @@ from forcetrace.errors import ArmError, ArrayError, Unreachable
 
 JOINT_NAMES = ("waist", "shoulder", "elbow", "wrist pitch", "wrist roll")
 
-_DEG = np.pi / 180.0
-
-
 @dataclass(frozen=True)
 class ArmGeometry:
     """Link lengths (Table 3), joint limits and controller-unit mapping (Figure 3).
+
+    Made from an arm's description (`forcetrace.arms`: ``load_arm(NAME|FILE).geometry``); there is
+    no default here: the arm a command was given is passed down explicitly.
 
     Attributes:
         l1: Height of the shoulder axis above the table [m].
@@ -50,16 +51,16 @@ class ArmGeometry:
         direction: +1 or -1 per joint: the controller's sense of rotation against the paper's.
     """
 
-    l1: float = 0.230
-    l2: float = 0.220
-    l3: float = 0.220
-    l4: float = 0.000
-    l5: float = 0.120
-    lower_rad: tuple[float, ...] = (-150 * _DEG, -30 * _DEG, -160 * _DEG, -135 * _DEG, -180 * _DEG)
-    upper_rad: tuple[float, ...] = (150 * _DEG, 120 * _DEG, 0.0, 135 * _DEG, 180 * _DEG)
-    zero_units: tuple[float, ...] = (0, 9000, -9000, 0, 0)
-    units_per_rad: tuple[float, ...] = (100 / _DEG,) * 5
-    direction: tuple[int, ...] = (1, -1, 1, -1, 1)
+    l1: float
+    l2: float
+    l3: float
+    l4: float
+    l5: float
+    lower_rad: tuple[float, ...]
+    upper_rad: tuple[float, ...]
+    zero_units: tuple[float, ...]
+    units_per_rad: tuple[float, ...]
+    direction: tuple[int, ...]
 
     def __post_init__(self) -> None:
         """Check every field, so no function downstream meets a geometry it cannot use.
@@ -70,16 +71,10 @@ class ArmGeometry:
                 lower < upper [rad]; five finite zero_units; five finite, nonzero units_per_rad;
                 five directions of +1 or -1. Sequences are kept as tuples.
         """
-        for name, least in _LENGTH_RULES.items():
-            checked_length(name, getattr(self, name), least=least, unit="m")
-        lower = checked_joints("lower_rad", self.lower_rad, unit="rad")
-        upper = checked_joints("upper_rad", self.upper_rad, unit="rad")
-        check_limit_order(("lower_rad", lower), ("upper_rad", upper), unit="rad")
-        fields = {"lower_rad": lower, "upper_rad": upper,
-                  "zero_units": checked_joints("zero_units", self.zero_units, unit="controller units"),
-                  "units_per_rad": checked_gears("units_per_rad", self.units_per_rad, unit="units/rad"),
-                  "direction": checked_directions("direction", self.direction)}
-        for name, value in fields.items():
+        names = [field.name for field in fields(self)]
+        checked = checked_arm([(name, getattr(self, name)) for name in names], angle_unit="rad",
+                              gear_unit="units/rad")
+        for name, value in checked.items():
             object.__setattr__(self, name, value)
 
     def to_controller(self, q: ArrayLike) -> np.ndarray:
@@ -110,10 +105,33 @@ class ArmGeometry:
         return _read_only(np.asarray(self.direction) * np.asarray(self.units_per_rad))
 
 
-_LENGTH_RULES = {"l1": ">", "l2": ">", "l3": ">", "l4": None, "l5": ">="}
-"""Which links must be positive (">"), which may be zero (">="), which may be of either sign
+_LENGTH_RULES = (">", ">", ">", None, ">=")
+"""Which of l1..l5 must be positive (">"), which may be zero (">="), which may be of either sign
 (None: l4, the offset along the normal to the tool): the inverse divides by l2 and l3 (eqs
 29-30), the shoulder stands above the table and the probe points down from the wrist."""
+
+
+def checked_arm(values: Sequence[tuple[str, object]], *, angle_unit: str, gear_unit: str) -> dict[str, tuple]:
+    """Check an arm's ten fields, as (name, value) in ArmGeometry's order (l1..l5, lower and upper
+    limits, zero units, gear ratios, directions), under whatever names the caller gives them.
+
+    Returns:
+        The five per-joint fields as tuples, by name.
+
+    Raises:
+        ArmError: naming the field and what is valid (see ArmGeometry).
+    """
+    links, ((low_name, low), (high_name, high), (zero_name, zero), (gear_name, gear), (sign_name, sign)) = \
+        values[:5], values[5:]
+    for (name, value), least in zip(links, _LENGTH_RULES):
+        checked_length(name, value, least=least)
+    lower = checked_joints(low_name, low, unit=angle_unit)
+    upper = checked_joints(high_name, high, unit=angle_unit)
+    check_limit_order((low_name, lower), (high_name, upper), unit=angle_unit)
+    return {low_name: lower, high_name: upper,
+            zero_name: checked_joints(zero_name, zero, unit="controller units"),
+            gear_name: checked_gears(gear_name, gear, unit=gear_unit),
+            sign_name: checked_directions(sign_name, sign)}
 
 
 def _fail(field: str, value: object, valid: str) -> ArmError:
@@ -210,7 +228,19 @@ def checked_directions(field: str, values: object) -> tuple[int, ...]:
     return tuple(int(sign) for sign in signs)
 
 
-DEFAULT_GEOMETRY = ArmGeometry()
+if TYPE_CHECKING:
+    DEFAULT_GEOMETRY: ArmGeometry
+    """The default arm's geometry (`forcetrace.arms.default_arm`), for tests, examples and
+    plug-ins; forcetrace itself passes down the arm it was given."""
+else:
+    def __getattr__(name: str) -> ArmGeometry:
+        """DEFAULT_GEOMETRY, read from the arm registry when first asked for (the registry
+        builds its geometries with this module)."""
+        if name == "DEFAULT_GEOMETRY":
+            from forcetrace.arms import default_arm
+
+            return default_arm().geometry
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -233,7 +263,7 @@ def _point_array(p: ArrayLike) -> np.ndarray:
     return p
 
 
-def forward(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarray:
+def forward(q: ArrayLike, geometry: ArmGeometry) -> np.ndarray:
     """Tool-tip position from joint angles in the tracing pose (eqs 11-14).
 
     Assumes the wrist constraints theta234 = 0, theta15 = 0 (eqs 8-9); theta4 and theta5 are
@@ -318,7 +348,7 @@ def probe_fractions(count: int) -> tuple[np.ndarray, np.ndarray]:
             np.linspace(0.0, 1.0, count - half + 1)[1:, None])
 
 
-def tool_pose(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> ToolPose:
+def tool_pose(q: ArrayLike, geometry: ArmGeometry) -> ToolPose:
     """The probe's pose from theta1..theta5, whatever the wrist does (eqs 1-10 unconstrained).
 
     The wrist pitch turns the tool in the arm's vertical plane by theta234 = theta2 + theta3 +
@@ -374,7 +404,7 @@ _FEW = 64
 _LANES = 64
 
 
-def inverse(p: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarray:
+def inverse(p: ArrayLike, geometry: ArmGeometry) -> np.ndarray:
     """Joint angles that put the tool tip at p, approach vector down, shoulder up.
 
     Implements eqs 16-20, 29-31, 46, 60b, 67-69. Written for speed (about 2x the time of the
@@ -569,7 +599,7 @@ def wrist_error_rad(q: ArrayLike) -> np.ndarray:
     return np.maximum(np.abs(q[..., 1] + q[..., 2] + q[..., 3]), np.abs(q[..., 0] + q[..., 4]))
 
 
-def check_limits(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None:
+def check_limits(q: ArrayLike, geometry: ArmGeometry) -> None:
     """Raise Unreachable if any joint angle, shape (..., 5) in [rad], is outside its limits."""
     q = _joint_array(q)
     if q.shape == (5,) and _within_limits(q.tolist(), geometry):

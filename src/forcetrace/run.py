@@ -136,4 +136,4 @@ def faults_detected(result: TraceResult) -> dict[str, int]:
 def guard_arm(arm: Arm, *, probe_radius_m: float, geometry: ArmGeometry,
               envelope: Envelope | None = None) -> Arm:
     """The arm behind the safety envelope (default: for this probe radius [m]), once only."""
-    return guarded(arm, envelope or Envelope.for_probe(probe_radius_m), geometry=geometry)
+    return guarded(arm, envelope or Envelope.for_probe(probe_radius_m, geometry=geometry), geometry=geometry)

@@ -17,7 +17,7 @@ from typing import Any
 from forcetrace.approach import Approach, approach_from
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 from forcetrace.run import (NO_SINKS, Sinks, TraceOutcome, band_fraction, faults_detected,
                             guard_arm, run, run_figures)
 from forcetrace.safety import Envelope
@@ -53,7 +53,7 @@ def check_tall_enough(height_m: float, probe_radius_m: float, *,
 
 def run_trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, probe_radius_m: float,
               approach: Approach, config: TraceConfig = PAPER_CONFIG,
-              geometry: ArmGeometry = DEFAULT_GEOMETRY,
+              geometry: ArmGeometry,
               on_point: Callable[[ContourPoint], None] | None = None,
               on_event: Callable[[str, float, str], None] | None = None,
               should_abort: Callable[[], bool] | None = None,
@@ -67,7 +67,7 @@ def run_trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, probe_radius_m: fl
         approach: Where the approach starts and its direction (base frame).
         config, geometry: Tracer parameters; nominal geometry.
         on_point, on_event, should_abort: The tracer's sinks and abort poll.
-        envelope: Safety limits (default: `Envelope.for_probe(probe_radius_m)`).
+        envelope: Safety limits (default: `Envelope.for_probe(probe_radius_m, geometry=geometry)`).
     """
     devices = Devices(arm, sensor, clock, probe_radius_m=probe_radius_m, nominal_geometry=geometry)
     return run(devices, paper_algorithm(geometry=geometry, config=config), approach,
@@ -76,7 +76,7 @@ def run_trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, probe_radius_m: fl
 
 def search_start(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m: Any,
                  probe_radius_m: float, config: TraceConfig = PAPER_CONFIG,
-                 geometry: ArmGeometry = DEFAULT_GEOMETRY,
+                 geometry: ArmGeometry,
                  should_abort: Callable[[], bool] | None = None,
                  envelope: Envelope | None = None) -> SearchResult:
     """Search the force table (`forcetrace.search.search_table`) behind the safety envelope."""

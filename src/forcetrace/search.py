@@ -38,7 +38,7 @@ import numpy as np
 from forcetrace.approach import Approach
 from forcetrace.errors import ControllerLocked, ForcetraceError
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward, inverse
+from forcetrace.kinematics import ArmGeometry, forward, inverse
 from forcetrace.motion import joint_path, line_path
 from forcetrace.parking import lift_path, park_path, touching
 from forcetrace.safety.monitor import ForceMonitor
@@ -231,7 +231,7 @@ def lanes(table_origin_m: Any, probe_radius_m: float,
 
 def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m: Any,
                  probe_radius_m: float, config: TraceConfig = PAPER_CONFIG,
-                 geometry: ArmGeometry = DEFAULT_GEOMETRY, pattern: SearchPattern = DEFAULT_PATTERN,
+                 geometry: ArmGeometry, pattern: SearchPattern = DEFAULT_PATTERN,
                  should_abort: Callable[[], bool] | None = None) -> SearchResult:
     """Sweep the force table for the object (see the module doc); the arm ends off the object.
 

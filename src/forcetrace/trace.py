@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.io import EventSink, PointSink
@@ -26,7 +26,7 @@ __all__ = ["PAPER_CONFIG", "EventSink", "PointSink", "TraceConfig", "TraceResult
 
 def trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, start_xy_m: ArrayLike,
           approach_dir_xy: ArrayLike, config: TraceConfig = PAPER_CONFIG,
-          geometry: ArmGeometry = DEFAULT_GEOMETRY, on_point: PointSink | None = None,
+          geometry: ArmGeometry, on_point: PointSink | None = None,
           on_event: EventSink | None = None, should_abort: Callable[[], bool] | None = None,
           monitor: ForceMonitor | None = None) -> TraceResult:
     """Run TRACE with the paper's algorithm: learn the outline of the object on the table by touch.

@@ -17,7 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 
 
 class Scene(Protocol):
@@ -102,6 +102,6 @@ class Devices:
     sensor: ForceSensor
     clock: Clock
     probe_radius_m: float
-    nominal_geometry: ArmGeometry = DEFAULT_GEOMETRY
+    nominal_geometry: ArmGeometry
     table_origin_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
     scene: Scene | None = None

@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
 
     from forcetrace.improved.calibration import CalibrationError
 
-    shape = load_placed_shape(args.shape, args.place, profile=args.profile)
+    shape = load_placed_shape(args.shape, args.place, profile=args.profile, geometry=args.arm.geometry)
     with Library.open(args.db) as library:
         key = arm_key_for(args.robot, args.profile, args.seed)
         with Interrupts() as interrupts, open_workstation(args, shape, profile=args.profile,

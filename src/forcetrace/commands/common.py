@@ -182,8 +182,31 @@ def print_summary(title: str, summary: dict) -> None:
     Console().print(table)
 
 
+def arm_spec(text: str):
+    """argparse type: --arm NAME|FILE.toml, the arm's checked description (`forcetrace.arms`),
+    read when the command line is read; one-line error otherwise."""
+    from forcetrace.arms import load_arm
+    from forcetrace.errors import ArmError
+
+    try:
+        return load_arm(text)
+    except ArmError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def add_arm_option(parser: argparse.ArgumentParser) -> None:
+    """Add --arm NAME|FILE.toml: which arm (a shipped one or a file, see `forcetrace arms`); the
+    default is the registry's default arm (a string default, parsed by argparse)."""
+    from forcetrace.arms import DEFAULT_ARM_NAME
+
+    parser.add_argument("--arm", type=arm_spec, default=DEFAULT_ARM_NAME, metavar="NAME|FILE.toml",
+                        help=f"the arm: a name from `forcetrace arms list` or an arm file (default "
+                        f"{DEFAULT_ARM_NAME})")
+
+
 def add_workstation_options(parser: argparse.ArgumentParser) -> None:
-    """Add --robot sim|serial:PORT and --sensor sim|serial:PORT (default: the simulator)."""
+    """Add --robot sim|serial:PORT, --sensor sim|serial:PORT (default: the simulator) and --arm."""
+    add_arm_option(parser)
     parser.add_argument("--robot", default="sim", metavar="sim|serial:PORT",
                         help="the arm: the simulator (default) or a controller on a serial port")
     parser.add_argument("--sensor", default=None, metavar="sim|serial:PORT|netft://HOST[:PORT]",
@@ -212,14 +235,15 @@ def open_workstation(args: argparse.Namespace, shape, *, profile: str, seed: int
 
         origin = DEFAULT_TABLE_ORIGIN_M if table_origin_m is None else table_origin_m
         return Workstation.from_profile(profile, shape=shape, seed=seed, probe=probe,
-                                        table_origin_m=origin)
+                                        table_origin_m=origin, arm=args.arm)
     if "sim" in (args.robot, sensor):
         raise UsageError("--robot and --sensor must both be sim, or serial:PORT and serial:PORT or "
                          "netft://HOST[:PORT]")
-    return _serial_workstation(args.robot, sensor, profile=profile, table_origin_m=table_origin_m)
+    return _serial_workstation(args.robot, sensor, profile=profile, table_origin_m=table_origin_m,
+                               geometry=args.arm.geometry)
 
 
-def _serial_workstation(robot: str, sensor: str, *, profile: str, table_origin_m):
+def _serial_workstation(robot: str, sensor: str, *, profile: str, table_origin_m, geometry):
     from forcetrace.hardware.sensor_url import sensor_address
     from forcetrace.hardware.serial_workstation import SerialWorkstation, serial_port
     from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M
@@ -228,7 +252,7 @@ def _serial_workstation(robot: str, sensor: str, *, profile: str, table_origin_m
     origin = DEFAULT_TABLE_ORIGIN_M if table_origin_m is None else table_origin_m
     return SerialWorkstation(serial_port(robot, "--robot"), sensor_address(sensor, "--sensor"),
                              table_origin_m=origin,
-                             probe_radius_m=Profile.named(profile).probe_radius_m)
+                             probe_radius_m=Profile.named(profile).probe_radius_m, geometry=geometry)
 
 
 def printable(text: object) -> str:

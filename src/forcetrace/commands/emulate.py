@@ -21,7 +21,7 @@ import signal
 import threading
 from collections.abc import Iterator
 
-from forcetrace.commands.common import add_place_option, add_profile_options
+from forcetrace.commands.common import add_arm_option, add_place_option, add_profile_options
 from forcetrace.hardware.interfaces import ForceSensor
 from forcetrace.sim.part import load_placed_shape
 from forcetrace.strictjson import dumps
@@ -44,6 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--shape", required=True, help="object on the force table: a library name or a .json/.svg file")
     add_place_option(parser)
     add_profile_options(parser)
+    add_arm_option(parser)
     parser.add_argument("--sensor-protocol", choices=("serial", "netft"), default="serial",
                         help="the force sensor: the serial force controller (default) or an ATI Net F/T "
                         "(RDT over UDP)")
@@ -64,9 +65,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.netft_port is not None and args.sensor_protocol != "netft":
         raise UsageError("--netft-port needs --sensor-protocol netft")
-    shape = load_placed_shape(args.shape, args.place, profile=args.profile)
+    shape = load_placed_shape(args.shape, args.place, profile=args.profile, geometry=args.arm.geometry)
     stop = threading.Event()
-    workstation = Workstation.from_profile(args.profile, shape=shape, seed=args.seed)
+    workstation = Workstation.from_profile(args.profile, shape=shape, seed=args.seed, arm=args.arm)
     with _stopping_on_signals(stop), workstation as ws, PseudoTerminal() as arm_pty, contextlib.ExitStack() as stack:
         if ws.arm is None or ws.sensor is None or arm_pty.port is None:
             raise RuntimeError("the workstation or the pseudo-terminal did not open")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from forcetrace.commands.common import (add_place_option, add_profile_options,
+from forcetrace.commands.common import (add_arm_option, add_place_option, add_profile_options,
                                         output_file, wrote)
 from forcetrace.sim.part import load_placed_shape
 
@@ -24,6 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="object on the force table: a library name or a file (default square)")
     add_place_option(parser)
     add_profile_options(parser)
+    add_arm_option(parser)
     parser.add_argument("--probe", choices=PROBE_KINDS, default=None,
                         help="probe kind (default: the profile's)")
     parser.set_defaults(run=run)
@@ -33,8 +34,9 @@ def run(args: argparse.Namespace) -> int:
     """Build the model's MjSpec for the shape and profile, compile it, write it as MJCF."""
     from forcetrace.sim import Workstation
 
-    shape = load_placed_shape(args.shape, args.place, profile=args.profile, probe=args.probe)
-    ws = Workstation.from_profile(args.profile, shape=shape, seed=args.seed, probe=args.probe)
+    shape = load_placed_shape(args.shape, args.place, profile=args.profile, probe=args.probe,
+                              geometry=args.arm.geometry)
+    ws = Workstation.from_profile(args.profile, shape=shape, seed=args.seed, probe=args.probe, arm=args.arm)
     spec = ws.spec()
     spec.compile()  # what the simulator runs; the file below reloads into the same model
     xml = spec.to_xml()

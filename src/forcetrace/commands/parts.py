@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from forcetrace.commands.common import MAX_INT, add_db_option, printable, refuse_overwrites, wrote
+from forcetrace.commands.common import MAX_INT, add_arm_option, add_db_option, printable, refuse_overwrites, wrote
 from forcetrace.contour import Contour, TraceStatus
 from forcetrace.errors import StoreError, UsageError
 from forcetrace.store import Library, TraceRecord, export_csv, export_svg
@@ -71,6 +71,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="do not ask for confirmation (a terminal is asked by default)")
     importing = actions.add_parser("import", help="store an exported CSV as a new trace")
     importing.add_argument("csv_file", metavar="FILE.csv", help="a CSV written by parts export")
+    add_arm_option(importing)
     for action in (show, export, assign, delete):
         trace_id_argument(action)
     assign.add_argument("part", metavar="PART", help="part name")
@@ -274,7 +275,7 @@ def run_import(args: argparse.Namespace) -> int:
     from forcetrace.store.importing import import_csv, store_imported
 
     refuse_overwrites({"--db": args.db}, inputs={"FILE.csv": args.csv_file})
-    contour = import_csv(args.csv_file)
+    contour = import_csv(args.csv_file, geometry=args.arm.geometry)
     with Library.open(args.db) as library:
         trace_id = store_imported(library, contour, source=Path(args.csv_file).name)
     if args.json:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 
-from forcetrace.commands.common import (add_db_option, add_place_option,
+from forcetrace.commands.common import (add_arm_option, add_db_option, add_place_option,
                                         non_negative_int, output_file, wrote)
 from forcetrace.sim.part import load_placed_shape
 
@@ -28,6 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="draw this stored trace (its workstation, contour and last force)")
     add_place_option(parser)
     add_db_option(parser)
+    add_arm_option(parser)
     from forcetrace.sim.profile import PROFILE_NAMES
 
     parser.add_argument("--profile", choices=PROFILE_NAMES, default=None,
@@ -92,8 +93,9 @@ def _render_shape(args: argparse.Namespace, size: tuple[int, int]):
     from forcetrace.sim import Workstation
     from forcetrace.trace import PAPER_CONFIG
 
-    shape = load_placed_shape(args.shape or DEFAULT_SHAPE, args.place, profile=args.profile or "ideal")
-    with Workstation.from_profile(args.profile or "ideal", shape=shape, seed=args.seed or 0) as ws:
+    shape = load_placed_shape(args.shape or DEFAULT_SHAPE, args.place, profile=args.profile or "ideal",
+                              geometry=args.arm.geometry)
+    with Workstation.from_profile(args.profile or "ideal", shape=shape, seed=args.seed or 0, arm=args.arm) as ws:
         render.pose_arm(ws, inverse(PAPER_CONFIG.safe_p_base_m, ws.nominal_geometry))
         return render.render_workstation(ws, camera=args.camera, size=size)
 
@@ -113,7 +115,7 @@ def _render_trace(args: argparse.Namespace, size: tuple[int, int]):
     probe = (record.parameters or {}).get("probe")
     with Workstation.from_profile(args.profile or record.profile, shape=_recorded_shape(record),
                                   seed=args.seed if args.seed is not None else (record.seed or 0),
-                                  probe=probe, table_origin_m=record.table_origin_m) as ws:
+                                  probe=probe, table_origin_m=record.table_origin_m, arm=args.arm) as ws:
         if len(contour):
             render.pose_arm(ws, contour.q_rad[-1])
         overlay = render.contour_overlay(contour.p_base_m, contour.f_base_n)

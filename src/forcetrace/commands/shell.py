@@ -62,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
     if args.shape is None and not is_serial(args):
         args.shape = DEFAULT_SHAPE
     check_object_options(args)
-    shape = None if args.shape is None else load_placed_shape(args.shape, args.place, profile=args.profile)
+    shape = None if args.shape is None else load_placed_shape(args.shape, args.place, profile=args.profile,
+                                                                  geometry=args.arm.geometry)
     known = truth_shape(args, shape)
     with ExitStack() as stack:
         ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed))

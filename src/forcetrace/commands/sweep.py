@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from forcetrace.commands.common import output_file, positive_int
+from forcetrace.commands.common import add_arm_option, output_file, positive_int
 from forcetrace.errors import UsageError
 
 
@@ -57,6 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--algorithm", action="append", metavar="SPEC",
                         help="as for trace: paper, improved, an installed plug-in, PATH.py:FACTORY "
                         "or MODULE:FACTORY (repeatable; default paper)")
+    add_arm_option(parser)
     parser.add_argument("--reference", default="square", metavar="SHAPE",
                         help="the calibration artefact of the algorithms that use a calibration "
                         "(improved), traced once per arm (default square)")
@@ -94,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     plan = SweepPlan.build(shapes=args.shape, seeds=parse_seeds(args.seeds), profile=_profile(args),
                            algorithms=args.algorithm or ["paper"], places=args.place or ["0,0,0"],
                            random_places=args.random_place or 0, place_seed=args.place_seed,
-                           reference=args.reference, faults=_faults(args))
+                           reference=args.reference, faults=_faults(args), arm=args.arm)
     kept = read_rows(out) if args.resume else []
     have = {row["run"] for row in kept}
     todo = [spec for spec in plan.runs if spec.key not in have]

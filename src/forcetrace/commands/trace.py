@@ -123,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
     refuse_overwrites({"--plot": args.plot, "--video": args.video}, db=args.db,
                       inputs={"--shape": args.shape, "--truth": args.truth})
     shape = None if args.shape is None else load_placed_shape(
-        args.shape, args.place, profile=args.profile, probe=args.probe, layer=args.layer)
+        args.shape, args.place, profile=args.profile, probe=args.probe, layer=args.layer,
+        geometry=args.arm.geometry)
     known = truth_shape(args, shape)
     config = PAPER_CONFIG
     stdout = StdoutWatch()

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from forcetrace.commands.common import add_place_option, output_file, wrote
-from forcetrace.kinematics import DEFAULT_GEOMETRY
+from forcetrace.commands.common import add_arm_option, add_place_option, output_file, wrote
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,6 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="tracing height above the table top [m] (default 0.02)")
     parser.add_argument("--shape", help="draw this part on the table (a named shape or a file)")
     add_place_option(parser)
+    add_arm_option(parser)
     parser.set_defaults(run=run)
 
 
@@ -33,16 +33,16 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M
     from forcetrace.sim.profile import Profile
 
-    check_height(args.z, DEFAULT_GEOMETRY)
+    check_height(args.z, args.arm.geometry)
     table = TableView(origin_xy_m=(float(DEFAULT_TABLE_ORIGIN_M[0]), float(DEFAULT_TABLE_ORIGIN_M[1])),
                       half_size_m=Profile.named("ideal").plate_half_size_m)
     if args.shape:
         from forcetrace.sim.part import load_placed_shape
 
-        shape = load_placed_shape(args.shape, args.place, profile="ideal")
+        shape = load_placed_shape(args.shape, args.place, profile="ideal", geometry=args.arm.geometry)
         table = TableView(table.origin_xy_m, table.half_size_m, part_base=shape.placed(DEFAULT_TABLE_ORIGIN_M),
                           part_height_m=shape.height_m, part_name=shape.name)
-    figure = plot_workspace(reachable_grid(DEFAULT_GEOMETRY, z_m=args.z), table)
+    figure = plot_workspace(reachable_grid(args.arm.geometry, z_m=args.z), table)
     figure.savefig(args.output, dpi=120)
     wrote(args.output, f"workspace at z = {args.z:g} m")
     return 0

@@ -47,7 +47,8 @@ from forcetrace.fixedpoint.arith import (
     tdiv,
 )
 from forcetrace.fixedpoint.trig import atan2, cos, isqrt_round, sin
-from forcetrace.kinematics import DEFAULT_GEOMETRY, JOINT_NAMES, ArmGeometry
+from forcetrace.arms import default_arm
+from forcetrace.kinematics import JOINT_NAMES, ArmGeometry
 
 
 @dataclass(frozen=True)
@@ -80,7 +81,9 @@ class FixedGeometry:
         return cls(l1, l2, l3, l4, l5, lower=lower, upper=upper)
 
 
-DEFAULT_FIXED_GEOMETRY = FixedGeometry.from_geometry(DEFAULT_GEOMETRY)
+DEFAULT_FIXED_GEOMETRY = FixedGeometry.from_geometry(default_arm().geometry)
+"""The default arm's (`forcetrace.arms.default_arm`) fixed-point constants; another arm's are
+``FixedGeometry.from_geometry(arm.geometry)``, from the same description."""
 
 
 def _int_array(a: ArrayLike, last: int, what: str) -> np.ndarray:

@@ -31,7 +31,7 @@ from forcetrace.hardware.protocol import (
     encode_command,
     parse_reply,
 )
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 
 logger = logging.getLogger(__name__)
 
@@ -53,7 +53,7 @@ class SerialArm(SerialLink, Arm):
         self,
         port: serial.SerialBase,
         *,
-        geometry: ArmGeometry = DEFAULT_GEOMETRY,
+        geometry: ArmGeometry,
         timeout_s: float = 1.0,
         move_timeout_s: float = 30.0,
         owns_port: bool = True,
@@ -70,7 +70,7 @@ class SerialArm(SerialLink, Arm):
         cls,
         url: str,
         *,
-        geometry: ArmGeometry = DEFAULT_GEOMETRY,
+        geometry: ArmGeometry,
         timeout_s: float = 1.0,
         move_timeout_s: float = 30.0,
         baudrate: int = 9600,

@@ -14,7 +14,7 @@ import numpy as np
 
 from forcetrace.errors import UsageError
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 
 
 def serial_port(spec: str, option: str) -> str:
@@ -42,7 +42,7 @@ class SerialWorkstation:
     """
 
     def __init__(self, arm_port: str, sensor_port: str, *, table_origin_m, probe_radius_m: float,
-                 geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None:
+                 geometry: ArmGeometry) -> None:
         self.arm_port, self.sensor_port = arm_port, sensor_port
         self.table_origin_m = np.asarray(table_origin_m, dtype=float)
         self.probe_radius_m = float(probe_radius_m)

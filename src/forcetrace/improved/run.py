@@ -22,7 +22,7 @@ from forcetrace.improved.calibration import Calibration
 from forcetrace.improved.compensation import Compliance
 from forcetrace.improved.config import IMPROVED_CONFIG, ImprovedConfig
 from forcetrace.improved.strategies import CompensationFinisher, improved_algorithm
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 from forcetrace.run import Sinks, TraceOutcome, run
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.io import EventSink, PointSink
@@ -33,7 +33,7 @@ from forcetrace.workstation import Devices, Workstation
 
 def run_improved(arm: Arm, sensor: ForceSensor, clock: Clock, *, probe_radius_m: float,
                  approach: Approach, config: TraceConfig = PAPER_CONFIG,
-                 geometry: ArmGeometry = DEFAULT_GEOMETRY, calibration: ArmGeometry | None = None,
+                 geometry: ArmGeometry, calibration: ArmGeometry | None = None,
                  compliance: Compliance | None = None, improved: ImprovedConfig = IMPROVED_CONFIG,
                  on_point: PointSink | None = None, on_event: EventSink | None = None,
                  should_abort: Callable[[], bool] | None = None) -> TraceOutcome:

@@ -27,7 +27,7 @@ from forcetrace.improved.config import IMPROVED_CONFIG, ImprovedConfig
 from forcetrace.improved.echo import EchoArm
 from forcetrace.improved.regulation import NormalRegulator
 from forcetrace.improved.setup import long_joint_path, long_line_path
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward
+from forcetrace.kinematics import ArmGeometry, forward
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.paper import bisect_towards, magnitude_xy, right_angle_step
 from forcetrace.tracing.result import TraceResult
@@ -386,7 +386,7 @@ class CompensationFinisher:
         result.recorded, result.contour = recorded, Contour(points, status=recorded.status)
 
 
-def improved_algorithm(*, geometry: ArmGeometry = DEFAULT_GEOMETRY,
+def improved_algorithm(*, geometry: ArmGeometry,
                        calibration: ArmGeometry | None = None, compliance: Compliance | None = None,
                        config: TraceConfig = PAPER_CONFIG,
                        improved: ImprovedConfig = IMPROVED_CONFIG) -> Algorithm:

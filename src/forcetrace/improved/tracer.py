@@ -14,7 +14,7 @@ from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.improved.compensation import Compliance, ProbeSample
 from forcetrace.improved.config import IMPROVED_CONFIG, ImprovedConfig
 from forcetrace.improved.strategies import CompensationFinisher, improved_algorithm
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.io import EventSink, PointSink
 from forcetrace.tracing.loop import run_algorithm
@@ -40,7 +40,7 @@ class ImprovedResult(TraceResult):
 
 def trace_improved(arm: Arm, sensor: ForceSensor, clock: Clock, *, start_xy_m: ArrayLike,
                    approach_dir_xy: ArrayLike, config: TraceConfig = PAPER_CONFIG,
-                   geometry: ArmGeometry = DEFAULT_GEOMETRY,
+                   geometry: ArmGeometry,
                    improved: ImprovedConfig = IMPROVED_CONFIG, calibration: ArmGeometry | None = None,
                    compliance: Compliance | None = None, on_point: PointSink | None = None, on_event: EventSink | None = None,
                    should_abort: Callable[[], bool] | None = None) -> ImprovedResult:

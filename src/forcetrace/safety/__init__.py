@@ -1,7 +1,7 @@
 """Safety: the envelope every set point is checked against, the guarded arm that enforces it,
 and the force monitor (sensor faults, watchdog limit) the tracer reads through.
 
-    >>> arm = GuardedArm(ws.arm, Envelope.for_probe(ws.probe_radius_m), geometry=ws.nominal_geometry)  # doctest: +SKIP
+    >>> arm = GuardedArm(ws.arm, Envelope.for_probe(ws.probe_radius_m, geometry=ws.nominal_geometry), geometry=ws.nominal_geometry)  # doctest: +SKIP
 """
 
 from forcetrace.safety.envelope import DEFAULT_ENVELOPE, Envelope, check_set_point

@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from forcetrace.errors import SafetyViolation
-from forcetrace.kinematics import (DEFAULT_GEOMETRY, PROBE_POINTS, ArmGeometry, ToolPose, probe_fractions,
+from forcetrace.kinematics import (PROBE_POINTS, ArmGeometry, ToolPose, probe_fractions,
                                    tool_pose)
 from forcetrace.safety.monitor import DEFAULT_WATCHDOG_N
 
@@ -77,9 +77,12 @@ class Envelope:
     f_watchdog_n: float = DEFAULT_WATCHDOG_N
 
     @classmethod
-    def for_probe(cls, probe_radius_m: float, **overrides) -> Envelope:
-        """The default envelope for a probe ball of the given radius [m]."""
-        return cls(probe_radius_m=float(probe_radius_m), **overrides)
+    def for_probe(cls, probe_radius_m: float, *, geometry: ArmGeometry, **overrides) -> Envelope:
+        """The envelope for a probe ball of the given radius [m] on the arm of `geometry`: r_max
+        admits the stretched-out software zero, l2 + l3 + l4 (eq 11) plus STRETCHED_MARGIN_M
+        (0.445 m for the default arm); the other limits as the defaults above."""
+        limits = {"r_max_m": geometry.l2 + geometry.l3 + geometry.l4 + STRETCHED_MARGIN_M, **overrides}
+        return cls(probe_radius_m=float(probe_radius_m), **limits)
 
     @property
     def z_min_m(self) -> float:
@@ -89,9 +92,12 @@ class Envelope:
 
 DEFAULT_ENVELOPE = Envelope()
 
+STRETCHED_MARGIN_M = 0.005
+"""How far r_max lies beyond the stretched-out arm's reach (l2 + l3 + l4) [m]."""
+
 
 def check_set_point(envelope: Envelope, q_rad: ArrayLike, q_prev_rad: ArrayLike | None, *,
-                    geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None:
+                    geometry: ArmGeometry) -> None:
     """Raise SafetyViolation if the set point q, reached from q_prev, leaves the envelope.
 
     Args:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from forcetrace.hardware.interfaces import Arm
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward
+from forcetrace.kinematics import ArmGeometry, forward
 from forcetrace.safety.envelope import DEFAULT_ENVELOPE, Envelope, check_set_point
 from forcetrace.workstation import Workstation
 
@@ -20,7 +20,7 @@ class GuardedArm(Arm):
 
     Args:
         arm: The arm that receives the accepted set points.
-        envelope: The limits.
+        envelope: The limits (default: `Envelope.for_probe` of a 3 mm ball on this arm).
         geometry: Nominal geometry (forward kinematics and joint limits).
 
     Attributes:
@@ -28,8 +28,9 @@ class GuardedArm(Arm):
         refused: Number of set points refused.
     """
 
-    def __init__(self, arm: Arm, envelope: Envelope = DEFAULT_ENVELOPE, *,
-                 geometry: ArmGeometry = DEFAULT_GEOMETRY, record: bool = False) -> None:
+    def __init__(self, arm: Arm, envelope: Envelope | None = None, *,
+                 geometry: ArmGeometry, record: bool = False) -> None:
+        envelope = envelope or Envelope.for_probe(DEFAULT_ENVELOPE.probe_radius_m, geometry=geometry)
         self.inner, self.envelope, self.geometry = arm, envelope, geometry
         self.record = record
         self.sent: list[np.ndarray] = []
@@ -114,7 +115,7 @@ class GuardedWorkstation:
 
     def __init__(self, ws: Workstation, envelope: Envelope | None = None) -> None:
         self.inner = ws
-        envelope = envelope or Envelope.for_probe(ws.probe_radius_m)
+        envelope = envelope or Envelope.for_probe(ws.probe_radius_m, geometry=ws.nominal_geometry)
         self.arm: Arm = guarded(ws.arm, envelope, geometry=ws.nominal_geometry)
         self.sensor, self.clock = ws.sensor, ws.clock
         self.table_origin_m, self.probe_radius_m = ws.table_origin_m, ws.probe_radius_m

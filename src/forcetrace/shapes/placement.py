@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from forcetrace.errors import ShapeError, Unreachable
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, inverse
+from forcetrace.kinematics import ArmGeometry, inverse
 from forcetrace.shapes.shape import Shape, shape_from_outline
 
 REACH_MARGIN_M = 0.003
@@ -102,7 +102,7 @@ def place(shape: Shape, placement: Placement = NO_PLACEMENT) -> Shape:
 
 
 def check_reach(shape: Shape, table_origin_m: ArrayLike, probe_radius_m: float, *,
-                geometry: ArmGeometry = DEFAULT_GEOMETRY, z_m: float = TRACE_HEIGHT_M) -> None:
+                geometry: ArmGeometry, z_m: float = TRACE_HEIGHT_M) -> None:
     """Raise ShapeError if the probe cannot reach all round the placed shape.
 
     A check of the simulated set-up before anything moves (the tracer itself never sees it):

@@ -43,7 +43,7 @@ from forcetrace.hardware.protocol import (
     parse_command,
     wrench_to_counts,
 )
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 
 logger = logging.getLogger(__name__)
 
@@ -161,7 +161,7 @@ class ArmControllerServer(_DeviceServer):
     def __init__(
         self,
         arm: Arm,
-        geometry: ArmGeometry = DEFAULT_GEOMETRY,
+        geometry: ArmGeometry,
         *,
         clock: Clock | None = None,
         lock_mode: str = "silent",

@@ -18,7 +18,8 @@ from numpy.typing import ArrayLike
 
 from forcetrace.errors import UsageError
 
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.arms import ArmDescription, default_arm
+from forcetrace.kinematics import ArmGeometry
 from forcetrace.shapes import Shape
 from forcetrace.sim.clock import SimClock
 from forcetrace.sim.controller import SimArm
@@ -57,7 +58,7 @@ class Workstation:
 
     @classmethod
     def from_profile(cls, profile: str | Profile = "ideal", *, shape: Shape | None, seed: int = 0,
-                     probe: str | None = None, nominal: ArmGeometry = DEFAULT_GEOMETRY,
+                     probe: str | None = None, arm: ArmDescription | None = None,
                      table_origin_m: ArrayLike = DEFAULT_TABLE_ORIGIN_M) -> Workstation:
         """A workstation with a named (or given) profile; nothing is built until entered.
 
@@ -67,7 +68,9 @@ class Workstation:
                 empty table.
             seed: Seeds the parametric errors and the sensor noise.
             probe: "compliant" or "stiff"; None keeps the profile's.
-            nominal: The geometry the controller software uses.
+            arm: The arm (`forcetrace.arms`): its geometry is the nominal one the controller
+                software uses, the simulated arm differs from it by the profile's errors; None:
+                the registry's default arm (`forcetrace.arms.default_arm`).
             table_origin_m: Table frame origin in the base frame, (2,), in [m].
 
         Raises:
@@ -75,6 +78,7 @@ class Workstation:
         """
         if isinstance(profile, str):
             profile = Profile.named(profile)
+        nominal = (arm if arm is not None else default_arm()).geometry
         return cls(profile.with_probe(probe), shape=shape, seed=seed, nominal=nominal,
                    table_origin_m=table_origin_m)
 

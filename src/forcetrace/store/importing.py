@@ -18,7 +18,7 @@ import numpy as np
 
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.errors import StoreError
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 
 MAX_IMPORT_ROWS = 100_000
 """Most points an imported CSV may hold (a trace is capped at a few thousand)."""
@@ -31,7 +31,7 @@ _REQUIRED = ("x_m", "y_m", "z_m", "q1", "q2", "q3", "q4", "q5", "fx_n", "fy_n", 
 _OPTIONAL = ("fz_n",)
 
 
-def import_csv(path: str | Path, *, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> Contour:
+def import_csv(path: str | Path, *, geometry: ArmGeometry) -> Contour:
     """Read and validate an exported contour CSV.
 
     Args:

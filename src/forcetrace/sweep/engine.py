@@ -95,6 +95,6 @@ def lost_row(spec: RunSpec, error: BaseException) -> dict[str, Any]:
     return row
 
 
-def _calibration_key(arm: tuple[str, int, str | None]) -> str:
+def _calibration_key(arm: tuple[str, int, str | None, str]) -> str:
     digest = hashlib.sha256("|".join(map(str, arm)).encode()).hexdigest()[:12]
     return f"calibrate-{arm[0]}-{arm[1]}-{digest}"

@@ -17,7 +17,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from forcetrace.arms import ArmDescription, default_arm
 from forcetrace.errors import ForcetraceError, UsageError
+from forcetrace.kinematics import ArmGeometry
 
 RANDOM_SHIFT_M = 0.02
 """--random-place draws DX, DY uniformly in +-this [m] (table frame)."""
@@ -40,6 +42,8 @@ class RunSpec:
         reference: Calibration shape, for an algorithm that uses the arm's calibration
             (`forcetrace.algorithms.uses_calibration`); None for one that does not.
         faults: Fault kinds injected, comma-separated ("" for none).
+        arm_toml: The arm's description as its TOML file (`forcetrace.arms`), carried to the
+            workers; "" for the default arm.
     """
 
     shape: str
@@ -49,23 +53,36 @@ class RunSpec:
     algorithm: str
     reference: str | None = None
     faults: str = ""
+    arm_toml: str = ""
 
     @property
     def key(self) -> str:
-        """A stable, unique name of this run (also its Dask task key and its row's ``run``)."""
-        text = "|".join(str(v) for v in asdict(self).values())
+        """A stable, unique name of this run (also its Dask task key and its row's ``run``); the
+        default arm's runs keep the names they had before arms were data (``--resume``)."""
+        values = asdict(self)
+        if not values["arm_toml"]:
+            del values["arm_toml"]
+        text = "|".join(str(v) for v in values.values())
         digest = hashlib.sha256(text.encode()).hexdigest()[:12]
         return f"run-{self.shape}-{self.seed}-{self.algorithm}-{digest}"
 
     @property
-    def arm(self) -> tuple[str, int, str | None]:
-        """(profile, seed, reference): the calibration this run needs (shared by an arm's runs)."""
-        return (self.profile, self.seed, self.reference)
+    def arm(self) -> tuple[str, int, str | None, str]:
+        """(profile, seed, reference, arm_toml): the calibration this run needs (shared by an
+        arm's runs)."""
+        return (self.profile, self.seed, self.reference, self.arm_toml)
+
+    @property
+    def arm_description(self) -> ArmDescription:
+        """The arm of this run (`arm_toml`, or the default arm)."""
+        return described_arm(self.arm_toml)
 
     def trace_args(self) -> list[str]:
-        """The `forcetrace trace` arguments of the same run (before --db and --json)."""
+        """The `forcetrace trace` arguments of the same run (before --db and --json); another arm
+        than the default is ``--arm NAME.toml``, a file holding `arm_toml`."""
         args = ["trace", "--shape", self.shape, "--place", self.place, "--profile", self.profile,
                 "--seed", str(self.seed), "--algorithm", self.algorithm]
+        args += ["--arm", f"{self.arm_description.name}.toml"] if self.arm_toml else []  # arm_toml saved
         return args + (["--faults", self.faults] if self.faults else [])
 
 
@@ -79,7 +96,7 @@ class SweepPlan:
     def build(cls, *, shapes: Sequence[str], seeds: Iterable[int], profile: str,
               algorithms: Sequence[str], places: Sequence[str] = ("0,0,0",),
               random_places: int = 0, place_seed: int = 0, reference: str = "square",
-              faults: Sequence[str] = ()) -> SweepPlan:
+              faults: Sequence[str] = (), arm: ArmDescription) -> SweepPlan:
         """Every combination, shapes outermost, algorithms innermost.
 
         Args:
@@ -92,28 +109,32 @@ class SweepPlan:
             place_seed: Seed of the random placements.
             reference: Calibration shape of the algorithms that use a calibration.
             faults: Fault kinds to inject.
+            arm: The arm every run uses (`forcetrace.arms`).
 
         Raises:
             ShapeError / UsageError: an unknown shape, a placement off the table or out of
                 reach, an algorithm spec that does not resolve or whose factory fails.
         """
-        calibrated = calibrated_algorithms(algorithms)
+        calibrated = calibrated_algorithms(algorithms, geometry=arm.geometry)
+        arm_toml = "" if arm == default_arm() else arm.to_toml()
         seeds = list(seeds)
         fault_text = ",".join(faults)
         runs = []
         for shape in dict.fromkeys(shapes):
-            shape_places = (random_placements(shape, random_places, seed=place_seed, profile=profile)
-                            if random_places else [check_place(shape, p, profile=profile) for p in places])
+            shape_places = (random_placements(shape, random_places, seed=place_seed, profile=profile,
+                                              geometry=arm.geometry)
+                            if random_places else [check_place(shape, p, profile=profile, geometry=arm.geometry)
+                                                   for p in places])
             for place in dict.fromkeys(shape_places):
                 for seed in seeds:
                     for algorithm, uses in calibrated.items():
                         runs.append(RunSpec(shape=shape, place=place, seed=seed, profile=profile,
                                             algorithm=algorithm, reference=reference if uses else None,
-                                            faults=fault_text))
+                                            faults=fault_text, arm_toml=arm_toml))
         return cls(runs)
 
 
-def calibrated_algorithms(specs: Sequence[str]) -> dict[str, bool]:
+def calibrated_algorithms(specs: Sequence[str], *, geometry: ArmGeometry) -> dict[str, bool]:
     """Each --algorithm spec once, in order, and whether its algorithm uses the arm's
     calibration, decided as `forcetrace trace` would use one (`forcetrace.algorithms`).
 
@@ -122,7 +143,12 @@ def calibrated_algorithms(specs: Sequence[str]) -> dict[str, bool]:
     """
     from forcetrace.algorithms import resolve, uses_calibration
 
-    return {spec: uses_calibration(resolve(spec)) for spec in dict.fromkeys(specs)}
+    return {spec: uses_calibration(resolve(spec), geometry=geometry) for spec in dict.fromkeys(specs)}
+
+
+def described_arm(arm_toml: str) -> ArmDescription:
+    """The arm of a RunSpec's `arm_toml` ("" for the default arm)."""
+    return ArmDescription.from_toml(arm_toml) if arm_toml else default_arm()
 
 
 def parse_seeds(text: str) -> range:
@@ -146,7 +172,7 @@ def place_text(dx_m: float, dy_m: float, angle_deg: float) -> str:
     return ",".join(repr(float(v)) for v in (dx_m, dy_m, angle_deg))
 
 
-def check_place(shape: str, place: str, *, profile: str) -> str:
+def check_place(shape: str, place: str, *, profile: str, geometry: ArmGeometry) -> str:
     """The placement text, exact, after checking the shape loads there on the table and in reach.
 
     Raises:
@@ -156,11 +182,12 @@ def check_place(shape: str, place: str, *, profile: str) -> str:
     from forcetrace.shapes import parse_placement
 
     placement = parse_placement(place)
-    load_placed_shape(shape, placement, profile=profile)
+    load_placed_shape(shape, placement, profile=profile, geometry=geometry)
     return place_text(placement.dx_m, placement.dy_m, placement.angle_deg)
 
 
-def random_placements(shape: str, count: int, *, seed: int, profile: str) -> list[str]:
+def random_placements(shape: str, count: int, *, seed: int, profile: str,
+                      geometry: ArmGeometry) -> list[str]:
     """`count` random placements of `shape` that lie on the table and within reach.
 
     DX, DY uniform in +-RANDOM_SHIFT_M (rounded to 0.1 mm), DEG uniform in [0, 360) (rounded to
@@ -178,7 +205,7 @@ def random_placements(shape: str, count: int, *, seed: int, profile: str) -> lis
         dx, dy = (round(float(v), 4) for v in rng.uniform(-RANDOM_SHIFT_M, RANDOM_SHIFT_M, 2))
         deg = round(float(rng.uniform(0.0, 360.0)), 1)
         try:
-            found.append(check_place(shape, place_text(dx, dy, deg), profile=profile))
+            found.append(check_place(shape, place_text(dx, dy, deg), profile=profile, geometry=geometry))
         except ForcetraceError:
             continue
     if len(found) < count:

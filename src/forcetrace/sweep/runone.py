@@ -54,8 +54,9 @@ NOT_IN_ROW = ("trace_id", "calibration_id", "compensated_trace_id", "wall_time_s
 """`trace --json` keys that name part-library records (a sweep has none) or vary by machine."""
 
 
-def calibrate_arm(profile: str, seed: int, reference: str) -> dict:
-    """Calibrate arm (profile, seed) on the reference shape, as `forcetrace calibrate` does.
+def calibrate_arm(profile: str, seed: int, reference: str, arm_toml: str = "") -> dict:
+    """Calibrate arm (profile, seed, arm_toml: `RunSpec.arm`) on the reference shape, as
+    `forcetrace calibrate` does.
 
     Returns:
         ``{"parameters": dict, "residual_mm": float}`` (parameters as the part library stores
@@ -67,8 +68,11 @@ def calibrate_arm(profile: str, seed: int, reference: str) -> dict:
         from forcetrace.shapes import NO_PLACEMENT
         from forcetrace.sim import Workstation
 
-        shape = load_placed_shape(reference, NO_PLACEMENT, profile=profile)
-        with Workstation.from_profile(profile, shape=shape, seed=seed) as ws:
+        from forcetrace.sweep.plan import described_arm
+
+        arm = described_arm(arm_toml)
+        shape = load_placed_shape(reference, NO_PLACEMENT, profile=profile, geometry=arm.geometry)
+        with Workstation.from_profile(profile, shape=shape, seed=seed, arm=arm) as ws:
             fit, _ = calibrate_on(ws, shape)
         return {"parameters": json.loads(dumps(fit.parameters(), sort_keys=True)), "residual_mm": fit.residual_mm}
     except Exception as error:  # noqa: BLE001 - a run's failure is data, not a dead sweep
@@ -137,12 +141,14 @@ def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str
     from forcetrace.trace import PAPER_CONFIG
 
     choice = resolve(spec.algorithm)
-    shape = load_placed_shape(spec.shape, parse_placement(spec.place), profile=spec.profile)
+    arm = spec.arm_description
+    shape = load_placed_shape(spec.shape, parse_placement(spec.place), profile=spec.profile,
+                              geometry=arm.geometry)
     config = PAPER_CONFIG
     key = arm_key(spec.profile, spec.seed)
     with ExitStack() as stack:
         ws: Any = stack.enter_context(Workstation.from_profile(spec.profile, shape=shape,
-                                                                seed=spec.seed))
+                                                                seed=spec.seed, arm=arm))
         faults = parse_faults(spec.faults) if spec.faults else ()
         ws, injected = stack.enter_context(with_faults(ws, faults, seed=spec.seed))
         check_tall_enough(shape.height_m, ws.probe_radius_m, config=config)

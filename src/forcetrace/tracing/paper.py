@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, forward, inverse
+from forcetrace.kinematics import ArmGeometry, forward, inverse
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.strategies import Algorithm, Loss, Tracer
 
@@ -59,7 +59,7 @@ def magnitude_xy(f_base_n: np.ndarray) -> float:
 class NominalKinematics:
     """Closed-form inverse and forward kinematics of the nominal geometry (eqs 11-20)."""
 
-    def __init__(self, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None:
+    def __init__(self, geometry: ArmGeometry) -> None:
         self.geometry = geometry
 
     def command(self, p_base_m: np.ndarray) -> np.ndarray:
@@ -133,7 +133,7 @@ class Bisection:
         return tracer.not_regained(loss.origin_xy_m, loss.toward_xy)
 
 
-def paper_algorithm(*, geometry: ArmGeometry = DEFAULT_GEOMETRY,
+def paper_algorithm(*, geometry: ArmGeometry,
                     config: TraceConfig = PAPER_CONFIG) -> Algorithm:
     """The paper's algorithm on the nominal `geometry` with `config` (the paper's values)."""
     return Algorithm(name="paper", config=config, kinematics=NominalKinematics(geometry),

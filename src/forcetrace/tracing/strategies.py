@@ -35,7 +35,7 @@ import numpy as np
 
 from forcetrace.contour import ContourPoint
 from forcetrace.hardware.interfaces import Arm
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 from forcetrace.motion import joint_path, line_path
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.result import TraceResult
@@ -232,7 +232,7 @@ class AlgorithmSetup:
             `forcetrace.improved.calibration`), or None if the arm has none.
     """
 
-    geometry: ArmGeometry = DEFAULT_GEOMETRY
+    geometry: ArmGeometry
     config: TraceConfig = PAPER_CONFIG
     calibration: Mapping[str, Any] | None = None
 
