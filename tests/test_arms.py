@@ -154,3 +154,35 @@ def test_any_value_under_any_key_is_a_valid_arm_or_one_line_naming_the_key(key, 
     assert ArmDescription.from_toml(arm.to_toml()) == arm
     g = arm.geometry
     assert all(low < high for low, high in zip(g.lower_rad, g.upper_rad)) and 0 not in g.units_per_rad
+
+
+def test_calibrations_are_keyed_by_the_arm_and_an_old_library_is_read_for_the_arm_it_was_made_with(tmp_path, capsys):
+    from forcetrace.algorithms import LEGACY_ARM_DIGEST, arm_key_for, latest_for_arm
+    from forcetrace.store import Library
+
+    other = ArmDescription.from_toml(default_arm().to_toml().replace("l2_m = 0.22", "l2_m = 0.24"))
+    nnk_key, other_key = (arm_key_for("sim", "paper", 3, arm) for arm in (default_arm(), other))
+    assert default_arm().digest == LEGACY_ARM_DIGEST  # nnk's numbers are the arm of every old library
+    assert nnk_key == f"sim:paper:3:{default_arm().key}" and other_key != nnk_key
+    assert arm_key_for("serial:/dev/ttyUSB0", "paper", 3, other) == f"serial:/dev/ttyUSB0:{other.key}"
+    with Library.open(tmp_path / "old.db") as library:
+        old = library.save_calibration(arm_key="sim:paper:3", parameters={"l2": 0.221}, residual_mm=0.4)
+        assert latest_for_arm(library, other_key) is None  # another arm never gets nnk's calibration
+        assert latest_for_arm(library, nnk_key)["id"] == old
+        assert "is stored under 'sim:paper:3' (before arms had names)" in capsys.readouterr().err
+        new = library.save_calibration(arm_key=nnk_key, parameters={"l2": 0.2205}, residual_mm=0.3)
+        assert latest_for_arm(library, nnk_key)["id"] == new and capsys.readouterr().err == ""
+
+
+@pytest.mark.slow
+def test_a_trace_records_its_arm_and_retrace_refuses_another(tmp_path):
+    db = str(tmp_path / "t.db")
+    assert _forcetrace("trace", "--shape", "square", "--start", "0.24,0.0", "--db", db, "--quiet").returncode == 0
+    from forcetrace.store import Library
+
+    with Library.open(db, readonly=True) as library:
+        assert library.trace(1).parameters["arm"] == default_arm().record()
+    other = _edited(tmp_path, "l2_m = 0.22", "l2_m = 0.23")
+    done = _forcetrace("retrace", "1", "--db", db, "--arm", str(other))
+    assert done.returncode == 2 and f"recorded on arm {default_arm().key}" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1

@@ -158,7 +158,7 @@ def test_calibrate_command_stores_a_calibration_that_trace_improved_uses(tmp_pat
     assert main(["calibrate", "--shape", "square", "--profile", "paper", "--seed", "3",
                  "--db", db, "--json"]) == 0
     stored = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert stored["arm_key"] == "sim:paper:3" and stored["residual_mm"] < stored["residual_before_mm"]
+    assert stored["arm_key"] == "sim:paper:3:nnk@8fd38b30944c" and stored["residual_mm"] < stored["residual_before_mm"]
     assert main(["trace", "--shape", "circle", "--profile", "paper", "--seed", "3",
                  "--algorithm", "improved", "--db", db, "--json"]) == 0
     traced = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

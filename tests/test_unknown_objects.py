@@ -39,7 +39,7 @@ MOVERS = ("forcetrace.trace", "forcetrace.tracing.loop", "forcetrace.tracing.pap
           "forcetrace.session", "forcetrace.search", "forcetrace.approach", "forcetrace.improved.tracer",
           "forcetrace.improved.strategies",
           "forcetrace.shell.motion", "forcetrace.shell.stepped", "forcetrace.shell.commands",
-          "forcetrace.shell.context", "forcetrace.safety", "forcetrace.hardware.serial_workstation")
+          "forcetrace.shell.context", "forcetrace.safety", "forcetrace.hardware.hardware_workstation")
 """Everything that moves the arm, or decides where it goes."""
 
 

@@ -26,12 +26,15 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from forcetrace.errors import UsageError
 from forcetrace.kinematics import ArmGeometry
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.paper import paper_algorithm
+
+if TYPE_CHECKING:
+    from forcetrace.arms import ArmDescription
 from forcetrace.tracing.strategies import (Algorithm, AlgorithmSetup, Finisher, ForceHold,
                                            Kinematics, LossRecovery, Stepper)
 
@@ -160,15 +163,38 @@ def _one_line(error: BaseException) -> str:
     return " ".join(text.split())
 
 
-def arm_key(profile: str, seed: int) -> str:
-    """The part library's key of a simulated arm: profile and seed fix its parametric errors."""
-    return f"sim:{profile}:{seed}"
+LEGACY_ARM_DIGEST = "8fd38b30944c"
+"""The digest (`forcetrace.arms.ArmDescription.digest`) of the one arm there was before arms were
+data (nnk's numbers): calibrations stored then are keyed without an arm, and are this arm's."""
 
 
-def arm_key_for(robot: str, profile: str, seed: int) -> str:
-    """The arm's key in the part library: f"sim:{profile}:{seed}" for the simulator (profile and
-    seed fix its parametric errors), else the robot port ("serial:/dev/ttyUSB0")."""
-    return arm_key(profile, seed) if robot == "sim" else robot
+def arm_key_for(robot: str, profile: str, seed: int, arm: ArmDescription) -> str:
+    """The arm's key in the part library: where it is, then which arm, ``PLACE:NAME@DIGEST``.
+    PLACE is f"sim:{profile}:{seed}" for the simulator (profile and seed fix its parametric
+    errors), else the robot port ("serial:/dev/ttyUSB0"); NAME@DIGEST is `arm.key`."""
+    place = f"sim:{profile}:{seed}" if robot == "sim" else robot
+    return f"{place}:{arm.key}"
+
+
+def legacy_arm_key(key: str) -> str | None:
+    """The key an arm's calibrations had before arms were data (the PLACE of `arm_key_for`), for
+    the one arm there was then (`LEGACY_ARM_DIGEST`); None for any other arm."""
+    place, _, arm = key.rpartition(":")
+    return place if place and arm.endswith(f"@{LEGACY_ARM_DIGEST}") else None
+
+
+def latest_for_arm(calibrations: CalibrationStore, arm_key: str) -> dict[str, Any] | None:
+    """The newest calibration stored for `arm_key`; if there is none, the one a library from
+    before arms were data holds for the same arm (`legacy_arm_key`), said on stderr."""
+    stored = calibrations.latest_calibration(arm_key)
+    legacy = legacy_arm_key(arm_key)
+    if stored is not None or legacy is None:
+        return stored
+    stored = calibrations.latest_calibration(legacy)
+    if stored is not None:
+        print(f"forcetrace: calibration {stored.get('id')} is stored under {legacy!r} (before arms had "
+              f"names): used as {arm_key!r}'s", file=sys.stderr)
+    return stored
 
 
 class CalibrationStore(Protocol):
@@ -187,7 +213,7 @@ def build_for_arm(choice: AlgorithmChoice, calibrations: CalibrationStore, *, ar
     Raises:
         UsageError: the factory failed or returned something else.
     """
-    stored = calibrations.latest_calibration(arm_key)
+    stored = latest_for_arm(calibrations, arm_key)
     setup = AlgorithmSetup(geometry=geometry, config=config,
                            calibration=None if stored is None else stored["parameters"])
     algorithm = choice.build(setup)

@@ -39,7 +39,7 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
                     should_abort: Callable[[], bool] | None = None,
                     measure: Callable[[TraceOutcome], None] | None = None,
                     faults_injected: Mapping[str, int] | None = None,
-                    calibration_id: int | None = None) -> TraceOutcome:
+                    calibration_id: int | None = None, arm: Mapping[str, Any] | None = None) -> TraceOutcome:
     """Find the start (or take the operator's), trace, and commit every point and event.
 
     Nothing here reads a true outline: the start is the operator's `approach` or, when it is
@@ -76,6 +76,8 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
         faults_injected: The live count of injected faults {kind: count} (stored with the
             trace when it ends), or None if no faults were asked for.
         calibration_id: The arm calibration the runner uses (stored with the trace), or None.
+        arm: The arm's description as `forcetrace.arms.ArmDescription.record` gives it, stored in
+            the trace's parameters as ``arm`` (None: not recorded, as before arms were data).
 
     Raises:
         TraceFailed: a workstation error ended the trace once it had begun (e.g. the serial
@@ -100,7 +102,7 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
         shape=shape or UNKNOWN_SHAPE, outline_table_m=outline_table_m,
         table_origin_m=tuple(float(v) for v in ws.table_origin_m[:2]),
         probe_radius_m=ws.probe_radius_m, profile=profile, algorithm=algorithm.name,
-        parameters={**asdict(config), "probe": probe}, seed=seed,
+        parameters={**asdict(config), "probe": probe, **({} if arm is None else {"arm": dict(arm)})}, seed=seed,
         faults_injected=None if faults_injected is None else dict(faults_injected),
         calibration_id=calibration_id)
     injected = (lambda: None if faults_injected is None else dict(sorted(faults_injected.items())))

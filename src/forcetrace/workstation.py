@@ -1,7 +1,7 @@
 """The `Workstation` protocol: what every workstation offers the code above it.
 
 The MuJoCo simulator (`forcetrace.sim.Workstation`), the serial devices
-(`forcetrace.hardware.serial_workstation.SerialWorkstation`), the wrappers that inject faults
+(`forcetrace.hardware.hardware_workstation.HardwareWorkstation`), the wrappers that inject faults
 (`forcetrace.sim.faults.FaultyWorkstation`), guard every set point
 (`forcetrace.safety.guard.GuardedWorkstation`) or break long moves into steps
 (`forcetrace.shell.stepped.SteppedWorkstation`), and the tests' fake all conform to it, by

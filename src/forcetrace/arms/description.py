@@ -124,6 +124,10 @@ class ArmDescription:
         return {key: list(value) if isinstance(value, tuple) else value for key, value in
                 ((key, getattr(self, key)) for key in KEYS)}
 
+    def record(self) -> dict[str, Any]:
+        """What a trace stores of its arm (`as_dict` and ``key``): enough to rebuild it."""
+        return {**self.as_dict(), "key": self.key}
+
     @functools.cached_property
     def digest(self) -> str:
         """A digest of the numbers (not the name): 12 hex digits of SHA-256 over their canonical

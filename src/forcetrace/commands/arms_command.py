@@ -59,7 +59,7 @@ def run_show(args: argparse.Namespace) -> int:
     if args.toml:
         sys.stdout.write(arm.to_toml())
     elif args.json:
-        sys.stdout.write(dumps({**arm.as_dict(), "key": arm.key}) + "\n")
+        sys.stdout.write(dumps(arm.record()) + "\n")
     else:
         print_summary(f"arm {arm.name} ({arm.key})", {key: value if not isinstance(value, list) else
                                                       " ".join(f"{v:g}" for v in value)

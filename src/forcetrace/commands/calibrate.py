@@ -8,9 +8,10 @@ Finds the reference shape REF by the table search (the known outline, placed by 
 scores the fit) and traces it with the improved tracer at two contact forces, fits link lengths,
 zero offsets, gear ratios and the tip compliance with their 1-sigma uncertainties
 (`forcetrace.improved.calibration`) and
-stores the calibration in the part library --db under the arm's key (in the simulator
-"sim:PROFILE:SEED": the same seed gives the same arm; over serial the --robot value). A later `trace --algorithm improved` with
-the same --db, profile and seed uses the newest one. Prints the fitted parameters and residual;
+stores the calibration in the part library --db under the arm's key, PLACE:NAME@DIGEST (PLACE
+in the simulator "sim:PROFILE:SEED": the same seed gives the same arm; over serial the --robot
+value; NAME@DIGEST the --arm's name and a digest of its numbers, `forcetrace.arms`). A later
+`trace --algorithm improved` with the same --db, profile, seed and arm uses the newest one. Prints the fitted parameters and residual;
 with --json one JSON object on the last stdout line.
 
 --algorithm (default improved) chooses the reference trace's algorithm. Another one (the paper's,
@@ -74,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
 
     shape = load_placed_shape(args.shape, args.place, profile=args.profile, geometry=args.arm.geometry)
     with Library.open(args.db) as library:
-        key = arm_key_for(args.robot, args.profile, args.seed)
+        key = arm_key_for(args.robot, args.profile, args.seed, args.arm)
         with Interrupts() as interrupts, open_workstation(args, shape, profile=args.profile,
                                                           seed=args.seed) as ws:
             try:

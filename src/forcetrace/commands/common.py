@@ -244,15 +244,13 @@ def open_workstation(args: argparse.Namespace, shape, *, profile: str, seed: int
 
 
 def _serial_workstation(robot: str, sensor: str, *, profile: str, table_origin_m, geometry):
-    from forcetrace.hardware.sensor_url import sensor_address
-    from forcetrace.hardware.serial_workstation import SerialWorkstation, serial_port
+    from forcetrace.hardware.hardware_workstation import HardwareWorkstation, serial_port
     from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M
     from forcetrace.sim.profile import Profile
 
     origin = DEFAULT_TABLE_ORIGIN_M if table_origin_m is None else table_origin_m
-    return SerialWorkstation(serial_port(robot, "--robot"), sensor_address(sensor, "--sensor"),
-                             table_origin_m=origin,
-                             probe_radius_m=Profile.named(profile).probe_radius_m, geometry=geometry)
+    return HardwareWorkstation(serial_port(robot, "--robot"), sensor, table_origin_m=origin,
+                               probe_radius_m=Profile.named(profile).probe_radius_m, geometry=geometry)
 
 
 def printable(text: object) -> str:

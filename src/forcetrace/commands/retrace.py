@@ -22,7 +22,7 @@ import numpy as np
 from forcetrace.commands.common import (add_db_option, add_workstation_options, non_negative_int,
                                         open_workstation, print_summary)
 from forcetrace.contour import Contour
-from forcetrace.errors import ForcetraceError
+from forcetrace.errors import ForcetraceError, UsageError
 from forcetrace.interrupts import Interrupts
 from forcetrace.kinematics import inverse, tool_pose
 from forcetrace.parking import park_path
@@ -62,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     if len(contour) == 0:
         raise ForcetraceError(f"trace {args.trace_id} has no recorded points to retrace")
     shape = shape_from_outline(record.shape, record.outline_table_m) if record.outline_table_m else None
+    _check_arm(args, record)
     safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
     with Interrupts() as interrupts, open_workstation(
             args, shape, profile=record.profile, seed=record.seed or 0,
@@ -79,6 +80,20 @@ def run(args: argparse.Namespace) -> int:
     else:
         print_summary(f"retrace of trace {args.trace_id}", summary)
     return 0 if summary["completed"] else 1
+
+
+def _check_arm(args: argparse.Namespace, record) -> None:
+    """Joint angles recorded on one arm replay elsewhere on another: refuse an --arm other than
+    the trace's (a trace stored before arms were data was made on the default arm, nnk).
+
+    Raises:
+        UsageError: naming both arms and what to give.
+    """
+    stored = (record.parameters or {}).get("arm")
+    key = stored.get("key") if isinstance(stored, dict) else None
+    if key is not None and key != args.arm.key:
+        raise UsageError(f"trace {args.trace_id} was recorded on arm {key}; --arm names {args.arm.key}: "
+                         f"give --arm with that arm's name or file (`forcetrace arms show`)")
 
 
 class _Counted:

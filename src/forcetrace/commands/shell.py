@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         return run_shell(ShellContext(ws=SteppedWorkstation(GuardedWorkstation(ws)), shape=shape,
                                       profile=args.profile, seed=args.seed, db=args.db,
                                       viewer=viewer, truth=truth, algorithm=args.algorithm.spec,
-                                      arm_key=arm_key_for(args.robot, args.profile, args.seed),
+                                      arm_key=arm_key_for(args.robot, args.profile, args.seed, args.arm),
                                       measure=partial(score_outcome, truth=truth,
                                                       probe_radius_m=ws.probe_radius_m)))
 

@@ -140,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
         approach = None if args.start is None else approach_from(
             args.start, args.toward, table_origin_m=ws.table_origin_m)
         algorithm, calibration_id = build_for_arm(
-            args.algorithm, library, arm_key=arm_key_for(args.robot, args.profile, args.seed),
+            args.algorithm, library, arm_key=arm_key_for(args.robot, args.profile, args.seed, args.arm),
             geometry=ws.nominal_geometry, config=config)
         watchers, video = _watchers(stack, ws, args)
         label = shape.name if shape is not None else "the part on the table"
@@ -155,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
                 should_abort=lambda: interrupts.should_abort() or stdout.is_closed(),
                 measure=partial(score_outcome, truth=truth, probe_radius_m=ws.probe_radius_m),
                 faults_injected=injected if args.faults else None,
-                calibration_id=calibration_id)
+                calibration_id=calibration_id, arm=args.arm.record())
         except TraceFailed as error:
             return _trace_failed(args, error, ws, config)
         _check_stop(outcome, ws, config, interrupts)

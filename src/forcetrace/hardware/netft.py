@@ -96,6 +96,11 @@ class NetFTSensor(ForceSensor):
         self.late = 0
         """New records that came only after a later request had been sent (dropped: stale)."""
 
+    @staticmethod
+    def check_url(url: str) -> None:
+        """Raise UsageError if `url` is not a valid netft URL (before anything opens)."""
+        parse_url(url)
+
     @classmethod
     def from_url(cls, url: str, *, clock: Clock | None = None) -> NetFTSensor:
         """A driver for ``netft://HOST[:PORT][?cpf=N&cpt=N&http=PORT&watchdog_ms=MS]``; not opened.

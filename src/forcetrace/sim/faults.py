@@ -301,12 +301,12 @@ class NoisyForceControllerServer:
 def emulated(ws, rng: np.random.Generator, log: FaultLog, *, plan: FaultPlan = DEFAULT_PLAN,
              noisy: bool = True) -> Iterator:
     """The open simulated workstation `ws` behind the serial protocols, on two ptys, with the
-    force controller's line corrupted (serial-noise); yields an open SerialWorkstation.
+    force controller's line corrupted (serial-noise); yields an open HardwareWorkstation.
 
     The robot controller reports a lock-up at once (lock_mode "report") instead of falling
     silent, so an injected lock-up costs no reply timeout.
     """
-    from forcetrace.hardware.serial_workstation import SerialWorkstation
+    from forcetrace.hardware.hardware_workstation import HardwareWorkstation
     from forcetrace.sim.emulator import ArmControllerServer, ForceControllerServer, PseudoTerminal
 
     device_lock = threading.Lock()
@@ -319,8 +319,8 @@ def emulated(ws, rng: np.random.Generator, log: FaultLog, *, plan: FaultPlan = D
         arm_pty, sensor_pty = stack.enter_context(PseudoTerminal()), stack.enter_context(PseudoTerminal())
         stack.enter_context(arm.serving(arm_pty.master_fd))
         stack.enter_context(sensor.serving(sensor_pty.master_fd))
-        serial_ws = stack.enter_context(SerialWorkstation(
-            _opened_port(arm_pty.port), _opened_port(sensor_pty.port), table_origin_m=ws.table_origin_m,
+        serial_ws = stack.enter_context(HardwareWorkstation(
+            _opened_port(arm_pty.port), f"serial:{_opened_port(sensor_pty.port)}", table_origin_m=ws.table_origin_m,
             probe_radius_m=ws.probe_radius_m, geometry=ws.nominal_geometry))
         yield serial_ws
 

@@ -131,7 +131,7 @@ class _RunFailed(ForcetraceError):
 
 def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str]:
     """`forcetrace trace`'s run without the part library; (summary, digest)."""
-    from forcetrace.algorithms import arm_key, build_for_arm, resolve
+    from forcetrace.algorithms import arm_key_for, build_for_arm, resolve
     from forcetrace.sim.part import load_placed_shape
     from forcetrace.evaluation import Truth, score_outcome
     from forcetrace.runner import check_tall_enough, locate_and_run
@@ -145,7 +145,7 @@ def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str
     shape = load_placed_shape(spec.shape, parse_placement(spec.place), profile=spec.profile,
                               geometry=arm.geometry)
     config = PAPER_CONFIG
-    key = arm_key(spec.profile, spec.seed)
+    key = arm_key_for("sim", spec.profile, spec.seed, arm)
     with ExitStack() as stack:
         ws: Any = stack.enter_context(Workstation.from_profile(spec.profile, shape=shape,
                                                                 seed=spec.seed, arm=arm))

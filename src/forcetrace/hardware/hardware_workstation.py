@@ -1,4 +1,5 @@
-"""A workstation made of serial devices: the robot and force controllers on their own ports.
+"""A workstation made of devices: the robot controller on a serial port and a force sensor named
+by its URL (the serial force controller, an ATI Net F/T, `forcetrace.hardware.sensor_url`).
 
 It offers what the shell uses of the MuJoCo workstation (``arm``, ``sensor``, ``clock``,
 ``table_origin_m``, ``probe_radius_m``, ``nominal_geometry``), so the shell drives either the
@@ -29,21 +30,24 @@ def serial_port(spec: str, option: str) -> str:
     return port
 
 
-class SerialWorkstation:
-    """Robot and force controllers over serial ports; a context manager that opens both.
+class HardwareWorkstation:
+    """A robot controller over a serial port and a force sensor; a context manager that opens both.
 
     Args:
         arm_port: Robot controller's port (device path or pyserial URL).
-        sensor_port: Force controller's port, or a ``netft://`` URL (an ATI Net F/T; see
-            `forcetrace.hardware.sensor_url`).
+        sensor_url: The --sensor value: ``serial:PORT`` (the force controller), ``netft://HOST``
+            (an ATI Net F/T) or a plug-in's scheme (`forcetrace.hardware.sensor_url`).
         table_origin_m: Force-table origin in the base frame, shape (2,), in [m].
         probe_radius_m: Probe tip radius [m].
         geometry: Nominal geometry (maps angles to controller units).
     """
 
-    def __init__(self, arm_port: str, sensor_port: str, *, table_origin_m, probe_radius_m: float,
+    def __init__(self, arm_port: str, sensor_url: str, *, table_origin_m, probe_radius_m: float,
                  geometry: ArmGeometry) -> None:
-        self.arm_port, self.sensor_port = arm_port, sensor_port
+        from forcetrace.hardware.sensor_url import sensor_address
+
+        self.arm_port, self.sensor_url = arm_port, sensor_url
+        self.sensor_port = sensor_address(sensor_url)  # what the driver opens, for the messages
         self.table_origin_m = np.asarray(table_origin_m, dtype=float)
         self.probe_radius_m = float(probe_radius_m)
         self.nominal_geometry = geometry
@@ -68,10 +72,10 @@ class SerialWorkstation:
 
     def _open_devices(self) -> tuple[Arm, ForceSensor, Clock]:
         if self._devices is None:
-            raise UsageError("the serial workstation is not open: use it in a `with` block")
+            raise UsageError("the hardware workstation is not open: use it in a `with` block")
         return self._devices
 
-    def __enter__(self) -> SerialWorkstation:
+    def __enter__(self) -> HardwareWorkstation:
         """Open both ports.
 
         Raises:
@@ -93,7 +97,7 @@ class SerialWorkstation:
         with ExitStack() as stack:
             arm = stack.enter_context(arm_class.from_url(self.arm_port, geometry=self.nominal_geometry))
             clock = _clock(arm)
-            sensor = stack.enter_context(sensor_from_url(self.sensor_port, clock=clock))
+            sensor = stack.enter_context(sensor_from_url(self.sensor_url, clock=clock))
             self._devices = (arm, sensor, clock)
             try:
                 self._hello()
