@@ -73,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
                                       profile=args.profile, seed=args.seed, db=args.db,
                                       viewer=viewer, truth=truth, algorithm=args.algorithm.spec,
                                       arm_key=arm_key_for(args.robot, args.profile, args.seed, args.arm),
+                                      arm_record=args.arm.record(),
                                       measure=partial(score_outcome, truth=truth,
                                                       probe_radius_m=ws.probe_radius_m)))
 

@@ -215,7 +215,7 @@ def _run_trace(ctx: ShellContext, library, approach):
                 outline_table_m=ctx.truth.vertices_table_m() if ctx.truth else None,
                 on_point=progress.on_point, should_abort=ctx.abort.pressed,
                 on_recorded=None if ctx.viewer is None else ctx.viewer.on_point,
-                measure=ctx.measure)
+                measure=ctx.measure, arm=ctx.arm_record)
     finally:
         motion.retreat(ctx)
     return outcome

@@ -42,6 +42,7 @@ class ShellContext:
         algorithm: TRACE's algorithm (shell --algorithm): a name or a plug-in spec
             (`forcetrace.algorithms`), built afresh for each TRACE with the arm's calibration.
         arm_key: The arm's key in the part library (its calibrations).
+        arm_record: The arm's description as a trace stores it (`ArmDescription.record`), or None.
     """
 
     ws: Workstation
@@ -57,6 +58,7 @@ class ShellContext:
     measure: Callable[[Any], None] | None = None
     algorithm: str = "paper"
     arm_key: str = ""
+    arm_record: dict[str, Any] | None = None
 
     @property
     def geometry(self) -> ArmGeometry:
