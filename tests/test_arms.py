@@ -186,3 +186,11 @@ def test_a_trace_records_its_arm_and_retrace_refuses_another(tmp_path):
     done = _forcetrace("retrace", "1", "--db", db, "--arm", str(other))
     assert done.returncode == 2 and f"recorded on arm {default_arm().key}" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_the_fixed_point_constants_come_from_the_same_description():
+    from forcetrace.fixedpoint import DEFAULT_FIXED_GEOMETRY
+
+    assert default_arm().fixed_geometry == DEFAULT_FIXED_GEOMETRY
+    longer = ArmDescription.from_toml(default_arm().to_toml().replace("l2_m = 0.22", "l2_m = 0.24"))
+    assert longer.fixed_geometry.l2 == 2400 and longer.fixed_geometry.l3 == DEFAULT_FIXED_GEOMETRY.l3

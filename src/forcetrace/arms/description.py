@@ -28,12 +28,15 @@ import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from forcetrace.errors import ArmError
 from forcetrace.kinematics import ArmGeometry, checked_arm
+
+if TYPE_CHECKING:
+    from forcetrace.fixedpoint import FixedGeometry
 
 _DEG = np.pi / 180.0
 """Radians per degree, exactly as the geometry has always been written (-150 * _DEG, 100 / _DEG)."""
@@ -141,6 +144,17 @@ class ArmDescription:
         """How the part library names this arm: ``NAME@DIGEST`` (another arm under the same name,
         e.g. an edited copy, has another key)."""
         return f"{self.name}@{self.digest}"
+
+    @functools.cached_property
+    def fixed_geometry(self) -> FixedGeometry:
+        """The fixed-point program's constants of this arm (`forcetrace.fixedpoint`), from `geometry`.
+
+        Raises:
+            FixedPointOverflow: a link longer than a single-width number of 0.1 mm holds.
+        """
+        from forcetrace.fixedpoint import FixedGeometry
+
+        return FixedGeometry.from_geometry(self.geometry)
 
     @functools.cached_property
     def geometry(self) -> ArmGeometry:

@@ -83,7 +83,7 @@ class FixedGeometry:
 
 DEFAULT_FIXED_GEOMETRY = FixedGeometry.from_geometry(default_arm().geometry)
 """The default arm's (`forcetrace.arms.default_arm`) fixed-point constants; another arm's are
-``FixedGeometry.from_geometry(arm.geometry)``, from the same description."""
+its description's ``fixed_geometry``."""
 
 
 def _int_array(a: ArrayLike, last: int, what: str) -> np.ndarray:
