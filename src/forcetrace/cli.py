@@ -29,6 +29,7 @@ COMMANDS = (
     "sweep",
     "sweep_plot",
     "lab",
+    "arms_command",
 )
 """Subcommand modules under forcetrace.commands; each has ``register(subparsers)``."""
 

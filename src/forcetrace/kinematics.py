@@ -18,21 +18,24 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+import numbers
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcetrace.errors import ArrayError, Unreachable
+from forcetrace.errors import ArmError, ArrayError, Unreachable
 
 JOINT_NAMES = ("waist", "shoulder", "elbow", "wrist pitch", "wrist roll")
-
-_DEG = np.pi / 180.0
-
 
 @dataclass(frozen=True)
 class ArmGeometry:
     """Link lengths (Table 3), joint limits and controller-unit mapping (Figure 3).
+
+    Made from an arm's description (`forcetrace.arms`: ``load_arm(NAME|FILE).geometry``); there is
+    no default here: the arm a command was given is passed down explicitly.
 
     Attributes:
         l1: Height of the shoulder axis above the table [m].
@@ -48,23 +51,31 @@ class ArmGeometry:
         direction: +1 or -1 per joint: the controller's sense of rotation against the paper's.
     """
 
-    l1: float = 0.230
-    l2: float = 0.220
-    l3: float = 0.220
-    l4: float = 0.000
-    l5: float = 0.120
-    lower_rad: tuple[float, ...] = (-150 * _DEG, -30 * _DEG, -160 * _DEG, -135 * _DEG, -180 * _DEG)
-    upper_rad: tuple[float, ...] = (150 * _DEG, 120 * _DEG, 0.0, 135 * _DEG, 180 * _DEG)
-    zero_units: tuple[float, ...] = (0, 9000, -9000, 0, 0)
-    units_per_rad: tuple[float, ...] = (100 / _DEG,) * 5
-    direction: tuple[int, ...] = (1, -1, 1, -1, 1)
+    l1: float
+    l2: float
+    l3: float
+    l4: float
+    l5: float
+    lower_rad: tuple[float, ...]
+    upper_rad: tuple[float, ...]
+    zero_units: tuple[float, ...]
+    units_per_rad: tuple[float, ...]
+    direction: tuple[int, ...]
 
-    @property
-    def limits_per_joint(self) -> bool:
-        """True if lower_rad and upper_rad hold one limit for each of the five joints (numpy
-        code broadcasts a single limit over all of them; plain-float code pairing them joint
-        by joint must not be used otherwise)."""
-        return len(self.lower_rad) == 5 and len(self.upper_rad) == 5
+    def __post_init__(self) -> None:
+        """Check every field, so no function downstream meets a geometry it cannot use.
+
+        Raises:
+            ArmError: naming the field and what is valid: l1, l2, l3 > 0 and l5 >= 0 (l4, an
+                offset to either side, any finite length) [m]; five finite limits each side with
+                lower < upper [rad]; five finite zero_units; five finite, nonzero units_per_rad;
+                five directions of +1 or -1. Sequences are kept as tuples.
+        """
+        names = [field.name for field in fields(self)]
+        checked = checked_arm([(name, getattr(self, name)) for name in names], angle_unit="rad",
+                              gear_unit="units/rad")
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
 
     def to_controller(self, q: ArrayLike) -> np.ndarray:
         """Equation angles -> controller set points.
@@ -94,7 +105,142 @@ class ArmGeometry:
         return _read_only(np.asarray(self.direction) * np.asarray(self.units_per_rad))
 
 
-DEFAULT_GEOMETRY = ArmGeometry()
+_LENGTH_RULES = (">", ">", ">", None, ">=")
+"""Which of l1..l5 must be positive (">"), which may be zero (">="), which may be of either sign
+(None: l4, the offset along the normal to the tool): the inverse divides by l2 and l3 (eqs
+29-30), the shoulder stands above the table and the probe points down from the wrist."""
+
+
+def checked_arm(values: Sequence[tuple[str, object]], *, angle_unit: str, gear_unit: str) -> dict[str, tuple]:
+    """Check an arm's ten fields, as (name, value) in ArmGeometry's order (l1..l5, lower and upper
+    limits, zero units, gear ratios, directions), under whatever names the caller gives them.
+
+    Returns:
+        The five per-joint fields as tuples, by name.
+
+    Raises:
+        ArmError: naming the field and what is valid (see ArmGeometry).
+    """
+    links, ((low_name, low), (high_name, high), (zero_name, zero), (gear_name, gear), (sign_name, sign)) = \
+        values[:5], values[5:]
+    for (name, value), least in zip(links, _LENGTH_RULES):
+        checked_length(name, value, least=least)
+    lower = checked_joints(low_name, low, unit=angle_unit)
+    upper = checked_joints(high_name, high, unit=angle_unit)
+    check_limit_order((low_name, lower), (high_name, upper), unit=angle_unit)
+    return {low_name: lower, high_name: upper,
+            zero_name: checked_joints(zero_name, zero, unit="controller units"),
+            gear_name: checked_gears(gear_name, gear, unit=gear_unit),
+            sign_name: checked_directions(sign_name, sign)}
+
+
+def _fail(field: str, value: object, valid: str) -> ArmError:
+    """The error naming `field`, the `value` given (on one line, at most 60 characters) and what
+    is `valid`."""
+    shown = " ".join(repr(value).split())
+    shown = shown if len(shown) <= 60 else shown[:57] + "..."
+    return ArmError(f"{field} = {shown}: valid: {valid}")
+
+
+def checked_number(field: str, value: object, *, unit: str, valid: str = "") -> float:
+    """`value` if it is a finite real number [unit] (an int or a float, not a bool or a string).
+
+    Raises:
+        ArmError: naming `field` and what is `valid` (default: a finite number [unit]).
+    """
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+            or not math.isfinite(float(value))):
+        raise _fail(field, value, valid or f"a finite number [{unit}]")
+    return value  # type: ignore[return-value]  # a Real, kept as given (int or float)
+
+
+MAX_LINK_M = 10.0
+"""The longest link (and the largest offset) an arm may have [m]: far beyond a table-top arm, and
+short enough that no square of a length overflows."""
+
+
+def checked_length(field: str, value: object, *, least: str | None, unit: str = "m") -> float:
+    """`value`, a number [m] that is > 0 (`least` ">"), >= 0 (">=") or of any sign (None), at
+    most MAX_LINK_M in size.
+
+    Raises:
+        ArmError: naming `field` and what is valid.
+    """
+    valid = (f"a number {least} 0 and <= {MAX_LINK_M:g} [{unit}]" if least
+             else f"a number from -{MAX_LINK_M:g} to {MAX_LINK_M:g} [{unit}]")
+    number = checked_number(field, value, unit=unit, valid=valid)
+    if (least == ">" and not number > 0) or (least == ">=" and not number >= 0) or abs(number) > MAX_LINK_M:
+        raise _fail(field, value, valid)
+    return number
+
+
+def checked_joints(field: str, values: object, *, unit: str) -> tuple[float, ...]:
+    """`values` as a tuple of exactly five finite numbers [unit], one per joint (never one number
+    numpy would broadcast over all five).
+
+    Raises:
+        ArmError: naming `field` (and the joint) and what is valid.
+    """
+    if isinstance(values, (str, bytes)) or not isinstance(values, (Sequence, np.ndarray)) \
+            or np.ndim(values) != 1 or len(values) != len(JOINT_NAMES):
+        raise _fail(field, values, f"five finite numbers [{unit}], one per joint ({', '.join(JOINT_NAMES)})")
+    return tuple(checked_number(f"{field}[{i}] ({JOINT_NAMES[i]})", v, unit=unit) for i, v in enumerate(values))
+
+
+def check_limit_order(lower: tuple[str, tuple[float, ...]], upper: tuple[str, tuple[float, ...]], *,
+                      unit: str) -> None:
+    """Each joint's lower limit below its upper one; `lower` and `upper` are (field, limits).
+
+    Raises:
+        ArmError: naming the joint, both limits and what is valid.
+    """
+    (low_field, lows), (high_field, highs) = lower, upper
+    for name, low, high in zip(JOINT_NAMES, lows, highs):
+        if not low < high:
+            raise ArmError(f"{high_field} of the {name} = {high!r} is not above {low_field} = "
+                           f"{low!r}: valid: lower < upper [{unit}] for every joint")
+
+
+def checked_gears(field: str, values: object, *, unit: str) -> tuple[float, ...]:
+    """`values` as five finite, nonzero numbers [unit] (a zero gear ratio maps every angle to
+    one controller reading).
+
+    Raises:
+        ArmError: naming `field` (and the joint) and what is valid.
+    """
+    gears = checked_joints(field, values, unit=unit)
+    for i, gear in enumerate(gears):
+        if gear == 0:
+            raise _fail(f"{field}[{i}] ({JOINT_NAMES[i]})", gear, f"a finite number other than 0 [{unit}]")
+    return gears
+
+
+def checked_directions(field: str, values: object) -> tuple[int, ...]:
+    """`values` as five senses of rotation, each +1 or -1.
+
+    Raises:
+        ArmError: naming `field` (and the joint) and what is valid.
+    """
+    signs = checked_joints(field, values, unit="+1 or -1")
+    for i, sign in enumerate(signs):
+        if sign not in (1, -1):
+            raise _fail(f"{field}[{i}] ({JOINT_NAMES[i]})", sign, "+1 or -1")
+    return tuple(int(sign) for sign in signs)
+
+
+if TYPE_CHECKING:
+    DEFAULT_GEOMETRY: ArmGeometry
+    """The default arm's geometry (`forcetrace.arms.default_arm`), for tests, examples and
+    plug-ins; forcetrace itself passes down the arm it was given."""
+else:
+    def __getattr__(name: str) -> ArmGeometry:
+        """DEFAULT_GEOMETRY, read from the arm registry when first asked for (the registry
+        builds its geometries with this module)."""
+        if name == "DEFAULT_GEOMETRY":
+            from forcetrace.arms import default_arm
+
+            return default_arm().geometry
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -117,7 +263,7 @@ def _point_array(p: ArrayLike) -> np.ndarray:
     return p
 
 
-def forward(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarray:
+def forward(q: ArrayLike, geometry: ArmGeometry) -> np.ndarray:
     """Tool-tip position from joint angles in the tracing pose (eqs 11-14).
 
     Assumes the wrist constraints theta234 = 0, theta15 = 0 (eqs 8-9); theta4 and theta5 are
@@ -202,7 +348,7 @@ def probe_fractions(count: int) -> tuple[np.ndarray, np.ndarray]:
             np.linspace(0.0, 1.0, count - half + 1)[1:, None])
 
 
-def tool_pose(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> ToolPose:
+def tool_pose(q: ArrayLike, geometry: ArmGeometry) -> ToolPose:
     """The probe's pose from theta1..theta5, whatever the wrist does (eqs 1-10 unconstrained).
 
     The wrist pitch turns the tool in the arm's vertical plane by theta234 = theta2 + theta3 +
@@ -258,7 +404,7 @@ _FEW = 64
 _LANES = 64
 
 
-def inverse(p: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> np.ndarray:
+def inverse(p: ArrayLike, geometry: ArmGeometry) -> np.ndarray:
     """Joint angles that put the tool tip at p, approach vector down, shoulder up.
 
     Implements eqs 16-20, 29-31, 46, 60b, 67-69. Written for speed (about 2x the time of the
@@ -292,9 +438,9 @@ def _inverse_one(p: np.ndarray, g: ArmGeometry) -> np.ndarray:
 
     Plain floats, the same operations in the same order as `_inverse_block` (so the same
     angles to the last bit). np.arctan2 and np.hypot stay: math.atan2 and math.hypot differ
-    from them in the last bit. A point out of reach or limits, or a geometry the float code
-    cannot divide by (a zero link), goes through `_inverse_block`, which raises the error
-    naming it (or solves it, for limits numpy broadcasts).
+    from them in the last bit. A point out of reach or limits, or links so short that 2 l2 l3
+    underflows to zero (the float code cannot divide by it), goes through `_inverse_block`,
+    which raises the error naming it.
     """
     try:
         q = _inverse_one_or_none(p, g)
@@ -326,7 +472,7 @@ def _inverse_one_or_none(p: np.ndarray, g: ArmGeometry) -> list[float] | None:
 
 def _inverse_failing(p: np.ndarray, g: ArmGeometry) -> np.ndarray:
     """`inverse` of one point (3,) [m] that `_inverse_one` could not accept, by the block
-    code: raises its Unreachable (returns its angles for limits numpy broadcasts)."""
+    code: raises its Unreachable."""
     q = np.empty((1, 5))
     _inverse_block(p.reshape(1, 3), q, g)
     return q[0]
@@ -453,7 +599,7 @@ def wrist_error_rad(q: ArrayLike) -> np.ndarray:
     return np.maximum(np.abs(q[..., 1] + q[..., 2] + q[..., 3]), np.abs(q[..., 0] + q[..., 4]))
 
 
-def check_limits(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None:
+def check_limits(q: ArrayLike, geometry: ArmGeometry) -> None:
     """Raise Unreachable if any joint angle, shape (..., 5) in [rad], is outside its limits."""
     q = _joint_array(q)
     if q.shape == (5,) and _within_limits(q.tolist(), geometry):
@@ -462,10 +608,7 @@ def check_limits(q: ArrayLike, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> None
 
 
 def _within_limits(q: list[float], g: ArmGeometry) -> bool:
-    """True if no angle of q (5 floats) [rad] is below or above its limit (NaN is not); False
-    also for limits that are not five numbers each side (numpy broadcasts one over all joints)."""
-    if not g.limits_per_joint:
-        return False
+    """True if no angle of q (5 floats) [rad] is below or above its limit (NaN is not)."""
     for angle, low, high in zip(q, g.lower_rad, g.upper_rad):
         if angle < low or angle > high:
             return False

@@ -1,7 +1,7 @@
 """The `Workstation` protocol: what every workstation offers the code above it.
 
 The MuJoCo simulator (`forcetrace.sim.Workstation`), the serial devices
-(`forcetrace.hardware.serial_workstation.SerialWorkstation`), the wrappers that inject faults
+(`forcetrace.hardware.hardware_workstation.HardwareWorkstation`), the wrappers that inject faults
 (`forcetrace.sim.faults.FaultyWorkstation`), guard every set point
 (`forcetrace.safety.guard.GuardedWorkstation`), and the tests' fake all conform to it, by
 explicit attributes (no attribute forwarding). Code above this layer takes a `Workstation`
@@ -16,7 +16,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 
 
 class Scene(Protocol):
@@ -101,6 +101,6 @@ class Devices:
     sensor: ForceSensor
     clock: Clock
     probe_radius_m: float
-    nominal_geometry: ArmGeometry = DEFAULT_GEOMETRY
+    nominal_geometry: ArmGeometry
     table_origin_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
     scene: Scene | None = None

@@ -8,9 +8,10 @@ Finds the reference shape REF by the table search (the known outline, placed by 
 scores the fit) and traces it with the improved tracer at two contact forces, fits link lengths,
 zero offsets, gear ratios and the tip compliance with their 1-sigma uncertainties
 (`forcetrace.improved.calibration`) and
-stores the calibration in the part library --db under the arm's key (in the simulator
-"sim:PROFILE:SEED": the same seed gives the same arm; over serial the --robot value). A later `trace --algorithm improved` with
-the same --db, profile and seed uses the newest one. Prints the fitted parameters and residual;
+stores the calibration in the part library --db under the arm's key, PLACE:NAME@DIGEST (PLACE
+in the simulator "sim:PROFILE:SEED": the same seed gives the same arm; over serial the --robot
+value; NAME@DIGEST the --arm's name and a digest of its numbers, `forcetrace.arms`). A later
+`trace --algorithm improved` with the same --db, profile, seed and arm uses the newest one. Prints the fitted parameters and residual;
 with --json one JSON object on the last stdout line, every key with its unit: the fitted changes
 ``l2_change_m``, ``l3_change_m``, ``zero1_change_counts`` .. ``zero3_change_counts``,
 ``gear2_change_rel``, ``gear3_change_rel``; ``uncertainty`` (their 1-sigma, the same keys, and
@@ -76,9 +77,9 @@ def run(args: argparse.Namespace) -> int:
 
     from forcetrace.improved.calibration import CalibrationError
 
-    shape = load_placed_shape(args.shape, args.place, profile=args.profile)
+    shape = load_placed_shape(args.shape, args.place, profile=args.profile, geometry=args.arm.geometry)
     with Library.open(args.db) as library:
-        key = arm_key_for(args.robot, args.profile, args.seed)
+        key = arm_key_for(args.robot, args.profile, args.seed, args.arm)
         with Interrupts() as interrupts, open_workstation(args, shape, profile=args.profile,
                                                           seed=args.seed) as ws:
             try:

@@ -82,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"trace {args.trace_id} carries no outline of its part (an imported "
                          "contour): give --shape NAME|FILE [--place DX,DY,DEG] to put the object "
                          "on the simulated table")
+    _check_arm(args, record)
     safe = record.parameters.get("safe_p_base_m", PAPER_CONFIG.safe_p_base_m)
     with Interrupts() as interrupts, open_workstation(
             args, shape, profile=record.profile or UNKNOWN_PROFILE_AS, seed=record.seed or 0,
@@ -101,6 +102,20 @@ def run(args: argparse.Namespace) -> int:
     return 0 if summary["completed"] else 1
 
 
+def _check_arm(args: argparse.Namespace, record) -> None:
+    """Joint angles recorded on one arm replay elsewhere on another: refuse an --arm other than
+    the trace's (a trace stored before arms were data was made on the default arm, nnk).
+
+    Raises:
+        UsageError: naming both arms and what to give.
+    """
+    stored = (record.parameters or {}).get("arm")
+    key = stored.get("key") if isinstance(stored, dict) else None
+    if key is not None and key != args.arm.key:
+        raise UsageError(f"trace {args.trace_id} was recorded on arm {key}; --arm names {args.arm.key}: "
+                         f"give --arm with that arm's name or file (`forcetrace arms show`)")
+
+
 def _retraced_shape(args: argparse.Namespace, record):
     """The --shape placed by --place for the simulator, checked within reach (exit 2 over
     serial: the real part is wherever it stands)."""
@@ -108,8 +123,9 @@ def _retraced_shape(args: argparse.Namespace, record):
 
     if is_serial(args):
         raise UsageError(SHAPE_OVER_SERIAL)
-    return load_placed_shape(args.shape, args.place, profile=record.profile,
-                             probe=record.parameters.get("probe"), table_origin_m=record.table_origin_m)
+    return load_placed_shape(args.shape, args.place, profile=record.profile or UNKNOWN_PROFILE_AS,
+                             probe=record.parameters.get("probe"), table_origin_m=record.table_origin_m,
+                             geometry=args.arm.geometry)
 
 
 def replay_stored(ws, contour: Contour, *, safe_p_base_m, should_abort=None,

@@ -61,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     if args.shape is None and not is_serial(args):
         args.shape = DEFAULT_SHAPE
     check_object_options(args)
-    shape = None if args.shape is None else load_placed_shape(args.shape, args.place, profile=args.profile)
+    shape = None if args.shape is None else load_placed_shape(args.shape, args.place, profile=args.profile,
+                                                                  geometry=args.arm.geometry)
     known = truth_shape(args, shape)
     with ExitStack() as stack:
         ws = stack.enter_context(open_workstation(args, shape, profile=args.profile, seed=args.seed))
@@ -70,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
         return run_shell(ShellContext(ws=GuardedWorkstation(ws), shape=shape,
                                       profile=args.profile, seed=args.seed, db=args.db,
                                       viewer=viewer, truth=truth, algorithm=args.algorithm.spec,
-                                      arm_key=arm_key_for(args.robot, args.profile, args.seed),
+                                      arm_key=arm_key_for(args.robot, args.profile, args.seed, args.arm),
+                                      arm_record=args.arm.record(),
                                       measure=partial(score_outcome, truth=truth,
                                                       probe_radius_m=ws.probe_radius_m)))
 

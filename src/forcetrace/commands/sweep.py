@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from forcetrace.commands.common import output_file, positive_int
+from forcetrace.commands.common import add_arm_option, output_file, positive_int
 from forcetrace.errors import UsageError
 
 
@@ -62,6 +62,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--algorithm", action="append", metavar="SPEC",
                         help="as for trace: paper, improved, an installed plug-in, PATH.py:FACTORY "
                         "or MODULE:FACTORY (repeatable; default paper)")
+    add_arm_option(parser)
     parser.add_argument("--reference", default="square", metavar="SHAPE",
                         help="the calibration artefact of the algorithms that use a calibration "
                         "(improved), traced once per arm (default square)")
@@ -100,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
                            algorithms=[absolute_plugin(a) for a in args.algorithm or ["paper"]],
                            places=args.place or ["0,0,0"],
                            random_places=args.random_place or 0, place_seed=args.place_seed,
-                           reference=args.reference, faults=_faults(args))
+                           reference=args.reference, faults=_faults(args), arm=args.arm)
     if args.resume and (dropped := drop_partial_row(out)):
         print(f"forcetrace sweep: {out}: dropped its last row, cut while it was written "
               f"({dropped} bytes); that run runs again", file=sys.stderr)

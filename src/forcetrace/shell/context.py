@@ -44,6 +44,7 @@ class ShellContext:
         arm_key: The arm's key in the part library (its calibrations).
         stopped_at_m: Where the last shell motion was stopped by contact (force watch or
             jam), (3,) [m], until a motion completes; TRACE refuses to start from there.
+        arm_record: The arm's description as a trace stores it (`ArmDescription.record`), or None.
     """
 
     ws: Workstation
@@ -60,6 +61,7 @@ class ShellContext:
     algorithm: str = "paper"
     arm_key: str = ""
     stopped_at_m: Any = None
+    arm_record: dict[str, Any] | None = None
 
     @property
     def geometry(self) -> ArmGeometry:

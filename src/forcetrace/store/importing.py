@@ -20,7 +20,7 @@ import numpy as np
 
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.errors import StoreError
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
+from forcetrace.kinematics import ArmGeometry
 
 MAX_IMPORT_ROWS = 100_000
 """Most points an imported CSV may hold (a trace is capped at a few thousand)."""
@@ -36,7 +36,7 @@ _STATUSES = {"complete": TraceStatus.COMPLETE, "aborted": TraceStatus.ABORTED,
 """A ``status`` cell and the status the import stores (a running trace cannot be resumed)."""
 
 
-def import_csv(path: str | Path, *, geometry: ArmGeometry = DEFAULT_GEOMETRY) -> Contour:
+def import_csv(path: str | Path, *, geometry: ArmGeometry) -> Contour:
     """Read and validate an exported contour CSV.
 
     Args:
