@@ -46,7 +46,7 @@ def poses() -> tuple[np.ndarray, np.ndarray]:
         p = np.array([round(rng.uniform(lo, hi) * 1e4) for lo, hi in WORKSPACE_BOX_M], dtype=np.int64)
         try:
             q = reference.inverse(p)
-            float_inverse(p / 1e4)
+            float_inverse(p / 1e4, DEFAULT_GEOMETRY)
         except ForcetraceError:
             continue
         points.append(p)
@@ -59,8 +59,8 @@ def bounds_lsb() -> tuple[float, float]:
     """The paper arithmetic's own error bound on the poses, +1 LSB: forward [0.1 mm] (per
     coordinate) and inverse [1e-4 rad] (per joint), from the reference fixed-point code."""
     p, q = poses()
-    fwd = np.abs(reference.forward(q) - float_forward(q / 1e4) * 1e4).max()
-    inv = np.abs(reference.inverse(p) - float_inverse(p / 1e4) * 1e4).max()
+    fwd = np.abs(reference.forward(q) - float_forward(q / 1e4, DEFAULT_GEOMETRY) * 1e4).max()
+    inv = np.abs(reference.inverse(p) - float_inverse(p / 1e4, DEFAULT_GEOMETRY) * 1e4).max()
     return float(math.ceil(fwd)) + 1.0, float(math.ceil(inv)) + 1.0
 
 
@@ -156,7 +156,7 @@ def check_forward(ctx: Context) -> CheckResult:
     forward = _fn(kin, "forward")
     bound = bounds_lsb()[0]
     _, q = poses()
-    exact = float_forward(q / 1e4) * 1e4
+    exact = float_forward(q / 1e4, DEFAULT_GEOMETRY) * 1e4
     for angles, want in zip(q, exact, strict=True):
         args = tuple(int(v) for v in angles)
         try:
@@ -178,7 +178,7 @@ def check_inverse(ctx: Context) -> CheckResult:
     inverse = _fn(kin, "inverse")
     bound = bounds_lsb()[1]
     p, _ = poses()
-    exact = float_inverse(p / 1e4) * 1e4
+    exact = float_inverse(p / 1e4, DEFAULT_GEOMETRY) * 1e4
     for point, want in zip(p, exact, strict=True):
         args = tuple(int(v) for v in point)
         try:

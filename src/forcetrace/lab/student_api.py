@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from forcetrace.errors import Unreachable, UsageError
+from forcetrace.kinematics import DEFAULT_GEOMETRY
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.paper import NominalKinematics
 from forcetrace.tracing.result import TraceStopped
@@ -242,7 +243,7 @@ def student_algorithm(tracer_module: ModuleType, params: Mapping[str, Any], *,
     """The student's tracer as a fresh Algorithm of the one loop (kinematics: the student's if
     given, else the nominal float kinematics)."""
     chosen = dict(params)
-    kinematics: Kinematics = (NominalKinematics() if kinematics_module is None
+    kinematics: Kinematics = (NominalKinematics(DEFAULT_GEOMETRY) if kinematics_module is None
                               else StudentKinematics(kinematics_module))
     return Algorithm(name="student", config=config_from_params(chosen), kinematics=kinematics,
                      hold=StudentHold(tracer_module, chosen), stepper=StudentStep(tracer_module, chosen),

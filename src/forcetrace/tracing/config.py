@@ -21,6 +21,9 @@ COUNTS = ("max_band_corrections", "max_halvings", "max_points", "max_reapproache
           "max_lockup_retries")
 """Counts: whole numbers, at least 0 (max_points at least 1)."""
 
+OPTIONAL = ("max_moves", "f_band_low_set_n", "f_jam_test_n", "f_reapproach_n", "f_park_n")
+"""Parameters that may be None (the loop then uses the paper's rule for them)."""
+
 MOST_MOVES = 10_000_000
 """Most steps one approach or re-approach may take (its length over its step)."""
 
@@ -88,6 +91,7 @@ class TraceConfig:
     def __post_init__(self) -> None:
         self.check()
 
+
     def check(self) -> None:
         """Refuse parameters the loop cannot run with, before anything moves.
 
@@ -99,6 +103,12 @@ class TraceConfig:
         for f in fields(self):
             value = getattr(self, f.name)
             values = value if isinstance(value, tuple) else (value,)
+            if value is None and f.name in OPTIONAL:
+                continue
+            if f.name == "max_moves":
+                if not (isinstance(value, int) and not isinstance(value, bool)) or value < 1:
+                    raise UsageError(f"config max_moves = {value!r}: valid: a whole number >= 1, or None")
+                continue
             if f.name in COUNTS:
                 if not (isinstance(value, int) and not isinstance(value, bool)) or value < (f.name == "max_points"):
                     raise UsageError(f"config {f.name} = {value!r}: valid: a whole number >= "
