@@ -31,13 +31,15 @@ DEVICE_METHODS = {"move", "reset", "read"}
 EXEMPT_PACKAGES = ("channel", "sim", "hardware")
 """The channel itself; the simulator and the drivers, which implement the interfaces."""
 
-EXEMPT_MODULES = {"safety/monitor.py"}
-"""The fault monitor: the reading component the channel composes (`read_monitored`)."""
+EXEMPT_MODULES = {"safety/monitor.py", "lab/checks_interfaces.py"}
+"""The fault monitor: the reading component the channel composes (`read_monitored`); the lab's
+interfaces exercise, which drives a student's own controller drivers against the emulator (a
+driver under test, as hardware/ is)."""
 
-NOT_DEVICES = {"tracer", "io", "os", "regulator", "channel", "link", "handle"}
+NOT_DEVICES = {"tracer", "_tracer", "io", "os", "regulator", "channel", "link", "handle"}
 """Receivers whose move/reset/read are not the devices': the tracer protocol (its reads go
 through the channel), `os.read`, a force regulator's state, the channel itself, an open file
-(`handle.read`)."""
+(`handle.read`), the student API's tracer (`_tracer.read`)."""
 
 DEVICE_BASES = {"Arm", "ForceSensor"}
 
@@ -254,7 +256,7 @@ class Ram:
         return tracer.read()
 
 def make_algorithm(setup):
-    return replace(paper_algorithm(), stepper=Ram(), name="ram")
+    return replace(paper_algorithm(geometry=setup.geometry), stepper=Ram(), name="ram")
 '''
 
 

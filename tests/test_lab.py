@@ -306,7 +306,7 @@ def test_table_search_steps_with_the_plugin_config(monkeypatch: pytest.MonkeyPat
     own = replace(PAPER_CONFIG, approach_step_m=0.0002, f_contact_min_n=0.5)
     ws = SimpleNamespace(arm=None, sensor=None, clock=None, table_origin_m=(0.3, 0.0), probe_radius_m=0.003,
                          nominal_geometry=None)
-    outcome, start = runner.locate_and_run(ws, paper_algorithm(config=own), None, config=PAPER_CONFIG)
+    outcome, start = runner.locate_and_run(ws, paper_algorithm(geometry=ws.nominal_geometry, config=own), None, config=PAPER_CONFIG)
     assert seen["config"].approach_step_m == 0.0002 and seen["config"].f_contact_min_n == 0.5
     assert start["from"] == "search" and not outcome.metrics["closed"]
 

@@ -94,7 +94,7 @@ def _plugin(tmp_path: Path, body: str, *, nan_kinematics: bool = False) -> str:
 
 def _trace(spec: str, *, timeout_s: float = 0.3):
     ws = FakeWorkstation(SQUARE)
-    algorithm = algorithms.resolve(spec).limited(PluginLimits(step_timeout_s=timeout_s)).build(AlgorithmSetup())
+    algorithm = algorithms.resolve(spec).limited(PluginLimits(step_timeout_s=timeout_s)).build(AlgorithmSetup(geometry=DEFAULT_GEOMETRY))
     t0 = time.perf_counter()
     outcome = run(Devices(ws.arm, ws.sensor, ws.clock, probe_radius_m=0.003), algorithm, START)
     return outcome, ws, time.perf_counter() - t0
@@ -139,7 +139,7 @@ def test_a_factory_that_sleeps_is_a_usage_error_within_its_time(tmp_path):
     path.write_text("import time\ndef make(setup):\n    time.sleep(100)\n")
     t0 = time.perf_counter()
     with pytest.raises(UsageError, match="the factory failed: .* spent more than 0.3 s"):
-        algorithms.resolve(f"{path}:make").limited(PluginLimits(step_timeout_s=0.3)).build(AlgorithmSetup())
+        algorithms.resolve(f"{path}:make").limited(PluginLimits(step_timeout_s=0.3)).build(AlgorithmSetup(geometry=DEFAULT_GEOMETRY))
     assert time.perf_counter() - t0 < 2.0
 
 
@@ -163,10 +163,10 @@ def test_a_plugins_config_with_a_zero_step_is_refused_before_anything_moves(tmp_
                     "def make(setup):\n"
                     "    config = TraceConfig()\n"
                     "    object.__setattr__(config, 'approach_step_m', 0.0)\n"
-                    "    return paper_algorithm(config=config)\n")
+                    "    return paper_algorithm(geometry=setup.geometry, config=config)\n")
     # object.__setattr__ gets past the constructor's check: build checks again
     with pytest.raises(UsageError, match="approach_step_m = 0.0: valid: a length above 0"):
-        algorithms.resolve(f"{path}:make").build(AlgorithmSetup())
+        algorithms.resolve(f"{path}:make").build(AlgorithmSetup(geometry=DEFAULT_GEOMETRY))
 
 
 def _cli(*args: str, env: dict | None = None) -> subprocess.Popen:
@@ -224,7 +224,7 @@ def test_cli_a_zero_approach_step_exit_2_before_any_motion(tmp_path):
     path.write_text("from dataclasses import replace\n"
                     "from forcetrace.tracing.paper import paper_algorithm\n"
                     "def make(setup):\n"
-                    "    return replace(paper_algorithm(), config=replace(setup.config, approach_step_m=0.0))\n")
+                    "    return replace(paper_algorithm(geometry=setup.geometry), config=replace(setup.config, approach_step_m=0.0))\n")
     db = tmp_path / "t.db"
     t0 = time.monotonic()
     process = _cli("trace", "--shape", "square", "--algorithm", f"{path}:make", "--db", str(db), "--json")

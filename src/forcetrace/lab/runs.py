@@ -36,14 +36,14 @@ def trace_part(part: LabPart, algorithm: Algorithm, *, robot: str | None = None,
     from forcetrace.evaluation import Truth, probe_centre_path, truth_metrics
     from forcetrace.lab.analysis import figures
     from forcetrace.run import run
-    from forcetrace.safety.stop import is_parked
+    from forcetrace.channel import MotionChannel
 
     devices = argparse.Namespace(robot=robot or "sim", sensor=sensor)
     with open_workstation(devices, part.shape, profile=part.profile, seed=part.seed, probe=part.probe) as ws:
         approach = Approach(start_xy_m=np.array(part.start_xy_m), direction_xy=np.array(part.toward_xy))
         outcome = run(ws, algorithm, approach)
         safe_z = float(algorithm.config.safe_p_base_m[2])
-        parked = is_parked(ws.arm, ws.sensor, ws.nominal_geometry, lift_z_m=safe_z)
+        parked = MotionChannel.of(ws).is_parked(lift_z_m=safe_z)
         contour = outcome.result.contour
         retrace_s = _retrace_time(ws, contour, algorithm) if retrace and len(contour) else None
         truth = Truth.of_shape(part.shape, ws.table_origin_m)
