@@ -22,6 +22,7 @@ from forcetrace.algorithms import resolve
 from forcetrace.run import Sinks, TraceOutcome
 from forcetrace.runner import locate_and_run
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
+from forcetrace.tracing.ending import one_peak_figure
 from forcetrace.tracing.strategies import Algorithm, AlgorithmSetup
 from forcetrace.hardware.interfaces import ForceSensor
 from forcetrace.workstation import Devices, Workstation
@@ -114,7 +115,7 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
                                                on_recorded=on_recorded,
                                                should_abort=should_abort)
             peaks.flush()
-        _one_peak_figure(outcome, peaks)
+        one_peak_figure(outcome.metrics, peaks)
         outcome.metrics["start"] = start
         if measure is not None:
             measure(outcome)
@@ -139,17 +140,6 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
                          positions_m=None if finished is None else finished.p_base_m)
     outcome.trace_id = trace_id
     return outcome
-
-
-def _one_peak_figure(outcome: TraceOutcome, peaks: PeakLog) -> None:
-    """``max_force_oz`` as the largest reading of the whole trace, the readings between points
-    (approach, corners, parking) that the peak log saw included: the figure the JSON, the record,
-    its stored ``force_peak`` events and the force plot's title all give."""
-    from forcetrace.units import newtons_to_ozf
-
-    stored = outcome.metrics.get("max_force_oz")
-    if isinstance(stored, (int, float)):
-        outcome.metrics["max_force_oz"] = max(float(stored), float(newtons_to_ozf(peaks.max_n)))
 
 
 def _locate_and_trace(ws: Workstation, recorder: TraceRecorder, trace_id: int, approach: Approach | None,

@@ -48,6 +48,7 @@ from forcetrace.interrupts import Interrupts
 from forcetrace.progress import TraceProgress, add_quiet_option
 from forcetrace.sim.part import load_placed_shape
 from forcetrace.strictjson import dumps
+from forcetrace.tracing.ending import parked_figures
 
 if TYPE_CHECKING:
     from forcetrace.run import TraceOutcome
@@ -178,27 +179,18 @@ def _trace_failed(args: argparse.Namespace, error: TraceFailed, ws, config) -> i
     input; ``stopped_safely`` says whether the arm answers, lifted and unloaded."""
     print(f"forcetrace: error: {error}", file=sys.stderr)
     summary = {"trace_id": error.trace_id, "closed": False, "status": TraceStatus.ABORTED.value,
-               "points": error.points, "message": str(error), **_parked_figures(ws, config, ended_early=True)}
+               "points": error.points, "message": str(error), **parked_figures(ws, config, ended_early=True)}
     if args.json:
         print(dumps(summary), flush=True)
     return 1
 
 
 def _check_stop(outcome: TraceOutcome, ws, config, interrupts: Interrupts) -> None:
-    """``parked`` and ``stopped_safely`` as measured (`_parked_figures`)."""
+    """``parked`` and ``stopped_safely`` as measured (`forcetrace.tracing.ending.parked_figures`)."""
     ended_early = outcome.result.contour.status is not TraceStatus.COMPLETE
-    outcome.metrics.update(_parked_figures(ws, config, ended_early=ended_early))
+    outcome.metrics.update(parked_figures(ws, config, ended_early=ended_early))
     if interrupts.received is not None:
         outcome.metrics["interrupted_by"] = interrupts.name
-
-
-def _parked_figures(ws, config, *, ended_early: bool) -> dict[str, bool]:
-    """``parked``: the arm now answers, stands at SAFE's height and nothing presses on the probe
-    (measured, for every trace). ``stopped_safely``: the trace ended early (not complete) and
-    the arm is parked; so false on a complete trace, which did not stop early at all (the one
-    meaning everywhere: the JSON line, the library, sweep rows; docs/robustness.md)."""
-    parked = _parked(ws, config)
-    return {"parked": parked, "stopped_safely": ended_early and parked}
 
 
 def _parked(ws, config) -> bool:

@@ -134,7 +134,11 @@ def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str
     from forcetrace.shapes import parse_placement
     from forcetrace.sim import Workstation
     from forcetrace.sim.faults import parse_faults, with_faults
+    from forcetrace.contour import TraceStatus
+    from forcetrace.peaks import PeakLog
     from forcetrace.trace import PAPER_CONFIG
+    from forcetrace.tracing.ending import one_peak_figure, parked_figures
+    from forcetrace.workstation import Devices
 
     choice = resolve(spec.algorithm)
     shape = load_placed_shape(spec.shape, parse_placement(spec.place), profile=spec.profile)
@@ -148,7 +152,14 @@ def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str
         check_tall_enough(shape.height_m, ws.probe_radius_m, config=config)
         algorithm, _ = build_for_arm(choice, _ArmCalibration(key, calibration), arm_key=key,
                                      geometry=ws.nominal_geometry, config=config)
-        outcome, start = locate_and_run(ws, algorithm, None, config=config)  # as trace without --start
+        peaks = PeakLog(ws.sensor, threshold_n=math.inf, on_peak=lambda t_s, f_n: None)
+        traced = Devices(ws.arm, peaks, ws.clock, probe_radius_m=ws.probe_radius_m,
+                         nominal_geometry=ws.nominal_geometry, table_origin_m=ws.table_origin_m,
+                         scene=ws.scene)  # as trace: its peak force counts every reading
+        outcome, start = locate_and_run(ws, algorithm, None, config=config, traced=traced)  # no --start
+        one_peak_figure(outcome.metrics, peaks)
+        outcome.metrics.update(parked_figures(ws, config, ended_early=(
+            outcome.result.contour.status is not TraceStatus.COMPLETE)))
         outcome.metrics["start"] = start
         score_outcome(outcome, Truth.of_shape(shape, ws.table_origin_m), probe_radius_m=ws.probe_radius_m)
     if faults:
