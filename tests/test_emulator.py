@@ -232,7 +232,7 @@ def test_a_trace_over_the_serial_line_gives_the_in_process_contour():
             ArmControllerServer(ws.arm, ws.nominal_geometry, clock=ws.clock, device_lock=lock).serving(
                 arm_pty.master_fd), \
             ForceControllerServer(ws.sensor, device_lock=lock).serving(sensor_pty.master_fd), \
-            SerialArm.from_url(arm_pty.port) as arm, \
+            SerialArm.from_url(arm_pty.port, geometry=DEFAULT_GEOMETRY) as arm, \
             SerialForceSensor.from_url(sensor_pty.port, clock=arm.clock()) as sensor:
         served = run_trace(arm, sensor, arm.clock(), **options).result
     assert direct.contour.status is TraceStatus.COMPLETE and served.contour.status is TraceStatus.COMPLETE

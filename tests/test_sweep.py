@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from forcetrace.arms import default_arm
 from forcetrace.cli import main
 from forcetrace.errors import UsageError
 from forcetrace.store import Library
@@ -54,11 +55,11 @@ def _cli(argv: list[str]) -> tuple[int, str]:
 
 
 def test_a_local_cluster_sweep_equals_sequential_runs_row_for_row(disc, tmp_path):
-    runs = SweepPlan.build(shapes=[disc], seeds=range(2), profile="ideal", algorithms=["paper"],
+    runs = SweepPlan.build(arm=default_arm(), shapes=[disc], seeds=range(2), profile="ideal", algorithms=["paper"],
                            places=["0,0,0", "0.01,0,30"]).runs
     gone_file = tmp_path / "gone.json"
     gone_file.write_text(json.dumps(DISC))
-    gone = SweepPlan.build(shapes=[str(gone_file)], seeds=[0], profile="ideal",
+    gone = SweepPlan.build(arm=default_arm(), shapes=[str(gone_file)], seeds=[0], profile="ideal",
                            algorithms=["paper"]).runs
     gone_file.unlink()  # this run raises on the worker: a row with its error, not a dead sweep
     specs = [runs[0], runs[3]] + gone  # two placements, two arms, one run that raises
@@ -134,7 +135,7 @@ def test_seeds_placements_and_algorithms_are_checked_before_anything_runs(disc, 
         assert "error" in line and not table.exists()
     calibrating = tmp_path / "calibrating.py"
     calibrating.write_text("from forcetrace.algorithms import improved as calibrated\n")
-    plan = SweepPlan.build(shapes=[disc], seeds=[0], profile="ideal", reference="square",
+    plan = SweepPlan.build(arm=default_arm(), shapes=[disc], seeds=[0], profile="ideal", reference="square",
                            algorithms=["paper", "improved", PLUGIN, f"{calibrating}:calibrated"])
     assert [s.reference for s in plan.runs] == [None, "square", None, "square"]  # as they use one
 
@@ -194,7 +195,7 @@ def test_through_a_dask_scheduler_a_killed_worker_costs_a_retry_and_every_row_is
             process.wait()
     assert sweep_process.returncode == 0, stderr
     rows = read_rows(str(out))
-    expected = SweepPlan.build(shapes=[disc], seeds=range(5), profile="ideal", algorithms=["paper"])
+    expected = SweepPlan.build(arm=default_arm(), shapes=[disc], seeds=range(5), profile="ideal", algorithms=["paper"])
     assert sorted(r["run"] for r in rows) == sorted(s.key for s in expected.runs)  # each once
     assert all(r["status"] == "complete" and r["error"] is None for r in rows)
     assert json.loads(stdout.strip().splitlines()[-1])["runs"] == 5
