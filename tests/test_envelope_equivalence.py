@@ -117,7 +117,7 @@ def test_a_wild_start_of_a_move_is_refused_without_allocating_by_it(turn_rad):
     size its samples by it (854 GiB for 1e9 rad); now it is refused after a few kB."""
     import tracemalloc
 
-    safe = inverse(np.array([0.264, 0.0, 0.09]))
+    safe = inverse(np.array([0.264, 0.0, 0.09]), DEFAULT_GEOMETRY)
     tracemalloc.start()
     try:
         with pytest.raises(SafetyViolation, match="step length|segment"):

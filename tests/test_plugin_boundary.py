@@ -96,7 +96,7 @@ def _trace(spec: str, *, timeout_s: float = 0.3):
     ws = FakeWorkstation(SQUARE)
     algorithm = algorithms.resolve(spec).limited(PluginLimits(step_timeout_s=timeout_s)).build(AlgorithmSetup(geometry=DEFAULT_GEOMETRY))
     t0 = time.perf_counter()
-    outcome = run(Devices(ws.arm, ws.sensor, ws.clock, probe_radius_m=0.003), algorithm, START)
+    outcome = run(Devices(ws.arm, ws.sensor, ws.clock, probe_radius_m=0.003, nominal_geometry=DEFAULT_GEOMETRY), algorithm, START)
     return outcome, ws, time.perf_counter() - t0
 
 

@@ -36,9 +36,10 @@ def trace_part(part: LabPart, algorithm: Algorithm, *, robot: str | None = None,
     from forcetrace.evaluation import Truth, probe_centre_path, truth_metrics
     from forcetrace.lab.analysis import figures
     from forcetrace.run import run
+    from forcetrace.arms import default_arm
     from forcetrace.channel import MotionChannel
 
-    devices = argparse.Namespace(robot=robot or "sim", sensor=sensor)
+    devices = argparse.Namespace(robot=robot or "sim", sensor=sensor, arm=default_arm())
     with open_workstation(devices, part.shape, profile=part.profile, seed=part.seed, probe=part.probe) as ws:
         approach = Approach(start_xy_m=np.array(part.start_xy_m), direction_xy=np.array(part.toward_xy))
         outcome = run(ws, algorithm, approach)
