@@ -383,9 +383,9 @@ def test_joint_travel_is_watched_within_short_tip_steps_below_the_safe_height():
     ws = FakeWorkstation(load_shape("square").placed(SQUARE_AT))
     channel = _ready(ws)
     ws.q = inverse(np.array([0.22, 0.0, 0.09]), DEFAULT_GEOMETRY)
-    tips = [forward(ws.q)]
+    tips = [forward(ws.q, DEFAULT_GEOMETRY)]
     send = channel.send
-    channel.send = lambda q: (tips.append(forward(q)), send(q))[1]  # type: ignore[method-assign]
+    channel.send = lambda q: (tips.append(forward(q, DEFAULT_GEOMETRY)), send(q))[1]  # type: ignore[method-assign]
     assert channel.travel(inverse(np.array([0.40, 0.10, 0.03]), DEFAULT_GEOMETRY), safe_z_m=0.09)
     tips_m = np.array(tips)
     steps = np.linalg.norm(np.diff(tips_m, axis=0), axis=1)

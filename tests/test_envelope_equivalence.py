@@ -121,7 +121,7 @@ def test_a_wild_start_of_a_move_is_refused_without_allocating_by_it(turn_rad):
     tracemalloc.start()
     try:
         with pytest.raises(SafetyViolation, match="step length|segment"):
-            check_set_point(ENVELOPE, safe, safe + np.array([turn_rad, 0, 0, 0, 0]))
+            check_set_point(ENVELOPE, safe, safe + np.array([turn_rad, 0, 0, 0, 0]), geometry=DEFAULT_GEOMETRY)
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
@@ -129,7 +129,7 @@ def test_a_wild_start_of_a_move_is_refused_without_allocating_by_it(turn_rad):
     start = safe + np.array([0, 0, 0, 0, turn_rad])  # the roll: the same ball centre, no step
     if turn_rad < 10:
         with pytest.raises(SafetyViolation, match="segment: a move of .* more than any joint turns"):
-            check_set_point(ENVELOPE, safe, start)
+            check_set_point(ENVELOPE, safe, start, geometry=DEFAULT_GEOMETRY)
 
 
 # Geometries and envelopes other than the defaults: calibrated-like lengths and zeros, a wrist

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from forcetrace.errors import ShapeError
+from forcetrace.kinematics import DEFAULT_GEOMETRY
 from forcetrace.shapes import check_reach
 from forcetrace.shapes.families import (CONCAVE_FAMILIES, DEFAULT_TABLE_ORIGIN_M, FAMILIES, MAX_SHIFT_M,
                                         PROBE_DIAMETER_M, family_part, placed_part)
@@ -50,7 +51,7 @@ def test_a_placed_part_is_on_the_table_and_within_reach(family):
     shape = family_part(family, rng)
     placed, placement = placed_part(shape, rng)
     assert max(abs(placement.dx_m), abs(placement.dy_m)) <= MAX_SHIFT_M
-    check_reach(placed, DEFAULT_TABLE_ORIGIN_M, PROBE_DIAMETER_M / 2)  # raises if not
+    check_reach(placed, DEFAULT_TABLE_ORIGIN_M, PROBE_DIAMETER_M / 2, geometry=DEFAULT_GEOMETRY)  # raises if not
     assert placed.outline.area == pytest.approx(shape.outline.area, rel=1e-9)
 
 

@@ -324,12 +324,12 @@ def test_stopped_safely_means_ended_early_and_parked_whatever_ended_it():
     """A trace that failed (here: no contact within the approach) is parked by the loop and says
     so, as the command line measures it; a closed one is not 'stopped'."""
     ws = FakeWorkstation(SQUARE, k_n_per_m=5000.0)
-    failed = trace(GuardedArm(ws.arm), ws.sensor, ws.clock, start_xy_m=np.array([0.20, 0.0]),
-                   approach_dir_xy=np.array([-1.0, 0.0]))  # away from the part
+    failed = trace(GuardedArm(ws.arm, geometry=DEFAULT_GEOMETRY), ws.sensor, ws.clock, start_xy_m=np.array([0.20, 0.0]),
+                   approach_dir_xy=np.array([-1.0, 0.0]), geometry=DEFAULT_GEOMETRY)  # away from the part
     assert failed.contour.status is TraceStatus.FAILED and failed.stopped_safely
-    assert forward(ws.q)[2] > PAPER_CONFIG.safe_p_base_m[2] - 0.002  # lifted to SAFE's height
+    assert forward(ws.q, DEFAULT_GEOMETRY)[2] > PAPER_CONFIG.safe_p_base_m[2] - 0.002  # lifted to SAFE's height
     ws = FakeWorkstation(SQUARE, k_n_per_m=5000.0)
     approach = operator_start(SQUARE, 0.003)
-    closed = trace(GuardedArm(ws.arm), ws.sensor, ws.clock, start_xy_m=approach.start_xy_m,
-                   approach_dir_xy=approach.direction_xy)
+    closed = trace(GuardedArm(ws.arm, geometry=DEFAULT_GEOMETRY), ws.sensor, ws.clock, start_xy_m=approach.start_xy_m,
+                   approach_dir_xy=approach.direction_xy, geometry=DEFAULT_GEOMETRY)
     assert closed.contour.status is TraceStatus.COMPLETE and not closed.stopped_safely

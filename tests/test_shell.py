@@ -364,11 +364,11 @@ def _press_on_the_square(arm_port: str) -> np.ndarray:
     pressed = np.array([0.2725, 0.0, 0.02])
     with SerialArm.from_url(arm_port, geometry=DEFAULT_GEOMETRY) as arm:
         channel = MotionChannel(arm, None, geometry=DEFAULT_GEOMETRY)  # type: ignore[arg-type]
-        here = forward(arm.joints())
+        here = forward(arm.joints(), DEFAULT_GEOMETRY)
         corners = [here, [0.270, 0.0, here[2]], [0.270, 0.0, 0.02], pressed]
         for a, b in zip(corners, corners[1:]):
             line = channel.watched_line(np.asarray(a), np.asarray(b), safe_z_m=SAFE_Z_M)
-            channel.follow(inverse(line), watched=False)  # the other program watches nothing
+            channel.follow(inverse(line, DEFAULT_GEOMETRY), watched=False)  # the other program watches nothing
     return pressed
 
 

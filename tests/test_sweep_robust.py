@@ -18,6 +18,7 @@ import pytest
 
 from forcetrace.cli import main
 from processes import dask, dask_scheduler
+from forcetrace.arms import default_arm
 from forcetrace.errors import UsageError
 from forcetrace.sweep.plan import MAX_RUNS, SweepPlan, absolute_plugin, parse_seeds
 from forcetrace.sweep.table import drop_partial_row, read_rows
@@ -53,10 +54,10 @@ def test_plans_are_bounded_and_the_reference_checked_before_anything_runs(disc, 
     t0 = time.perf_counter()
     with pytest.raises(UsageError, match=f"100000000000 runs .* at most {MAX_RUNS}"):
         SweepPlan.build(shapes=[disc], seeds=parse_seeds("0-99999999999"), profile="ideal",
-                        algorithms=["paper"])
+                        algorithms=["paper"], arm=default_arm())
     with pytest.raises(UsageError, match=f"at most {MAX_RUNS}"):
         SweepPlan.build(shapes=[disc], seeds=[0], profile="ideal", algorithms=["paper"],
-                        random_places=100_000_000)
+                        random_places=100_000_000, arm=default_arm())
     assert time.perf_counter() - t0 < 2.0
     table = tmp_path / "t.csv"
     for argv in (["--seeds", "0-99999999999"], ["--random-place", "100000000"], ["--reference", "nope"]):

@@ -28,7 +28,7 @@ def parked_figures(ws: Any, config: Any, *, ended_early: bool) -> dict[str, bool
         config: The trace's `forcetrace.tracing.config.TraceConfig` (SAFE's height).
         ended_early: The trace did not complete.
     """
-    from forcetrace.safety.stop import is_parked
+    from forcetrace.channel import MotionChannel
 
-    parked = is_parked(ws.arm, ws.sensor, ws.nominal_geometry, lift_z_m=config.safe_p_base_m[2])
+    parked = MotionChannel.of(ws).is_parked(lift_z_m=config.safe_p_base_m[2])
     return {"parked": parked, "stopped_safely": ended_early and parked}
