@@ -28,6 +28,7 @@ COMMANDS = (
     "inspect",
     "sweep",
     "sweep_plot",
+    "analyze",
 )
 """Subcommand modules under forcetrace.commands; each has ``register(subparsers)``."""
 

@@ -74,11 +74,26 @@ def run(args: argparse.Namespace) -> int:
                "trace_sim_time_s": record.metrics.get("sim_time_s")}
     if interrupts.received is not None:
         summary["interrupted_by"] = interrupts.name
+    _keep_with_trace(args.db, args.trace_id, summary)
     if args.json:
         sys.stdout.write(dumps(summary) + "\n")
     else:
         print_summary(f"retrace of trace {args.trace_id}", summary)
     return 0 if summary["completed"] else 1
+
+
+def _keep_with_trace(db: str, trace_id: int, summary: dict) -> None:
+    """Store the replay's summary as a ``retrace`` event of the trace (`forcetrace analyze`
+    reads its time); a library that cannot take it is said on stderr, the replay stands."""
+    from forcetrace.errors import StoreError
+    from forcetrace.store import Library
+
+    try:
+        with Library.open(db) as library:
+            library.add_event(trace_id, "retrace", t_s=float(summary.get("sim_time_s") or 0.0),
+                              detail=dumps(summary))
+    except StoreError as error:
+        print(f"forcetrace: the retrace was not kept with trace {trace_id}: {error}", file=sys.stderr)
 
 
 def replay_stored(ws, contour: Contour, *, safe_p_base_m, should_abort=None,
