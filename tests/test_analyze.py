@@ -10,7 +10,7 @@ import pytest
 import shapely
 from shapely.geometry import Polygon
 
-from forcetrace.analysis.chatter import count_flips, flip_indices
+from forcetrace.tracing.chatter import ChatterWatch, count_flips, flip_indices
 from forcetrace.analysis.findings import analyse, moving_mean
 from forcetrace.cli import main
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
@@ -43,7 +43,7 @@ def synthetic(*, n: int = 800, shrink_x_m: float = 0.0, bend_m: float = 0.0, see
     half = SIDE_M / 2
     bottom = (xy[:, 1] < 0.0) & (np.abs(xy[:, 0]) < half)  # the bottom side, bowed inwards
     xy[bottom, 1] += bend_m * np.sin(np.pi * (xy[bottom, 0] + half) / SIDE_M)
-    force = 2.8 + rng.normal(0.0, force_jitter_n, n)
+    force = 3.4 + rng.normal(0.0, force_jitter_n, n)  # mid-band (2.78-4.17 N)
     tangent = np.roll(xy, -1, axis=0) - np.roll(xy, 1, axis=0)
     inward = np.column_stack([tangent[:, 1], -tangent[:, 0]]) / np.linalg.norm(tangent, axis=1)[:, None]
     inward *= np.sign(np.sum(inward * -xy, axis=1))[:, None]  # the path normal, towards the centre
@@ -65,12 +65,26 @@ def truth_base() -> Polygon:
                     [(-half, -half), (half, -half), (half, half), (-half, half)]])
 
 
-def test_flips_count_changes_between_lost_and_pressed_past_the_band():
-    force = [0.5, 2.0, 5.0, 3.0, 4.5, 0.2, 0.1, 2.0, 6.0]  # lost, in, past, in, past, lost, lost, in, past
+def test_flips_count_changes_between_below_and_past_the_band():
+    force = [0.5, 2.0, 5.0, 3.0, 4.5, 0.2, 0.1, 2.0, 6.0]  # below, in, past, in, past, below, below, in, past
     assert count_flips(force, low_n=1.0, high_n=4.0) == 3
     assert flip_indices(force, low_n=1.0, high_n=4.0).tolist() == [2, 5, 8]
     assert count_flips([2.0, 3.0, 2.5], low_n=1.0, high_n=4.0) == 0  # inside the band: no chatter
     assert count_flips([], low_n=1.0, high_n=4.0) == 0
+
+
+def test_the_watch_counts_as_the_batch_does_and_judges_the_papers_criterion():
+    rng = np.random.default_rng(5)
+    force = rng.uniform(0.0, 6.0, 300)
+    watch = ChatterWatch(low_n=2.0, high_n=4.0, motion_resolution_m=6e-5)
+    seen = [i for i, f in enumerate(force) if watch.see(float(f))]
+    assert seen == flip_indices(force, low_n=2.0, high_n=4.0).tolist() and watch.flips == len(seen)
+    assert watch.chatters and "section 4 (iii)" in watch.sentence()  # jumps of ~3 N > the 2 N band
+    calm = ChatterWatch(low_n=2.0, high_n=4.0, motion_resolution_m=6e-5)
+    for f in (1.9, 4.1, 1.95, 4.05):  # flips of 2.1-2.2 N: barely more than the band
+        calm.see(f)
+    assert calm.flips == 3 and calm.chatters
+    assert not ChatterWatch(low_n=2.0, high_n=4.0, motion_resolution_m=6e-5).chatters
 
 
 def test_moving_mean_keeps_a_constant_and_wraps_on_a_closed_path():

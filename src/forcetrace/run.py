@@ -124,6 +124,7 @@ def run_figures(result: TraceResult, *, config: TraceConfig, wall_time_s: float)
                                     f_high_n=config.f_jam_n),
         mean_force_oz=float(newtons_to_ozf(np.mean(forces))) if len(forces) else None,
         reading_band_fraction=result.readings_in_band / result.readings if result.readings else 0.0,
+        chatter_flips=result.chatter_flips,
         sim_time_s=result.sim_time_s,
         wall_time_s=wall_time_s,
     )

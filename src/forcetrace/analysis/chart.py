@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from forcetrace.analysis.chatter import flip_indices
+from forcetrace.tracing.chatter import flip_indices
 from forcetrace.analysis.findings import Findings, PathDeviation, moving_mean
 
 if TYPE_CHECKING:
@@ -27,7 +27,7 @@ def analysis_figure(findings: Findings, deviation: PathDeviation | None, force_n
         findings: The measured error kinds.
         deviation: The deviation along the path, or None (no truth: the first two panels say so).
         force_n: |F| of each recorded point, shape (n,), in [N].
-        band_n: (F_contact_min, F_jam) [N].
+        band_n: The band (lower limit, F_jam) (eq 71) [N].
         title: The figure's title (trace id and part).
     """
     from matplotlib.figure import Figure
@@ -76,7 +76,7 @@ def _jagged_panel(axes, deviation: PathDeviation, findings: Findings) -> None:
 def _force_panel(axes, s_mm: np.ndarray, force_n: np.ndarray, band_n: tuple[float, float],
                  findings: Findings) -> None:
     axes.plot(s_mm, force_n, lw=0.8, color="k", label="|F|")
-    for level, name in zip(band_n, ("F_contact_min", "F_jam"), strict=True):
+    for level, name in zip(band_n, ("band low (eq 71)", "F_jam"), strict=True):
         axes.axhline(level, ls="--", lw=0.8, color="C2")
         axes.text(s_mm[0] if len(s_mm) else 0.0, level, name, fontsize=7, va="bottom")
     flips = flip_indices(force_n, low_n=band_n[0], high_n=band_n[1])

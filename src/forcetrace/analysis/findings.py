@@ -11,8 +11,8 @@ Evaluation layer: this reads a true outline and moves nothing. Kinds, as the pap
   force thresholding explains: the high-pass of the force magnitude times the compliance
   measured on the trace (the slope of deviation against force; the trace's own
   ``stiffness_n_per_mm`` metric when it reports one).
-- **Chatter** (a hard probe): flips between contact lost and pressed past the band
-  (`forcetrace.analysis.chatter`), from the stored forces.
+- **Chatter** (a hard probe): flips between below the band and pressed past it
+  (`forcetrace.tracing.chatter`), from the stored forces.
 
 Every truth figure is None (JSON null) without a truth.
 """
@@ -25,7 +25,7 @@ import numpy as np
 from shapely.geometry import Polygon
 
 from forcetrace.alignment import fit_ring
-from forcetrace.analysis.chatter import count_flips
+from forcetrace.tracing.chatter import count_flips
 from forcetrace.contour import Contour
 from forcetrace.evaluation import contour_metrics
 
@@ -74,7 +74,7 @@ class Findings:
         compliance_mm_per_n: The compliance measured on the trace [mm/N].
         compliance_source: "trace metric" or "deviation vs force" (how it was measured).
         force_threshold_jaggedness_mm: force_variation_rms_n x compliance_mm_per_n.
-        chatter_flips: Flips between contact lost and pressed past the band.
+        chatter_flips: Flips between below the band and pressed past it.
         window_mm: The low-pass window.
     """
 
@@ -154,7 +154,7 @@ def analyse(contour: Contour, outline_base: Polygon | None, *, probe_radius_m: f
         contour: The recorded contour, base frame.
         outline_base: The true outline in [m] in the base frame, or None (truth figures None).
         probe_radius_m: Probe tip radius [m].
-        band_n: (F_contact_min, F_jam) [N]: a flip goes from below the first to above the second.
+        band_n: The band (lower limit, F_jam) (eq 71) [N]: a flip goes from below it to past it, or back.
         stiffness_n_per_mm: The tip stiffness the trace reported [N/mm], or None (then the
             compliance is measured as the slope of deviation against force).
         window_mm: The low-pass window [mm].

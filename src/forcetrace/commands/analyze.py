@@ -67,8 +67,9 @@ def run(args: argparse.Namespace) -> int:
         retrace = _latest_retrace(library.events(trace_id))
         against = None if against_id is None else require_sound(library.trace(against_id))
     outline = _outline(args, record)
-    band = (float(record.parameters.get("f_contact_min_n", PAPER_CONFIG.f_contact_min_n)),
-            float(record.parameters.get("f_jam_n", PAPER_CONFIG.f_jam_n)))
+    f_jam = float(record.parameters.get("f_jam_n", PAPER_CONFIG.f_jam_n))
+    band = (0.5 * (float(record.parameters.get("f_contact_min_n", PAPER_CONFIG.f_contact_min_n)) + f_jam),
+            f_jam)  # eq 71: the band's lower limit is half way from F_contact_min to F_jam
     findings, deviation = analyse(
         contour, outline, probe_radius_m=record.probe_radius_m, band_n=band,
         stiffness_n_per_mm=_number(record.metrics.get("stiffness_n_per_mm")),

@@ -127,6 +127,10 @@ def run(args: argparse.Namespace) -> int:
         args.shape, args.place, profile=args.profile, probe=args.probe, layer=args.layer)
     known = truth_shape(args, shape)
     config = PAPER_CONFIG
+    if args.probe == "stiff":  # the first touch of a hard probe must stay under the jam
+        from forcetrace.tracing.chatter import for_hard_probe
+
+        config = for_hard_probe(config)
     stdout = StdoutWatch()
     with ExitStack() as stack:
         interrupts = stack.enter_context(Interrupts())  # SIGINT/TERM/HUP: stop, back off, lift

@@ -24,6 +24,7 @@ from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.errors import ControllerLocked
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.safety.monitor import DEFAULT_WATCHDOG_N, ForceMonitor
+from forcetrace.tracing.chatter import ChatterWatch, chatter_stops
 from forcetrace.tracing.config import TraceConfig
 from forcetrace.tracing.result import TraceResult, TraceStopped
 from forcetrace.tracing.strategies import JointSensing, Kinematics, ReadJoints
@@ -93,6 +94,8 @@ class TraceIO:
         self.on_point, self.on_event = on_point, on_event
         self.should_abort = should_abort or (lambda: False)
         self.result = TraceResult(Contour())
+        self.chatter = ChatterWatch(low_n=config.f_band_low_n, high_n=config.f_jam_n,
+                                    motion_resolution_m=config.band_step_m)
         self.p_xy = np.zeros(2)
         self.p_last_good: np.ndarray | None = None
         self.f_last: np.ndarray | None = None
@@ -194,7 +197,16 @@ class TraceIO:
         if self.result.events["contact"]:
             self.result.readings += 1
             self.result.readings_in_band += self.config.f_band_low_n < magnitude < self.config.f_jam_n
+            self._watch_chatter(magnitude)
         return f_base
+
+    def _watch_chatter(self, magnitude_n: float) -> None:
+        """Count flips across the band; stop the trace (parked by the loop) once the force has
+        chattered by the paper's criterion, often (`forcetrace.tracing.chatter.chatter_stops`)."""
+        if self.chatter.see(magnitude_n):
+            self.result.chatter_flips = self.chatter.flips
+            if self.chatter.chatters and chatter_stops(self.chatter.flips, len(self.result.contour)):
+                raise TraceStopped(TraceStatus.FAILED, f"stopped: {self.chatter.sentence()}")
 
     def record(self, f_base_n: np.ndarray) -> ContourPoint:
         """Record the joint reading, the kinematics' point for it, the force and the time."""

@@ -80,6 +80,8 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
         recovery.park()
         raise
     io.result.sim_time_s = clock.now() - t0
+    if io.chatter.chatters and "chattered" not in io.result.message:
+        io.result.message += f"; {io.chatter.sentence()}"
     if not io.result.stopped_safely:
         leave_object(io, recovery)
     algorithm.finisher.finish(io.result)

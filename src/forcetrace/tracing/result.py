@@ -26,6 +26,7 @@ class TraceResult:
         readings: Force readings taken after first contact.
         readings_in_band: How many of those were inside the band (eq 71): how well the force
             is held move by move, before band corrections (a stiff probe chatters, eqs 76-77).
+        chatter_flips: Flips of the force across the band (`forcetrace.tracing.chatter`).
         stopped_safely: The trace ended early on a fault or a safety limit and the arm was
             parked: unlocked, backed off the object and lifted (`forcetrace.parking`).
         recorded: The points exactly as recorded, when the algorithm's finisher replaced their
@@ -41,6 +42,7 @@ class TraceResult:
     sim_time_s: float = 0.0
     readings: int = 0
     readings_in_band: int = 0
+    chatter_flips: int = 0
     stopped_safely: bool = False
     recorded: Contour | None = None
     extras: dict[str, Any] = field(default_factory=dict)
