@@ -30,6 +30,7 @@ COMMANDS = (
     "sweep_plot",
     "lab",
     "arms_command",
+    "analyze",
 )
 """Subcommand modules under forcetrace.commands; each has ``register(subparsers)``."""
 

@@ -129,6 +129,10 @@ def run(args: argparse.Namespace) -> int:
         geometry=args.arm.geometry)
     known = truth_shape(args, shape)
     config = PAPER_CONFIG
+    if args.probe == "stiff":  # the first touch of a hard probe must stay under the jam
+        from forcetrace.tracing.chatter import for_hard_probe
+
+        config = for_hard_probe(config)
     stdout = StdoutWatch()
     with ExitStack() as stack:
         interrupts = stack.enter_context(Interrupts())  # SIGINT/TERM/HUP: stop, back off, lift

@@ -83,6 +83,8 @@ def run_algorithm(algorithm: Algorithm, arm: Arm, sensor: ForceSensor, clock: Cl
         raise
     io.result.sim_time_s = clock.now() - t0
     explain_chatter(io)
+    if io.chatter.chatters and "chattered" not in io.result.message:
+        io.result.message += f"; {io.chatter.sentence()}"
     if not io.result.stopped_safely:  # one meaning everywhere: ended early and left parked
         parked = leave_object(io, recovery)
         io.result.stopped_safely = parked and io.result.contour.status is not TraceStatus.COMPLETE
