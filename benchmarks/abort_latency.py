@@ -14,7 +14,7 @@ SIGINT, and times until the JSON line is printed and until the process exits. It
 run's figures (the points the trace kept, its exit code and ``stopped_safely``) and the medians.
 
 Polls: one uninterrupted trace of the same command in this process, with the abort poll
-(`forcetrace.interrupts.Interrupts.should_abort`) timed. A signal waits for the next poll before
+(`forcetrace.terminal.interrupts.Interrupts.should_abort`) timed. A signal waits for the next poll before
 the stop begins, so the gaps between polls bound the tracer's share of the latency: it prints
 their count, median, 99th percentile and largest, and the mean wait of a signal arriving at a
 uniformly random moment (sum of gap^2 / (2 x sum of gaps)). The rest of the latency (back off
@@ -73,7 +73,7 @@ def poll_gaps(*, profile: str) -> np.ndarray:
     import io
 
     from forcetrace import cli
-    from forcetrace.interrupts import Interrupts
+    from forcetrace.terminal.interrupts import Interrupts
 
     polls: list[float] = []
     original = Interrupts.should_abort

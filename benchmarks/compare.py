@@ -59,10 +59,10 @@ def calibrate(profile: str, seed: int, reference: str):
 def run_one(job: tuple) -> dict:
     """Trace one shape with one algorithm on the arm (profile, seed), started where the table
     search touches it; returns the metrics row (scored against the simulated part)."""
-    from forcetrace.evaluation import Truth, score_outcome
+    from forcetrace.evaluation.metrics import Truth, score_outcome
     from forcetrace.improved.run import run_improved
-    from forcetrace.runner import run_trace, search_start
     from forcetrace.sim import Workstation
+    from forcetrace.tracing.runner import run_trace, search_start
 
     spec, algorithm, profile, seed, geometry, compliance = job
     shape = _shape(spec)
@@ -93,7 +93,7 @@ def workstation_floors(profile: str):
     from forcetrace.shapes import load_shape
     from forcetrace.sim import Workstation
     from forcetrace.sim.floors import floors, measure_move_s, setup_moves
-    from forcetrace.trace import PAPER_CONFIG
+    from forcetrace.tracing.config import PAPER_CONFIG
 
     with Workstation.from_profile(profile, shape=load_shape("square"), seed=0) as ws:
         g = ws.nominal_geometry
@@ -130,8 +130,8 @@ def markdown_table(rows: list[dict], time_floor_s=None, accuracy_floor_mm: float
 
 
 def main(argv: list[str] | None = None) -> int:
-    from forcetrace.progress import mapped
     from forcetrace.shapes import named_shapes
+    from forcetrace.terminal.progress import mapped
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--profile", default="paper")

@@ -33,12 +33,12 @@ from compare import _shape  # noqa: E402
 
 def trace_with_truth(profile: str, seed: int, spec: str, calibration, improved=None, compliance=None) -> dict:
     """Trace `spec` with the improved algorithm, reading the truth at each recorded point."""
+    from forcetrace.arm.kinematics import forward
+    from forcetrace.improved.parameters import IMPROVED_CONFIG
     from forcetrace.improved.run import run_improved
-    from forcetrace.improved.tracer import IMPROVED_CONFIG
-    from forcetrace.kinematics import forward
-    from forcetrace.runner import search_start
     from forcetrace.sim import Workstation
     from forcetrace.sim.compliance import tip_compliance_m_per_n
+    from forcetrace.tracing.runner import search_start
 
     shape = _shape(spec)
     truth: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []

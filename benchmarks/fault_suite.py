@@ -35,12 +35,12 @@ def run_one(job: tuple[str, str, str, int, str]) -> dict:
     from forcetrace.shapes import load_shape
     from functools import partial
 
-    from forcetrace.evaluation import Truth, score_outcome
-    from forcetrace.session import trace_and_store
+    from forcetrace.evaluation.metrics import Truth, score_outcome
+    from forcetrace.jobs.session import trace_and_store
     from forcetrace.sim import Workstation
     from forcetrace.sim.faults import FAULT_KINDS, with_faults
     from forcetrace.store import Library
-    from forcetrace.trace import PAPER_CONFIG
+    from forcetrace.tracing.config import PAPER_CONFIG
 
     shape_name, kind, profile, seed, algorithm = job
     kinds = () if kind == "none" else FAULT_KINDS if kind == "all" else (kind,)
@@ -100,8 +100,8 @@ def markdown(table: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from forcetrace.progress import mapped
-    from forcetrace.shapes.library import named_shapes
+    from forcetrace.shapes.named import named_shapes
+    from forcetrace.terminal.progress import mapped
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--profile", default="ideal")

@@ -42,8 +42,8 @@ PATHS = [("forcetrace.tracing.io", "TraceIO", "read"),
          ("forcetrace.tracing.paper", "NominalKinematics", "command"),
          ("forcetrace.tracing.paper", "NominalKinematics", "measure"),
          ("forcetrace.sim.controller", None, "check_limits"),
-         ("forcetrace.kinematics", "ArmGeometry", "to_controller"),
-         ("forcetrace.kinematics", "ArmGeometry", "from_controller"),
+         ("forcetrace.arm.kinematics", "ArmGeometry", "to_controller"),
+         ("forcetrace.arm.kinematics", "ArmGeometry", "from_controller"),
          ("forcetrace.sim.controller", "SimArm", "move")]
 """(module, class or None for a module-level name, attribute) of each timed path."""
 
@@ -67,10 +67,10 @@ def child() -> None:
 
     import numpy as np
 
-    from forcetrace.approach import Approach
-    from forcetrace.runner import run_trace
     from forcetrace.shapes import load_shape
     from forcetrace.sim import Workstation
+    from forcetrace.tracing.approach import Approach
+    from forcetrace.tracing.runner import run_trace
 
     totals: dict[str, list[float]] = {}
     for module_name, class_name, name in PATHS:

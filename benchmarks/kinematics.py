@@ -17,7 +17,8 @@ import time
 
 import numpy as np
 
-from forcetrace import fixedpoint, kinematics
+from forcetrace import fixedpoint
+from forcetrace.arm import kinematics
 
 WORKSPACE_M = ((0.22, 0.38), (-0.08, 0.08), (0.005, 0.04))
 

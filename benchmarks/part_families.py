@@ -49,10 +49,10 @@ def calibration(job: tuple[str, int]) -> tuple[tuple[str, int], dict]:
 def trace_part(job: tuple[str, int, int, str, int, dict]) -> list[dict]:
     """Part (family, seed, k) under `profile` on arm seed `arm_seed`: one row per algorithm."""
     from forcetrace.algorithms import resolve
-    from forcetrace.evaluation import Truth, score_outcome
-    from forcetrace.run import run
-    from forcetrace.runner import search_start
+    from forcetrace.evaluation.metrics import Truth, score_outcome
     from forcetrace.sim import Workstation
+    from forcetrace.tracing.pipeline import run
+    from forcetrace.tracing.runner import search_start
     from forcetrace.tracing.strategies import AlgorithmSetup
 
     family, seed, k, profile, arm_seed, calibrated = job

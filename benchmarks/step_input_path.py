@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from forcetrace.kinematics import inverse
+from forcetrace.arm.kinematics import inverse
 from forcetrace.sim import Workstation
 
 SAFE_M = np.array([0.22, 0.0, 0.09])

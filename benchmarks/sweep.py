@@ -58,13 +58,13 @@ import json, time
 import numpy as np
 from forcetrace.shapes import load_shape
 from forcetrace.sim import Workstation
-from forcetrace.runner import run_trace
+from forcetrace.tracing.runner import run_trace
 try:  # this tree: the approach is the operator's, the truth only measures
-    from forcetrace.approach import Approach
-    from forcetrace.evaluation import Truth, score_outcome
+    from forcetrace.evaluation.metrics import Truth, score_outcome
+    from forcetrace.tracing.approach import Approach
     known_outline = False
 except ImportError:  # older trees: the tracer took the outline (only to measure it)
-    from forcetrace.runner import Approach
+    from forcetrace.tracing.runner import Approach
     known_outline = True
 shape = load_shape("square")
 with Workstation.from_profile("paper", shape=shape, seed=0) as ws:
@@ -252,7 +252,7 @@ def sweep_throughput(runs: int, pairs: int) -> None:
 
 def _warm_up() -> None:
     """Import the heavy modules (MuJoCo, the tracer) on a worker before the clock starts."""
-    import forcetrace.runner  # noqa: F401
+    import forcetrace.tracing.runner  # noqa: F401
     import forcetrace.sim  # noqa: F401
     import forcetrace.sweep.runone  # noqa: F401
 

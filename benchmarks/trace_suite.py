@@ -7,8 +7,8 @@
 
 Each row is one TRACE (with --algorithm, default the paper's; a plug-in runs exactly like the
 built-in ones, uncalibrated) on the MuJoCo workstation, started where the table search
-(`forcetrace.search`) touches the part, followed by a RETRACE of its joint angles; figures are
-the runner's, scored by `forcetrace.evaluation` against the simulated part (lengths in mm,
+(`forcetrace.tracing.search`) touches the part, followed by a RETRACE of its joint angles; figures are
+the runner's, scored by `forcetrace.evaluation.metrics` against the simulated part (lengths in mm,
 forces in oz, times in s; the search's own time is not in sim_time_s).
 """
 
@@ -48,15 +48,15 @@ COLUMNS = [
 def run_one(job: tuple[str, str, int, int | None, str]) -> dict:
     """Trace one shape under one profile with one algorithm; returns the metrics row."""
     from forcetrace.algorithms import resolve
-    from forcetrace.evaluation import Truth, score_outcome
-    from forcetrace.retrace import retrace
-    from forcetrace.run import run
-    from forcetrace.runner import search_start
-    from forcetrace.tracing.strategies import AlgorithmSetup
-    from forcetrace.session import retrace_waypoints
-    from forcetrace.trace import PAPER_CONFIG
+    from forcetrace.evaluation.metrics import Truth, score_outcome
+    from forcetrace.jobs.session import retrace_waypoints
     from forcetrace.shapes import load_shape, random_shape
     from forcetrace.sim import Workstation
+    from forcetrace.tracing.config import PAPER_CONFIG
+    from forcetrace.tracing.pipeline import run
+    from forcetrace.tracing.replay import retrace
+    from forcetrace.tracing.runner import search_start
+    from forcetrace.tracing.strategies import AlgorithmSetup
 
     spec, profile, seed, hidden_seed, algorithm_spec = job
     shape = random_shape(np.random.default_rng(hidden_seed)) if hidden_seed is not None else load_shape(spec)
@@ -87,8 +87,8 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from forcetrace.progress import mapped
     from forcetrace.shapes import named_shapes
+    from forcetrace.terminal.progress import mapped
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--profiles", default="ideal,paper")

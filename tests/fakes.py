@@ -10,9 +10,9 @@ import numpy as np
 from shapely.ops import nearest_points
 from shapely.geometry import Point, Polygon
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward
 from forcetrace.errors import ControllerLocked, SensorNotInitialised
 from forcetrace.hardware.interfaces import Arm, Clock, ForceReading, ForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
 
 
 class FakeClock(Clock):
@@ -39,7 +39,7 @@ class FakeWorkstation:
         self.table_origin_m = np.zeros(2)
         self.probe_radius_m = float(probe_radius_m)
         self.nominal_geometry = DEFAULT_GEOMETRY
-        self.scene = None  # no MuJoCo scene (forcetrace.workstation.Workstation)
+        self.scene = None  # no MuJoCo scene (forcetrace.hardware.workstation.Workstation)
 
     def force_base(self) -> np.ndarray:
         """Force of the probe on the object, (3,) [N] in the base frame."""
@@ -100,17 +100,17 @@ def operator_start(outline_base: Polygon, probe_radius_m: float = 0.003, *, clea
     """Where a test, as the operator who placed the part, puts the probe: clearance_m outside the
     part's -x side at its centroid y, approaching along +x. Nothing in forcetrace does this (the
     tracer and the runner never see an outline); tests know where they put the part."""
-    from forcetrace.approach import Approach
+    from forcetrace.tracing.approach import Approach
 
     start = np.array([outline_base.bounds[0] - probe_radius_m - clearance_m, outline_base.centroid.y])
     return Approach(start_xy_m=start, direction_xy=np.array([1.0, 0.0]))
 
 
 def scored(outcome, outline_base: Polygon, probe_radius_m: float, name: str = "test"):
-    """The outcome with `forcetrace.evaluation`'s figures against outline_base (base frame)."""
+    """The outcome with `forcetrace.evaluation.metrics`'s figures against outline_base (base frame)."""
     from shapely import affinity
 
-    from forcetrace.evaluation import Truth, score_outcome
+    from forcetrace.evaluation.metrics import Truth, score_outcome
 
     truth = Truth(name, affinity.translate(outline_base, 0.0, 0.0), (0.0, 0.0))
     score_outcome(outcome, truth, probe_radius_m=probe_radius_m)

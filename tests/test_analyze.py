@@ -10,12 +10,12 @@ import pytest
 import shapely
 from shapely.geometry import Polygon
 
-from forcetrace.tracing.chatter import ChatterWatch, count_flips, flip_indices
 from forcetrace.analysis.findings import analyse, moving_mean
 from forcetrace.cli import main
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
-from forcetrace.evaluation import probe_centre_path
+from forcetrace.evaluation.metrics import probe_centre_path
 from forcetrace.store import Library
+from forcetrace.tracing.chatter import ChatterWatch, count_flips, flip_indices
 
 PROBE_M = 0.0015
 ORIGIN_M = (0.25, 0.0)

@@ -11,8 +11,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, ArmGeometry, inverse
 from forcetrace.errors import ArmError, ForcetraceError
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, inverse
 
 _BAD = {
     "negative upper arm": (dict(l2=-0.01), "l2 = -0.01: valid: a number > 0 and <= 10 [m]"),

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from fakes import FakeWorkstation
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward
 from forcetrace.channel import CONTACT_STEP_M, CONTACT_SUB_STEP_M, WATCH_STEP_M, MotionChannel
 from forcetrace.errors import ControllerLocked, ForceLimit
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
 from forcetrace.safety import GuardedWorkstation
 from forcetrace.shapes import load_shape
 from forcetrace.tracing.config import PAPER_CONFIG
@@ -295,9 +295,9 @@ def test_a_trace_started_with_the_probe_beside_the_part_lifts_before_it_crosses(
     """The probe left touching the square's near face at tracing height (as another program
     may leave it on a serial workstation), then `trace --start 0.26,0`: the setup rises
     straight up before it goes to SAFE, so nothing jams and the trace closes."""
-    from forcetrace.approach import approach_from
-    from forcetrace.runner import run_trace
-    from forcetrace.sim.workstation import Workstation
+    from forcetrace.sim.mujoco_workstation import Workstation
+    from forcetrace.tracing.approach import approach_from
+    from forcetrace.tracing.runner import run_trace
 
     with Workstation.from_profile("paper", shape=load_shape("square")) as ws:
         MotionChannel.of(ws).go_over(np.array([0.2722, 0.0, 0.02]), safe_z_m=0.09)
@@ -377,8 +377,8 @@ def test_joint_travel_is_watched_within_short_tip_steps_below_the_safe_height():
     """A joint move (CORRECT, ZERO) whose tip path dips below the safe height: the tip moves at
     most WATCH_STEP_M between two readings there, LINE_STEP_M above (5 degree joint steps
     alone sweep the tip tens of mm)."""
-    from forcetrace.kinematics import inverse
-    from forcetrace.motion import LINE_STEP_M
+    from forcetrace.arm.kinematics import inverse
+    from forcetrace.arm.paths import LINE_STEP_M
 
     ws = FakeWorkstation(load_shape("square").placed(SQUARE_AT))
     channel = _ready(ws)

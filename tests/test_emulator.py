@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import serial
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
 from forcetrace.hardware import protocol as p
 from forcetrace.hardware.interfaces import ForceReading, ForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY
 from forcetrace.sim.emulator import ArmControllerServer, ForceControllerServer, PseudoTerminal
 from processes import SRC, assert_like_the_in_process_trace, cli_json, running
 from test_serial_drivers import TinyArm, TinyClock
@@ -215,9 +215,9 @@ def test_a_trace_over_the_serial_line_gives_the_in_process_contour():
     from forcetrace.hardware.serial_arm import SerialArm
     from forcetrace.hardware.serial_sensor import SerialForceSensor
     from fakes import operator_start
-    from forcetrace.runner import run_trace
     from forcetrace.shapes import load_shape
     from forcetrace.sim import Workstation
+    from forcetrace.tracing.runner import run_trace
 
     shape = load_shape("l-notch")
     with Workstation.from_profile("paper", shape=shape, seed=5) as ws:

@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, ArmGeometry, ToolPose, inverse, tool_pose
 from forcetrace.errors import SafetyViolation
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry, ToolPose, inverse, tool_pose
 from forcetrace.safety.envelope import Envelope, check_set_point
 
 ENVELOPE = Envelope.for_probe(0.003, geometry=DEFAULT_GEOMETRY)

@@ -7,8 +7,8 @@ from shapely import affinity
 from shapely.geometry import box
 
 from forcetrace.contour import Contour, ContourPoint
-from forcetrace.evaluation import contour_metrics, largest_gap_m, probe_centre_path
-from forcetrace.runner import band_fraction
+from forcetrace.evaluation.metrics import contour_metrics, largest_gap_m, probe_centre_path
+from forcetrace.tracing.runner import band_fraction
 
 OUTLINE = affinity.translate(box(-0.02, -0.02, 0.02, 0.02), 0.3, 0.0)
 R = 0.003
@@ -64,7 +64,7 @@ def _gap_by_shapely_distance(p_xy, path, tolerance_m: float, spacing_m: float = 
     the points): the reference values."""
     import shapely
 
-    from forcetrace.evaluation import _longest_cyclic_run
+    from forcetrace.evaluation.metrics import _longest_cyclic_run
     if len(p_xy) == 0:
         return float(path.length)
     n = max(int(path.length / spacing_m), 8)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
 from forcetrace.errors import ShapeError
-from forcetrace.kinematics import DEFAULT_GEOMETRY
 from forcetrace.shapes import check_reach
 from forcetrace.shapes.families import (CONCAVE_FAMILIES, DEFAULT_TABLE_ORIGIN_M, FAMILIES, MAX_SHIFT_M,
                                         PROBE_DIAMETER_M, family_part, placed_part)

@@ -19,17 +19,18 @@ from shapely import affinity
 from shapely.geometry import box
 
 from fakes import FakeWorkstation
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import SensorFault, UsageError
 from forcetrace.hardware.interfaces import ForceReading, ForceSensor
 from forcetrace.hardware.protocol import FrameScanner, encode_frame
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
 from fakes import operator_start
-from forcetrace.runner import faults_detected
 from forcetrace.safety import ForceMonitor, GuardedArm
+from forcetrace.tracing.runner import faults_detected
 from forcetrace.sim.faults import (FAULT_KINDS, FaultLog, FaultPlan, FaultyArm, FaultySensor,
                                    NoisyForceControllerServer, parse_faults)
-from forcetrace.trace import PAPER_CONFIG, trace
+from forcetrace.tracing.config import PAPER_CONFIG
+from forcetrace.tracing.paper import trace
 from forcetrace.units import ozf_to_newtons
 
 SRC = Path(__file__).resolve().parents[1] / "src"

@@ -1,7 +1,7 @@
 """Fixed-point arithmetic (paper, "Fixed Point Arithmetic"): widths, truncation, the worked
 example, integer trig against numpy, the fixed/float kinematics bound, formatted I/O."""
 
-from forcetrace.kinematics import DEFAULT_GEOMETRY
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
 from dataclasses import replace
 import math
 from fractions import Fraction
@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from forcetrace import fixedpoint as fp
-from forcetrace import kinematics
+from forcetrace.arm import kinematics
 from forcetrace.errors import ArrayError, FixedPointOverflow, Unreachable, UsageError
 
 SCALE = fp.SCALE

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, inverse
 from forcetrace.improved.adaptive import concave_bound_m
-from forcetrace.kinematics import DEFAULT_GEOMETRY, inverse
 from forcetrace.shapes import load_shape
 from forcetrace.sim import Workstation
 from forcetrace.sim.compliance import tip_compliance_m_per_n

@@ -9,16 +9,16 @@ import pytest
 from shapely.geometry import Point, box
 
 from fakes import FakeWorkstation, operator_start, scored
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, inverse
 from forcetrace.cli import main
+from forcetrace.evaluation.metrics import outline_errors_m, probe_centre_path
+from forcetrace.improved.algorithm import trace_improved
 from forcetrace.improved.calibration import PRIOR_SCALE, calibrate, measured_xy, perturbed
 from forcetrace.improved.compensation import ProbeSample, compensate, fit_compliance
 from forcetrace.improved.run import calibrate_on, run_improved
-from forcetrace.improved.tracer import trace_improved
-from forcetrace.kinematics import DEFAULT_GEOMETRY, inverse
-from forcetrace.outline import object_outline
-from forcetrace.runner import run_trace
 from forcetrace.shapes import load_shape, random_shape
-from forcetrace.evaluation import outline_errors_m, probe_centre_path
+from forcetrace.shapes.implied_outline import object_outline
+from forcetrace.tracing.runner import run_trace
 
 UNSEEN_SHAPE_SEED = 90731
 """A random shape used nowhere else in the project."""
@@ -286,8 +286,8 @@ def test_echo_arm_reads_only_to_verify_and_stops_trusting_a_wrong_echo():
 
 
 def test_setup_paths_respect_the_envelope_step():
+    from forcetrace.arm.kinematics import forward
     from forcetrace.improved.setup import long_joint_path, long_line_path
-    from forcetrace.kinematics import forward
     from forcetrace.safety.envelope import DEFAULT_ENVELOPE, check_set_point
 
     q_safe = inverse(np.array([0.22, 0.0, 0.09]), DEFAULT_GEOMETRY)

@@ -164,6 +164,6 @@ def test_datum_inspection_on_the_command_line(tmp_path, capsys):
 
 def test_the_fit_choices_agree_with_the_inspection():
     from forcetrace.commands.inspect import FIT_CHOICES
-    from forcetrace.inspection import FITS
+    from forcetrace.evaluation.inspection import FITS
 
     assert FIT_CHOICES == FITS

@@ -15,9 +15,9 @@ from hypothesis import strategies as st
 from shapely.affinity import rotate, translate
 from shapely.geometry import LinearRing, Polygon
 
-from forcetrace.alignment import RigidTransform, RingDistance, fit_ring, offset_ring, signed_distances
 from forcetrace.cli import main
 from forcetrace.contour import ContourPoint, TraceStatus
+from forcetrace.evaluation.alignment import RigidTransform, RingDistance, fit_ring, offset_ring, signed_distances
 from forcetrace.store import Library
 
 PROBE_M = 0.0015

@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from forcetrace.arm import kinematics
 from forcetrace.errors import Unreachable
-from forcetrace import kinematics
-from forcetrace.kinematics import (
+from forcetrace.arm.kinematics import (
     DEFAULT_GEOMETRY,
     ArmGeometry,
     check_limits,

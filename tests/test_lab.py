@@ -291,10 +291,10 @@ def test_table_search_steps_with_the_plugin_config(monkeypatch: pytest.MonkeyPat
     from dataclasses import replace
     from types import SimpleNamespace
 
-    import forcetrace.runner as runner
-    from forcetrace.search import SearchResult
+    import forcetrace.tracing.runner as runner
     from forcetrace.tracing.config import PAPER_CONFIG
     from forcetrace.tracing.paper import paper_algorithm
+    from forcetrace.tracing.search import SearchResult
 
     seen = {}
 

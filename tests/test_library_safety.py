@@ -19,7 +19,7 @@ import pytest
 from fakes import operator_start
 from test_store import SRC, begin, circle_contour, stored_circle
 
-from forcetrace.kinematics import DEFAULT_GEOMETRY
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import StoreError
 from forcetrace.store import Library, export_csv
@@ -336,7 +336,7 @@ def test_faults_injected_and_calibration_id_are_stored_with_the_trace(tmp_path):
     from dataclasses import replace
 
     from fakes import FakeWorkstation
-    from forcetrace.session import trace_and_store
+    from forcetrace.jobs.session import trace_and_store
     from forcetrace.shapes import load_shape
     from forcetrace.tracing.paper import paper_algorithm
     from forcetrace.tracing.strategies import NoFinisher

@@ -11,8 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 from test_inspection import BRACKET_M, PROBE_M, on_path
 
-from forcetrace.alignment import AlignmentError, RigidTransform
-from forcetrace.inspection import Floors, Limits, inspect_points
+from forcetrace.evaluation.alignment import AlignmentError, RigidTransform
+from forcetrace.evaluation.inspection import Floors, Limits, inspect_points
 from forcetrace.metrology.coverage import covered_share
 from forcetrace.metrology.datums import edges, parse_datums
 from forcetrace.metrology.reach import unreachable

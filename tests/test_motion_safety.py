@@ -17,15 +17,15 @@ import numpy as np
 import pexpect
 import pytest
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward, inverse, tool_pose
 from forcetrace.contour import Contour, ContourPoint
 from forcetrace.errors import SafetyViolation, UsageError
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward, inverse, tool_pose
+from forcetrace.evaluation.metrics import probe_centre_path
 from forcetrace.safety import Envelope, GuardedWorkstation, check_set_point
 from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.shapes import load_shape
 from forcetrace.sim import Workstation
-from forcetrace.trace import PAPER_CONFIG
-from forcetrace.evaluation import probe_centre_path
+from forcetrace.tracing.config import PAPER_CONFIG
 from forcetrace.units import ozf_to_newtons
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -100,8 +100,8 @@ def _initialised(sensor) -> bool:
 def test_a_retrace_that_presses_into_the_part_stops_backed_off_and_lifted():
     """A stored contour 4 mm inside the part: the probe comes down on its top and jams or meets
     the force watch; either way the replay ends reset, lifted, and says so (exit 1 path)."""
-    from forcetrace.commands.retrace import replay_stored
     from forcetrace.channel import MotionChannel
+    from forcetrace.commands.retrace import replay_stored
 
     with Workstation.from_profile("ideal", shape=load_shape("square")) as sim:
         ws = GuardedWorkstation(sim)
@@ -280,7 +280,7 @@ def test_the_svg_bomb_is_refused_before_it_is_flattened(tmp_path):
 
 
 def test_a_part_lower_than_the_tracing_height_is_refused(tmp_path):
-    from forcetrace.runner import check_tall_enough
+    from forcetrace.tracing.runner import check_tall_enough
 
     with pytest.raises(UsageError, match="pass over it"):
         check_tall_enough(0.01, 0.003)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from test_store import SRC, begin, stored_circle
 
-from forcetrace.kinematics import DEFAULT_GEOMETRY
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
 from forcetrace.store import Library
 
 from forcetrace.cli import main
@@ -229,8 +229,8 @@ def test_compare_two_traces_of_one_part_after_a_best_fit(tmp_path, capsys):
 def test_exported_csv_imports_back_with_the_same_points(tmp_path, capsys):
     """The unit-suffixed export (q1_rad..q5_rad, fz_n) is read by `parts import`: the
     imported trace's points export to the same file, to the last bit."""
+    from forcetrace.arm.kinematics import inverse
     from forcetrace.contour import ContourPoint, TraceStatus
-    from forcetrace.kinematics import inverse
 
     db, csv_path, again = tmp_path / "lib.db", tmp_path / "t1.csv", tmp_path / "again.csv"
     with Library.open(db) as library:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from forcetrace.hardware.interfaces import ForceReading
-from forcetrace.peaks import PeakLog, parse_peak_detail, peak_detail
+from forcetrace.tracing.peaks import PeakLog, parse_peak_detail, peak_detail
 
 
 class _Sensor:
@@ -74,8 +74,8 @@ def test_the_peak_force_is_one_figure_in_the_json_the_record_the_events_and_the_
     from test_bad_input import ENV
 
     from forcetrace.commands.plot import stored_figure
-    from forcetrace.peaks import PEAK_EVENT, parse_peak_detail
     from forcetrace.store import Library
+    from forcetrace.tracing.peaks import PEAK_EVENT, parse_peak_detail
     from forcetrace.units import newtons_to_ozf
 
     db = tmp_path / "lib.db"

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from forcetrace.kinematics import DEFAULT_GEOMETRY
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
 from forcetrace.cli import main
 from forcetrace.errors import ShapeError
 from forcetrace.shapes import Placement, check_reach, load_shape, parse_placement, place

@@ -20,16 +20,16 @@ from shapely.geometry import box
 
 from fakes import FakeWorkstation
 from forcetrace import algorithms
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
+from forcetrace.channel import MotionChannel
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import UsageError
+from forcetrace.hardware.workstation import Devices
 from forcetrace.plugin.watch import PluginLimits
-from forcetrace.run import run
-from forcetrace.runner import Approach
-from forcetrace.channel import MotionChannel
 from forcetrace.tracing.config import PAPER_CONFIG
+from forcetrace.tracing.pipeline import run
+from forcetrace.tracing.runner import Approach
 from forcetrace.tracing.strategies import AlgorithmSetup
-from forcetrace.kinematics import DEFAULT_GEOMETRY
-from forcetrace.workstation import Devices
 
 SQUARE = affinity.translate(box(-0.02, -0.02, 0.02, 0.02), 0.30, 0.0)
 START = Approach(start_xy_m=np.array([0.30 - 0.031, 0.001]), direction_xy=np.array([1.0, 0.0]))

@@ -10,14 +10,14 @@ from shapely.geometry import Point, box
 
 from fakes import FakeWorkstation
 from forcetrace import algorithms
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import UsageError
+from forcetrace.hardware.workstation import Devices
 from forcetrace.improved.calibration import nominal_calibration
-from forcetrace.kinematics import DEFAULT_GEOMETRY
-from forcetrace.run import run
-from forcetrace.runner import Approach
+from forcetrace.tracing.pipeline import run
+from forcetrace.tracing.runner import Approach
 from forcetrace.tracing.strategies import AlgorithmSetup
-from forcetrace.workstation import Devices
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "custom_step.py"
 SQUARE = affinity.translate(box(-0.02, -0.02, 0.02, 0.02), 0.30, 0.0)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from forcetrace.contour import ContourPoint
-from forcetrace.progress import CountProgress, TraceProgress
+from forcetrace.terminal.progress import CountProgress, TraceProgress
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 READING = re.compile(r"(\d+) points  ([\d.]+) mm  ([\d.]+) oz  workstation ([\d.]+) s")

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward, inverse
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward, inverse
 from forcetrace.shapes import load_shape
 from forcetrace.sim import Workstation
 from forcetrace.sim.emulator import ArmControllerServer, ForceControllerServer, PseudoTerminal
@@ -259,7 +259,7 @@ def doc_full_forward(theta_deg, l4=L4):
 def test_the_full_forward_formula_is_tool_pose(theta_deg, l4):
     from dataclasses import replace
 
-    from forcetrace.kinematics import tool_pose
+    from forcetrace.arm.kinematics import tool_pose
 
     geometry = replace(DEFAULT_GEOMETRY, l4=l4)
     expected = tool_pose(np.radians(theta_deg), geometry).tip_m

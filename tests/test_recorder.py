@@ -134,7 +134,7 @@ def test_a_write_failing_mid_trace_ends_with_the_arm_lifted_and_the_error_raised
     the trace, but not with the probe left pressing on the part (fake workstation, square)."""
     from fakes import FakeWorkstation, operator_start
     from forcetrace.channel import MotionChannel
-    from forcetrace.session import trace_and_store
+    from forcetrace.jobs.session import trace_and_store
     from forcetrace.shapes import load_shape
     from forcetrace.tracing.config import PAPER_CONFIG
 
@@ -163,7 +163,7 @@ def test_a_library_locked_mid_trace_is_reported_as_the_point_it_could_not_record
     """Another process holds the file's write lock from the 3rd point on: the trace ends parked,
     and the error says which write failed and why (not that closing the trace failed too)."""
     from fakes import FakeWorkstation, operator_start
-    from forcetrace.session import trace_and_store
+    from forcetrace.jobs.session import trace_and_store
     from forcetrace.shapes import load_shape
 
     outline = load_shape("square").placed((0.3, 0))
@@ -194,8 +194,8 @@ def test_live_views_see_the_arm_at_each_point_and_progress_comes_after_the_commi
     """A video frame or live view of point k is drawn with the arm at point k (the last one
     too, not after the park), while the progress hook still waits for the commit."""
     from fakes import FakeWorkstation, operator_start
-    from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
-    from forcetrace.session import trace_and_store
+    from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward
+    from forcetrace.jobs.session import trace_and_store
     from forcetrace.shapes import load_shape
     from forcetrace.tracing.config import PAPER_CONFIG
 

@@ -18,17 +18,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, inverse
 from forcetrace.cli import main
 from forcetrace.contour import ContourPoint
 from forcetrace.errors import RenderError
-from forcetrace.kinematics import DEFAULT_GEOMETRY, inverse
+from forcetrace.evaluation.metrics import probe_centre_path
 from forcetrace.render import gl
 from forcetrace.render.offscreen import parse_size
 from forcetrace.render.picture import WorkstationCamera, pose_arm, save_picture
 from forcetrace.render.scene import Overlay
 from forcetrace.render.video import VideoRecorder
 from forcetrace.shapes import load_shape
-from forcetrace.evaluation import probe_centre_path
 from processes import gl_problem
 
 SRC = Path(__file__).resolve().parents[1] / "src"

@@ -15,15 +15,16 @@ from shapely import affinity
 from shapely.geometry import box
 
 from fakes import FakeWorkstation
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward, inverse, tool_pose
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import SafetyViolation
 from forcetrace.hardware.interfaces import Arm, ForceReading, ForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward, inverse, tool_pose
 from fakes import operator_start
 from forcetrace.safety import Envelope, GuardedArm, guarded
 from forcetrace.safety.envelope import SWEEP_SAMPLE_RAD, check_set_point
 from forcetrace.shapes import random_shape
-from forcetrace.trace import PAPER_CONFIG, trace
+from forcetrace.tracing.config import PAPER_CONFIG
+from forcetrace.tracing.paper import trace
 from forcetrace.units import ozf_to_newtons
 
 ENVELOPE = Envelope.for_probe(0.003, geometry=DEFAULT_GEOMETRY)

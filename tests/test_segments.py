@@ -1,4 +1,4 @@
-"""Lines and arcs of a traced outline (`forcetrace.segments`): a straight edge is one line, an
+"""Lines and arcs of a traced outline (`forcetrace.store.segments`): a straight edge is one line, an
 arc only where a line cannot do, corners sharp, every vertex near the result."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, Point
 
-from forcetrace.segments import SegmentError, fit_lines_arcs, segment_points
+from forcetrace.store.segments import SegmentError, fit_lines_arcs, segment_points
 
 BRACKET_8_MM = np.array([[0, 0], [60, 0], [60, 12], [40, 12], [40, 30], [20, 30], [20, 12], [0, 12]], float)
 """An 8-edge bracket (a 60 mm base, a 20 mm boss), in mm."""

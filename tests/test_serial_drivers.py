@@ -18,15 +18,15 @@ from hypothesis import strategies as st
 from shapely.geometry import LinearRing, Point, box
 
 from fakes import FakeWorkstation
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import ControllerLocked, ProtocolError, SensorNotInitialised, SerialTimeout, Unreachable
 from forcetrace.hardware.interfaces import Arm, Clock, ForceReading, ForceSensor
 from forcetrace.hardware.protocol import FRAME_REQUEST, NEWTONS_PER_COUNT, encode_frame
 from forcetrace.hardware.serial_arm import SerialArm
 from forcetrace.hardware.serial_sensor import SerialForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY
 from forcetrace.sim.emulator import ArmControllerServer, ForceControllerServer, PseudoTerminal
-from forcetrace.trace import trace
+from forcetrace.tracing.paper import trace
 
 ONE_UNIT_RAD = 1.0 / DEFAULT_GEOMETRY.units_per_rad[0]
 Q_READY = np.array([0.1, 0.6, -1.2, 0.6, -0.1])

@@ -19,17 +19,17 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from fakes import FakeWorkstation
+from forcetrace.arm import parking
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward, inverse, wrist_error_rad
+from forcetrace.arm.paths import LINE_STEP_M
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import Unreachable, UsageError
-from forcetrace import parking
-from forcetrace.motion import LINE_STEP_M
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward, inverse, wrist_error_rad
 from forcetrace.shapes import load_shape
 from forcetrace.shell import ShellContext, commands, motion
 from forcetrace.shell.abort import AbortKey
-from forcetrace.shell.io import COMMAND_NAMES, split_command
+from forcetrace.shell.console import COMMAND_NAMES, split_command
 from forcetrace.store import Library
-from forcetrace.trace import PAPER_CONFIG
+from forcetrace.tracing.config import PAPER_CONFIG
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 PROMPT = "forcetrace> "

@@ -6,12 +6,12 @@ import mujoco
 import numpy as np
 import pytest
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, correct, forward, inverse
 from forcetrace.cli import main
 from forcetrace.errors import Unreachable, UsageError
-from forcetrace.kinematics import DEFAULT_GEOMETRY, correct, forward, inverse
 from forcetrace.shapes import load_shape
 from forcetrace.sim import PROFILE_NAMES, Profile, Workstation
-from forcetrace.sim.model import ARM_JOINTS
+from forcetrace.sim.spec import ARM_JOINTS
 
 SQUARE = load_shape("square")
 
@@ -131,8 +131,8 @@ def test_the_written_mjcf_reloads_into_the_very_model_the_simulator_runs(tmp_pat
     """`forcetrace model` writes the MjSpec as built (full precision): every array of the file's
     model is bitwise the simulated one (MuJoCo's compiled form at 6 digits would move stiffness,
     masses and the mesh hulls), for a box piece and for mesh pieces, placed off-centre."""
-    from forcetrace.sim.part import load_placed_shape
     from forcetrace.shapes.placement import parse_placement
+    from forcetrace.sim.part import load_placed_shape
 
     path = tmp_path / "ws.xml"
     argv = ["--shape", shape, "--profile", "paper", "--seed", "2", "--place", "0.01,-0.01,20"]

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from forcetrace.algorithms import resolve
-from forcetrace.approach import approach_from
-from forcetrace.run import Sinks, run
 from forcetrace.shapes import shape_from_outline
 from forcetrace.shapes.primitives import circle_outline
 from forcetrace.sim import Workstation
+from forcetrace.tracing.approach import approach_from
+from forcetrace.tracing.pipeline import Sinks, run
 from forcetrace.tracing.strategies import AlgorithmSetup
 from forcetrace.units import newtons_to_ozf
 

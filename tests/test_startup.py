@@ -46,6 +46,6 @@ def test_help_lists_every_command_without_importing_mujoco():
 
 def test_inspects_default_tolerance_is_the_inspection_modules():
     from forcetrace.commands.inspect import DEFAULT_TOLERANCE_MM
-    from forcetrace.inspection import DEFAULT_TOLERANCE_M
+    from forcetrace.evaluation.inspection import DEFAULT_TOLERANCE_M
 
     assert DEFAULT_TOLERANCE_MM * 1e-3 == DEFAULT_TOLERANCE_M

@@ -13,10 +13,10 @@ import pytest
 
 from fakes import operator_start
 from forcetrace.cli import main
-from forcetrace.runner import run_trace
 from forcetrace.shapes import load_shape
 from forcetrace.sim import Workstation
-from forcetrace.trace import PAPER_CONFIG
+from forcetrace.tracing.config import PAPER_CONFIG
+from forcetrace.tracing.runner import run_trace
 from forcetrace.tracing.stiffness import StiffnessGauge, chatter_predicted
 from forcetrace.units import ozf_to_newtons
 

@@ -12,14 +12,20 @@ from shapely import affinity
 from shapely.geometry import Polygon, box
 
 from fakes import FakeWorkstation
-from forcetrace.contour import TraceStatus
-from forcetrace.hardware.interfaces import ForceSensor
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
-from forcetrace.evaluation import contour_metrics
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward
 from forcetrace.channel import MotionChannel
-from forcetrace.retrace import retrace
-from forcetrace.runner import band_fraction
-from forcetrace.trace import PAPER_CONFIG, bisect_towards, paper_step_sensor_frame, right_angle_step, trace
+from forcetrace.contour import TraceStatus
+from forcetrace.evaluation.metrics import contour_metrics
+from forcetrace.hardware.interfaces import ForceSensor
+from forcetrace.tracing.config import PAPER_CONFIG
+from forcetrace.tracing.replay import retrace
+from forcetrace.tracing.runner import band_fraction
+from forcetrace.tracing.paper import (
+    bisect_towards,
+    paper_step_sensor_frame,
+    right_angle_step,
+    trace,
+)
 
 SQUARE = affinity.translate(box(-0.025, -0.025, 0.025, 0.025), 0.30, 0.0)
 L_NOTCH = affinity.translate(

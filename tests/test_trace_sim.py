@@ -10,15 +10,15 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from forcetrace.contour import TraceStatus
 from forcetrace.channel import MotionChannel
-from forcetrace.retrace import retrace
+from forcetrace.contour import TraceStatus
+from forcetrace.tracing.replay import retrace
 from fakes import operator_start, scored
-from forcetrace.runner import run_trace
-from forcetrace.session import retrace_waypoints
+from forcetrace.jobs.session import retrace_waypoints
 from forcetrace.shapes import load_shape, named_shapes, random_shape
 from forcetrace.sim import Workstation
-from forcetrace.trace import PAPER_CONFIG
+from forcetrace.tracing.config import PAPER_CONFIG
+from forcetrace.tracing.runner import run_trace
 
 pytestmark = pytest.mark.slow
 

@@ -9,10 +9,10 @@ from shapely import affinity
 from shapely.geometry import box
 
 from fakes import FakeWorkstation
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward, inverse
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import ControllerLocked
 from forcetrace.hardware.interfaces import Arm
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward, inverse
 from forcetrace.tracing.loop import run_algorithm
 from forcetrace.tracing.paper import paper_algorithm
 
@@ -90,10 +90,10 @@ def test_an_improved_trace_is_one_trace_whose_stored_points_are_the_scored_ones(
     from shapely.geometry import Point
 
     from fakes import operator_start
-    from forcetrace.evaluation import Truth, score_outcome
-    from forcetrace.evaluation import contour_metrics
-    from forcetrace.improved.strategies import improved_algorithm
-    from forcetrace.session import trace_and_store
+    from forcetrace.evaluation.metrics import Truth, score_outcome
+    from forcetrace.evaluation.metrics import contour_metrics
+    from forcetrace.improved.algorithm import improved_algorithm
+    from forcetrace.jobs.session import trace_and_store
     from forcetrace.store import Library
 
     outline = Point(0.30, 0.0).buffer(0.02, quad_segs=64)

@@ -19,25 +19,25 @@ import shapely
 from shapely.geometry import LineString, Polygon, box
 
 from fakes import FakeWorkstation
-from forcetrace import evaluation
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward
+from forcetrace.arm.parking import BACK_OFF_M
 from forcetrace.cli import main
 from forcetrace.contour import TraceStatus
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward
-from forcetrace.parking import BACK_OFF_M
-from forcetrace.search import NOTHING_FOUND, DEFAULT_PATTERN, search_table
-from forcetrace.session import trace_and_store
-from forcetrace.sim.faults import FaultLog, FaultPlan, FaultyArm, FaultySensor
+from forcetrace.evaluation import metrics as evaluation
+from forcetrace.jobs.session import trace_and_store
 from forcetrace.shapes import WORKSPACE_HALF_M, random_shape
+from forcetrace.sim.faults import FaultLog, FaultPlan, FaultyArm, FaultySensor
 from forcetrace.store import Library
-from forcetrace.trace import PAPER_CONFIG
+from forcetrace.tracing.config import PAPER_CONFIG
+from forcetrace.tracing.search import NOTHING_FOUND, DEFAULT_PATTERN, search_table
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 ORIGIN = np.array([0.30, 0.0])
 SAFE = np.asarray(PAPER_CONFIG.safe_p_base_m)
-MOVERS = ("forcetrace.trace", "forcetrace.tracing.loop", "forcetrace.tracing.paper",
-          "forcetrace.tracing.strategies", "forcetrace.tracing.recovery", "forcetrace.runner",
-          "forcetrace.session", "forcetrace.search", "forcetrace.approach", "forcetrace.improved.tracer",
-          "forcetrace.improved.strategies",
+MOVERS = ("forcetrace.tracing.paper", "forcetrace.tracing.loop", "forcetrace.tracing.paper",
+          "forcetrace.tracing.strategies", "forcetrace.tracing.recovery", "forcetrace.tracing.runner",
+          "forcetrace.jobs.session", "forcetrace.tracing.search", "forcetrace.tracing.approach", "forcetrace.improved.algorithm",
+          "forcetrace.improved.algorithm",
           "forcetrace.shell.motion", "forcetrace.shell.commands", "forcetrace.channel.channel",
           "forcetrace.shell.context", "forcetrace.safety", "forcetrace.hardware.hardware_workstation")
 """Everything that moves the arm, or decides where it goes."""
@@ -61,12 +61,12 @@ def fake_ws(outline_base: Polygon) -> FakeWorkstation:
 def test_nothing_that_moves_the_arm_imports_evaluation():
     """The import graph: loading every module that moves the arm never loads `evaluation`."""
     code = ("import sys\n" + "".join(f"import {m}\n" for m in MOVERS)
-            + "print(sorted(m for m in sys.modules if m in ('forcetrace.evaluation', "
+            + "print(sorted(m for m in sys.modules if m in ('forcetrace.evaluation.metrics', "
               "'forcetrace.plot.data', 'forcetrace.improved.calibration') or 'truth' in m or 'metrics' in m))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={"PYTHONPATH": str(SRC), "PATH": "/usr/bin:/bin"}).stdout
     loaded = eval(out)  # a printed list of names
-    assert "forcetrace.evaluation" not in loaded and not [m for m in loaded if "truth" in m], loaded
+    assert "forcetrace.evaluation.metrics" not in loaded and not [m for m in loaded if "truth" in m], loaded
 
 
 def test_the_runner_session_search_and_tracer_run_with_no_truth_at_all(tmp_path, monkeypatch):
@@ -261,8 +261,8 @@ def test_from_an_operator_start_without_a_truth_every_metric_is_null(tmp_path, c
 
 
 def test_a_start_pointing_away_is_exit_1_strict_json_no_points_arm_safe(tmp_path, capsys):
-    from forcetrace.approach import approach_from
-    from forcetrace.runner import run_trace
+    from forcetrace.tracing.approach import approach_from
+    from forcetrace.tracing.runner import run_trace
 
     code, report = run_trace_cli(capsys, "--shape", "square", "--start", "0.24,0", "--toward=-1,0",
                                  "--db", str(tmp_path / "lib.db"))

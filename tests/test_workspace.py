@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 from shapely.geometry import box
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
 from forcetrace.cli import main
-from forcetrace.kinematics import DEFAULT_GEOMETRY
-from forcetrace.plot.workspace import TableView, height_range_m, plot_workspace, reachable_grid
+from forcetrace.plot.reach_map import TableView, height_range_m, plot_workspace, reachable_grid
 
 
 @pytest.mark.parametrize("z", ["5", "-0.05", "nan"])

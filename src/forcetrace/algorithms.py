@@ -34,8 +34,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING, Any, Protocol
 
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.errors import ForcetraceError, UsageError
-from forcetrace.kinematics import ArmGeometry
 from forcetrace.plugin.watch import PluginLimits, PluginWatch
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.paper import paper_algorithm
@@ -60,8 +60,8 @@ def paper(setup: AlgorithmSetup) -> Algorithm:
 
 def improved(setup: AlgorithmSetup) -> Algorithm:
     """The improved algorithm (`forcetrace.improved`), with the arm's calibration if it has one."""
+    from forcetrace.improved.algorithm import improved_algorithm
     from forcetrace.improved.calibration import compliance_from_parameters, geometry_from_parameters
-    from forcetrace.improved.strategies import improved_algorithm
 
     if setup.calibration is None:
         return improved_algorithm(geometry=setup.geometry, config=setup.config)

@@ -52,7 +52,7 @@ class RecordingFailed(TraceFailed, StoreError):
 
 
 class ArmError(ForcetraceError, ValueError):
-    """An arm description that cannot be used (`forcetrace.kinematics.ArmGeometry`, an arm file of
+    """An arm description that cannot be used (`forcetrace.arm.kinematics.ArmGeometry`, an arm file of
     `forcetrace.arms`): the message names the field or key and what is valid."""
 
 

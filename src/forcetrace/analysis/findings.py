@@ -5,7 +5,7 @@ Evaluation layer: this reads a true outline and moves nothing. Kinds, as the pap
 - **Shrink** (compliance, "primarily in x"): the recorded x and y extents minus the true ones.
 - **Broad distortion** (parametric errors: link lengths, zero offsets, gear ratios and
   eccentricity): the signed deviation of each point from the true probe-centre path after a
-  rigid best fit (`forcetrace.alignment.fit_ring`), low-passed along the path (a moving mean
+  rigid best fit (`forcetrace.evaluation.alignment.fit_ring`), low-passed along the path (a moving mean
   over ``window_mm`` of path), its own mean removed (that mean is the uniform shrink).
 - **Jaggedness** (force thresholding): the high-pass rest of the same deviation, next to what
   force thresholding explains: the high-pass of the force magnitude times the compliance
@@ -24,10 +24,10 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from shapely.geometry import Polygon
 
-from forcetrace.alignment import fit_ring
-from forcetrace.tracing.chatter import count_flips
 from forcetrace.contour import Contour
-from forcetrace.evaluation import contour_metrics
+from forcetrace.evaluation.alignment import fit_ring
+from forcetrace.evaluation.metrics import contour_metrics
+from forcetrace.tracing.chatter import count_flips
 
 DEFAULT_WINDOW_MM = 10.0
 """Length of path [mm] the low-pass averages over: broader than a few steps' jaggedness

@@ -32,8 +32,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry, checked_arm
 from forcetrace.errors import ArmError
-from forcetrace.kinematics import ArmGeometry, checked_arm
 
 if TYPE_CHECKING:
     from forcetrace.fixedpoint import FixedGeometry
@@ -45,7 +45,7 @@ _NAME = re.compile(r"[a-z0-9][a-z0-9_-]{0,39}")
 """A valid arm name: lower-case letters, digits, - and _, at most 40 characters."""
 
 LINKS = ("l1_m", "l2_m", "l3_m", "l4_m", "l5_m")
-"""The link keys (checked as `forcetrace.kinematics.ArmGeometry` checks l1..l5)."""
+"""The link keys (checked as `forcetrace.arm.kinematics.ArmGeometry` checks l1..l5)."""
 
 
 @dataclass(frozen=True)

@@ -35,16 +35,16 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry, check_limits, forward, inverse
+from forcetrace.arm.parking import park_path
+from forcetrace.arm.paths import LINE_STEP_M, MAX_JOINT_STEP_RAD, joint_path, line_path
 from forcetrace.errors import ControllerLocked, ForceLimit, ForcetraceError, SensorNotInitialised, Unreachable
 from forcetrace.hardware.interfaces import Arm, ForceReading, ForceSensor
-from forcetrace.kinematics import ArmGeometry, check_limits, forward, inverse
-from forcetrace.motion import LINE_STEP_M, MAX_JOINT_STEP_RAD, joint_path, line_path
-from forcetrace.parking import park_path
+from forcetrace.hardware.workstation import Workstation
 from forcetrace.safety.guard import check_path
 from forcetrace.safety.monitor import DEFAULT_WATCHDOG_N, ForceMonitor
 from forcetrace.tracing.config import TraceConfig
 from forcetrace.units import newtons_to_ozf, ozf_to_newtons
-from forcetrace.workstation import Workstation
 
 Abort = Callable[[], bool]
 

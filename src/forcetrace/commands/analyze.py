@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.commands.common import refuse_overwrites
     from forcetrace.contour import TraceStatus
     from forcetrace.store.records import require_sound
-    from forcetrace.trace import PAPER_CONFIG
+    from forcetrace.tracing.config import PAPER_CONFIG
 
     trace_id = parse_trace_id(args.trace_id)
     against_id = None if args.against is None else parse_trace_id(args.against)

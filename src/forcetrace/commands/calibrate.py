@@ -29,13 +29,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from forcetrace.interrupts import Interrupts
 from forcetrace.sim.part import load_placed_shape
 from forcetrace.strictjson import dumps
+from forcetrace.terminal.interrupts import Interrupts
 from forcetrace.commands.common import (add_algorithm_option, chosen_algorithm, add_db_option, add_place_option, add_profile_options,
                                         add_workstation_options, open_workstation,
                                         print_summary)
-from forcetrace.progress import TraceProgress, add_quiet_option
+from forcetrace.terminal.progress import TraceProgress, add_quiet_option
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -55,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _aborted(args: argparse.Namespace, ws, interrupts: Interrupts) -> int:
     """A calibration stopped by SIGINT/SIGTERM/SIGHUP: nothing stored, the JSON line, exit 1."""
     from forcetrace.channel import MotionChannel
-    from forcetrace.trace import PAPER_CONFIG
+    from forcetrace.tracing.config import PAPER_CONFIG
 
     parked = MotionChannel.of(ws).is_parked(lift_z_m=PAPER_CONFIG.safe_p_base_m[2])
     summary = {"calibration_id": None, "status": "aborted", "interrupted_by": interrupts.name,
@@ -69,11 +69,11 @@ def _aborted(args: argparse.Namespace, ws, interrupts: Interrupts) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Trace the reference, fit, store, report."""
-    from forcetrace.improved.calibration import CalibrationError
     from forcetrace.algorithms import arm_key_for
+    from forcetrace.improved.calibration import CalibrationError
     from forcetrace.improved.run import calibrate_geometry_on, calibrate_on
-    from forcetrace.tracing.strategies import AlgorithmSetup
     from forcetrace.store import Library
+    from forcetrace.tracing.strategies import AlgorithmSetup
 
     from forcetrace.improved.calibration import CalibrationError
 

@@ -120,7 +120,7 @@ def is_serial(args: argparse.Namespace) -> bool:
 
 
 def add_truth_options(parser: argparse.ArgumentParser) -> None:
-    """Add --truth NAME|FILE|none and --truth-place DX,DY,DEG (only measures: `forcetrace.evaluation`)."""
+    """Add --truth NAME|FILE|none and --truth-place DX,DY,DEG (only measures: `forcetrace.evaluation.metrics`)."""
     parser.add_argument("--truth", metavar="NAME|FILE|none", default=None,
                         help="a known outline to measure the trace against (default in the simulator: "
                         "the simulated object as placed; none: measure nothing)")
@@ -167,9 +167,9 @@ def truth_shape(args: argparse.Namespace, shape):
 
 
 def resolve_truth(known, table_origin_m):
-    """`forcetrace.evaluation.Truth` of the placed Shape `known` on the table at table_origin_m
+    """`forcetrace.evaluation.metrics.Truth` of the placed Shape `known` on the table at table_origin_m
     [m] (base frame), or None."""
-    from forcetrace.evaluation import Truth
+    from forcetrace.evaluation.metrics import Truth
 
     return None if known is None else Truth.of_shape(known, table_origin_m)
 

@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     """Open the workstation, serve it until a signal arrives."""
     from forcetrace.errors import UsageError
     from forcetrace.sim.emulator import ArmControllerServer, PseudoTerminal
-    from forcetrace.sim.workstation import Workstation
+    from forcetrace.sim.mujoco_workstation import Workstation
 
     if args.netft_port is not None and args.sensor_protocol != "netft":
         raise UsageError("--netft-port needs --sensor-protocol netft")

@@ -35,14 +35,14 @@ from forcetrace.store.records import TraceRecord
 from forcetrace.strictjson import dumps
 
 if TYPE_CHECKING:
-    from forcetrace.inspection import Inspection
+    from forcetrace.evaluation.inspection import Inspection
 
 DEFAULT_TOLERANCE_MM = 0.5
-"""--tolerance's default [mm]: forcetrace.inspection.DEFAULT_TOLERANCE_M (a test checks they
+"""--tolerance's default [mm]: forcetrace.evaluation.inspection.DEFAULT_TOLERANCE_M (a test checks they
 agree), written here so building the parser does not import the inspection code (shapely)."""
 
 FIT_CHOICES = ("least-squares", "minimum-zone", "minimax", "none", "datum")
-"""--fit's choices: forcetrace.inspection.FITS (a test checks they agree)."""
+"""--fit's choices: forcetrace.evaluation.inspection.FITS (a test checks they agree)."""
 
 BOOTSTRAP_SEED = 0
 """Seed of the generator drawing the fit's bootstrap (the same trace gives the same U)."""
@@ -176,8 +176,8 @@ def nominal_outline(spec: str, *, layer: str | None) -> np.ndarray:
 
 def _inspect(points_table_m: np.ndarray, nominal_m: np.ndarray, args: argparse.Namespace, *,
              record: TraceRecord, complete: bool, calibration_m: float | None) -> Inspection:
-    from forcetrace.alignment import AlignmentError, RigidTransform
-    from forcetrace.inspection import Floors, Limits, inspect_points
+    from forcetrace.evaluation.alignment import AlignmentError, RigidTransform
+    from forcetrace.evaluation.inspection import Floors, Limits, inspect_points
     from forcetrace.metrology.uncertainty import workstation_floors_m
 
     half = args.tolerance / 2.0
@@ -219,7 +219,7 @@ def _picture(path: str, result: Inspection, *, trace_id: int, record: TraceRecor
     import matplotlib
 
     matplotlib.use("Agg")
-    from forcetrace.plot.inspection import inspection_figure, inspection_report
+    from forcetrace.plot.deviation_map import inspection_figure, inspection_report
 
     title = f"trace {trace_id} ({record.shape}, {record.profile}, {record.algorithm}) against {Path(nominal).name}"
     if path.lower().endswith(".pdf"):

@@ -161,7 +161,7 @@ def estimated_outline_base(contour: Contour, probe_radius_m: float) -> Polygon |
     """The estimated object outline of a closed trace: its probe-centre polygon offset inwards
     by the probe radius ([m], base frame), or None (trace not closed, too few points)."""
     from forcetrace.errors import ForcetraceError
-    from forcetrace.outline import object_outline
+    from forcetrace.shapes.implied_outline import object_outline
 
     if contour.status is not TraceStatus.COMPLETE or len(contour) < 3:
         return None
@@ -187,7 +187,7 @@ def _export_dxf(args: argparse.Namespace, trace_id: int, contour: Contour,
         if estimated is None:
             raise UsageError(f"trace {trace_id} has no estimated outline (it did not close), so "
                              "there is nothing to fit lines and arcs to; drop --fit-lines-arcs")
-        from forcetrace.segments import fit_lines_arcs
+        from forcetrace.store.segments import fit_lines_arcs
 
         outline_mm = np.asarray(estimated.exterior.coords)[:-1] * 1000.0
         segments = fit_lines_arcs(outline_mm, args.fit_lines_arcs)
@@ -219,7 +219,7 @@ def add_compare_action(actions: argparse._SubParsersAction) -> argparse.Argument
 def run_compare(args: argparse.Namespace) -> int:
     """Fit B onto A and print the rms and max distance between them [mm]."""
     from forcetrace.commands.common import print_summary
-    from forcetrace.inspection import compare_contours
+    from forcetrace.evaluation.inspection import compare_contours
 
     ids = parse_trace_id(args.trace_a), parse_trace_id(args.trace_b)
     with open_existing(args.db) as library:

@@ -1,7 +1,7 @@
 """`forcetrace plot TRACE_ID -o FILE.png [--kind outline|force|error|all]`: plot a stored trace.
 
 The force plot shows |F_xy| of every recorded point and of every peak between points (stored as
-``force_peak`` events, `forcetrace.peaks`) against workstation time; the paper's force band
+``force_peak`` events, `forcetrace.tracing.peaks`) against workstation time; the paper's force band
 shaded from (F_contact_min + F_jam) / 2 to F_jam (10-15 oz with the paper's 5 and 15 oz), the
 contact threshold F_contact_min, and the simulator's jam (lock-up) force of the trace's profile
 (40 oz in the shipped profiles), which is not the paper's F_jam.
@@ -12,10 +12,10 @@ from __future__ import annotations
 import argparse
 
 from forcetrace.commands.common import add_db_option, wrote
-from forcetrace.inputs.outputs import refuse_overwrites
 from forcetrace.commands.parts import open_existing, parse_trace_id, trace_id_argument
 from forcetrace.errors import UsageError
 from forcetrace.inputs.numeric import Range, number_option
+from forcetrace.inputs.outputs import refuse_overwrites
 from forcetrace.plot.kinds import KINDS
 from forcetrace.units import newtons_to_ozf
 
@@ -72,8 +72,8 @@ def stored_figure(library, trace_id: int, kind: str):
     import matplotlib
 
     matplotlib.use("Agg")
-    from forcetrace.peaks import PEAK_EVENT, parse_peak_detail
     from forcetrace.plot.combined import trace_figure
+    from forcetrace.tracing.peaks import PEAK_EVENT, parse_peak_detail
 
     record, contour = library.trace(trace_id), library.contour(trace_id)
     peaks = [(event.t_s, f_n) for event in library.events(trace_id)

@@ -91,9 +91,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _render_shape(args: argparse.Namespace, size: tuple[int, int]):
     import forcetrace.render as render
-    from forcetrace.kinematics import inverse
+    from forcetrace.arm.kinematics import inverse
     from forcetrace.sim import Workstation
-    from forcetrace.trace import PAPER_CONFIG
+    from forcetrace.tracing.config import PAPER_CONFIG
 
     shape = load_placed_shape(args.shape or DEFAULT_SHAPE, args.place, profile=args.profile or "ideal",
                               geometry=args.arm.geometry)

@@ -25,16 +25,16 @@ import numpy as np
 from forcetrace.commands.common import (SHAPE_OVER_SERIAL, add_db_option, add_place_option,
                                         add_workstation_options, is_serial, non_negative_int,
                                         open_workstation, print_summary)
+from forcetrace.arm.kinematics import inverse, tool_pose
+from forcetrace.arm.parking import park_path
+from forcetrace.channel import MotionChannel
 from forcetrace.contour import Contour
 from forcetrace.errors import ForcetraceError, UsageError
-from forcetrace.interrupts import Interrupts
-from forcetrace.kinematics import inverse, tool_pose
-from forcetrace.parking import park_path
-from forcetrace.progress import CountProgress, add_quiet_option
-from forcetrace.retrace import RetraceResult, retrace
-from forcetrace.channel import MotionChannel
 from forcetrace.safety import GuardedWorkstation, check_path
 from forcetrace.strictjson import dumps
+from forcetrace.terminal.interrupts import Interrupts
+from forcetrace.terminal.progress import CountProgress, add_quiet_option
+from forcetrace.tracing.replay import RetraceResult, retrace
 from forcetrace.units import newtons_to_ozf
 
 
@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from forcetrace.shapes import shape_from_outline
     from forcetrace.store import Library
     from forcetrace.store.records import require_sound
-    from forcetrace.trace import PAPER_CONFIG
+    from forcetrace.tracing.config import PAPER_CONFIG
 
     with Library.open(args.db, readonly=True) as library:
         record = require_sound(library.trace(args.trace_id))
@@ -161,7 +161,7 @@ def replay_stored(ws, contour: Contour, *, safe_p_base_m, should_abort=None,
     Raises:
         SafetyViolation: some set point of the path leaves the envelope (nothing moved).
     """
-    from forcetrace.session import retrace_waypoints
+    from forcetrace.jobs.session import retrace_waypoints
 
     channel = MotionChannel(ws.arm, ws.sensor, geometry=ws.nominal_geometry)
     g, safe_z = ws.nominal_geometry, float(safe_p_base_m[2])

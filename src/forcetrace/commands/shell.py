@@ -24,8 +24,8 @@ from forcetrace.commands.common import (add_algorithm_option, add_db_option, add
 DEFAULT_SHAPE = "square"
 """The simulated object when --shape is not given."""
 from forcetrace.errors import UsageError
+from forcetrace.hardware.workstation import Workstation
 from forcetrace.sim.part import load_placed_shape
-from forcetrace.workstation import Workstation
 
 if TYPE_CHECKING:
     from forcetrace.render import LiveViewer
@@ -55,8 +55,8 @@ def run(args: argparse.Namespace) -> int:
 
     from functools import partial
 
-    from forcetrace.evaluation import score_outcome
     from forcetrace.algorithms import arm_key_for
+    from forcetrace.evaluation.metrics import score_outcome
 
     if args.shape is None and not is_serial(args):
         args.shape = DEFAULT_SHAPE

@@ -258,7 +258,7 @@ class _StopSignals:
         import threading
 
         if threading.current_thread() is threading.main_thread():
-            from forcetrace.interrupts import SIGNALS
+            from forcetrace.terminal.interrupts import SIGNALS
 
             self._previous = {n: signal.signal(n, self._stop) for n in SIGNALS}
         return self

@@ -11,7 +11,7 @@
 --shape names the object on the *simulated* table (required there, refused over serial);
 --place puts it on the table. The trace starts where the operator says (--start, base frame
 [m], approaching along --toward, default towards the force-table origin) or, without --start,
-where a search of the force table touches the object (`forcetrace.search`). --truth gives an
+where a search of the force table touches the object (`forcetrace.tracing.search`). --truth gives an
 outline to measure against (default in the simulator: the simulated object as placed); without
 one every accuracy figure is null. Exit 0: the trace closed; 1: it ran but did not close
 (failed, aborted, stopped safely, nothing found; the JSON line is still printed); 2: bad input.
@@ -23,7 +23,7 @@ line {"progress": {...}} on stdout, flushed, after each point is committed to th
 written by a thread of its own (a reader that stalls never holds the probe on the part: past
 4096 waiting lines new ones are dropped and the count is said on stderr); if stdout is closed (``trace --progress | head -1``) the trace is aborted, the arm backed off and
 lifted, and the command ends quietly. On a terminal a live progress line is drawn on stderr
-(`forcetrace.progress`; --quiet leaves it out). --camera and --size set the view of --video
+(`forcetrace.terminal.progress`; --quiet leaves it out). --camera and --size set the view of --video
 (default: the close-up, following the probe) and of --view (default: the overview).
 """
 
@@ -45,14 +45,14 @@ from forcetrace.commands.common import (StdoutWatch, add_algorithm_option, chose
 from forcetrace.commands.render import add_camera_options
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import TraceFailed, UsageError
-from forcetrace.interrupts import Interrupts
-from forcetrace.progress import LineWriter, TraceProgress, add_quiet_option
 from forcetrace.sim.part import load_placed_shape
 from forcetrace.strictjson import dumps
+from forcetrace.terminal.interrupts import Interrupts
+from forcetrace.terminal.progress import LineWriter, TraceProgress, add_quiet_option
 from forcetrace.tracing.ending import parked_figures
 
 if TYPE_CHECKING:
-    from forcetrace.run import TraceOutcome
+    from forcetrace.tracing.pipeline import TraceOutcome
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `trace` subcommand."""
@@ -108,14 +108,14 @@ def run(args: argparse.Namespace) -> int:
     """Trace on the chosen workstation, store, measure, report."""
     from functools import partial
 
-    from forcetrace.approach import approach_from
-    from forcetrace.evaluation import score_outcome
-    from forcetrace.runner import check_tall_enough
-    from forcetrace.session import trace_and_store
-    from forcetrace.algorithms import build_for_arm
     from forcetrace.algorithms import arm_key_for
+    from forcetrace.algorithms import build_for_arm
+    from forcetrace.evaluation.metrics import score_outcome
+    from forcetrace.jobs.session import trace_and_store
     from forcetrace.store import Library
-    from forcetrace.trace import PAPER_CONFIG
+    from forcetrace.tracing.approach import approach_from
+    from forcetrace.tracing.config import PAPER_CONFIG
+    from forcetrace.tracing.runner import check_tall_enough
 
     check_object_options(args)
     if args.toward is not None and args.start is None:

@@ -30,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from forcetrace.plot.workspace import TableView, check_height, plot_workspace, reachable_grid
+    from forcetrace.plot.reach_map import TableView, check_height, plot_workspace, reachable_grid
     from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M
     from forcetrace.sim.profile import Profile
 

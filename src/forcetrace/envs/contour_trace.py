@@ -47,25 +47,25 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from forcetrace.approach import Approach, approach_from
+from forcetrace.envs.rewards import TERMS, CoverageReward, StepOutcome
 from forcetrace.errors import ForcetraceError, SafetyViolation, SensorFault, Unreachable, UsageError
-from forcetrace.evaluation import Truth
+from forcetrace.evaluation.metrics import Truth
 from forcetrace.hardware.interfaces import ForceReading, ForceSensor
-from forcetrace.run import guard_arm
-from forcetrace.runner import search_start
 from forcetrace.shapes import Shape
 from forcetrace.shapes.families import FAMILIES, family_part, random_placement
-from forcetrace.shapes.library import load_shape
+from forcetrace.shapes.named import load_shape
 from forcetrace.shapes.placement import Placement, parse_placement, place
-from forcetrace.sim.workstation import Workstation
+from forcetrace.sim.mujoco_workstation import Workstation
+from forcetrace.tracing.approach import Approach, approach_from
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.io import TraceIO
 from forcetrace.tracing.loop import approach, initialise
 from forcetrace.tracing.paper import paper_algorithm
+from forcetrace.tracing.pipeline import guard_arm
 from forcetrace.tracing.recovery import Recovery
 from forcetrace.tracing.result import TraceStopped
+from forcetrace.tracing.runner import search_start
 from forcetrace.tracing.stopping import StoppingCircle
-from forcetrace.envs.rewards import TERMS, CoverageReward, StepOutcome
 from forcetrace.units import newtons_to_ozf
 
 MAX_STEP_M = 0.001

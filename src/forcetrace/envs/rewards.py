@@ -1,13 +1,13 @@
 """The contour-tracing environment's reward: the only part of it that reads the part's truth.
 
 The truth only measures: the coverage term compares the recorded points with the true probe
-path (`forcetrace.evaluation`), exactly as a trace's metrics do after the fact. Nothing here
+path (`forcetrace.evaluation.metrics`), exactly as a trace's metrics do after the fact. Nothing here
 moves the arm or feeds the observation.
 
 Terms (each returned by name, so ``info["reward_terms"]`` shows them):
 
     coverage   +COVERAGE_PER_MM for each mm of the true probe-centre path newly within
-               `forcetrace.evaluation.COVERAGE_TOLERANCE_M` of a recorded point.
+               `forcetrace.evaluation.metrics.COVERAGE_TOLERANCE_M` of a recorded point.
     band       +BAND_BONUS when the reading is inside the band of eq 71.
     over       -OVER_PER_OZ for each oz of |F| above the band's upper limit F_jam.
     lost       -LOST_PENALTY when the reading shows no contact (eq 70 not met).
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from forcetrace.evaluation import COVERAGE_TOLERANCE_M, Truth, point_errors_m, probe_centre_path
+from forcetrace.evaluation.metrics import COVERAGE_TOLERANCE_M, Truth, point_errors_m, probe_centre_path
 from forcetrace.units import newtons_to_ozf
 
 COVERAGE_PER_MM = 1.0

@@ -22,7 +22,7 @@ from forcetrace.fixedpoint.arith import (
     tdiv,
 )
 from forcetrace.fixedpoint.formatted import format_fixed, parse_fixed, parse_point_tenths_mm
-from forcetrace.fixedpoint.kinematics import (
+from forcetrace.fixedpoint.fixed_kinematics import (
     DEFAULT_FIXED_GEOMETRY,
     FixedGeometry,
     forward,

@@ -13,9 +13,9 @@ from contextlib import ExitStack
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.errors import UsageError
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import ArmGeometry
 
 
 def serial_port(spec: str, option: str) -> str:

@@ -1,14 +1,14 @@
 """The interfaces between the tracing logic and a workstation (simulated, emulated or real).
 
 The tracer sees only these. Angles are the paper's equation angles in [rad] as the *nominal*
-geometry maps them to controller units (see `forcetrace.kinematics.ArmGeometry`); a real or
+geometry maps them to controller units (see `forcetrace.arm.kinematics.ArmGeometry`); a real or
 simulated arm whose true geometry differs from the nominal one shows that as parametric error.
 
 Force frame: a `ForceSensor` reports the load the probe applies to the force table (the force on
 the object, pointing into it), in the *sensor* frame. ``R_base_sensor`` rotates sensor-frame
 vectors into the base frame. The workstation's default mounting has the sensor's x along base y,
 its y along base x and its z down (mounted under the table): in that frame the paper's eqs 72-73
-as printed are exactly the right-angle move (see `forcetrace.trace`).
+as printed are exactly the right-angle move (see `forcetrace.tracing.paper`).
 """
 
 from __future__ import annotations

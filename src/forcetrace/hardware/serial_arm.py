@@ -31,7 +31,7 @@ from forcetrace.hardware.protocol import (
     encode_command,
     parse_reply,
 )
-from forcetrace.kinematics import ArmGeometry
+from forcetrace.arm.kinematics import ArmGeometry
 
 logger = logging.getLogger(__name__)
 

@@ -30,9 +30,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from shapely.geometry import LineString, Polygon
 
+from forcetrace.arm.kinematics import ArmGeometry, forward, inverse
 from forcetrace.errors import ForcetraceError
 from forcetrace.improved.compensation import Compliance
-from forcetrace.kinematics import ArmGeometry, forward, inverse
 
 PARAMETERS = ("l2", "l3", "zero1", "zero2", "zero3", "gear2", "gear3")
 """The identified subset (see module doc)."""
@@ -184,7 +184,7 @@ def _residuals(z: np.ndarray, q: np.ndarray, deflection_xy: np.ndarray, nominal:
     """Signed distances [m] for scaled parameters z (PARAMETERS, then the NUISANCE factors)."""
     k = len(PARAMETERS)
     p = measured_xy(q, nominal, perturbed(nominal, z[:k] * PRIOR_SCALE))
-    from forcetrace.evaluation import signed_errors_m  # the fit reads the truth, the tracer does not
+    from forcetrace.evaluation.metrics import signed_errors_m  # the fit reads the truth, the tracer does not
 
     return signed_errors_m(p - _scaled_radially(deflection_xy, p, 1.0 + z[k:] * COMPLIANCE_SCALE_PRIOR), path)
 
@@ -225,7 +225,7 @@ def calibrate(q_sensor_rad: np.ndarray, deflection_xy_m: np.ndarray, *, outline_
     q = np.asarray(q_sensor_rad, float)
     if len(q) < 2 * len(PARAMETERS):
         raise CalibrationError(f"{len(q)} reference points; need at least {2 * len(PARAMETERS)}")
-    from forcetrace.evaluation import probe_centre_path  # calibration on a known artefact
+    from forcetrace.evaluation.metrics import probe_centre_path  # calibration on a known artefact
 
     path = probe_centre_path(outline_base, probe_radius_m)
     z = np.zeros(len(PARAMETERS) + len(NUISANCE))
@@ -296,7 +296,7 @@ def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, o
     k = len(PARAMETERS)
     if len(q) < 2 * (k + 3):
         raise CalibrationError(f"{len(q)} reference points; need at least {2 * (k + 3)}")
-    from forcetrace.evaluation import probe_centre_path, signed_errors_m  # a known artefact
+    from forcetrace.evaluation.metrics import probe_centre_path, signed_errors_m  # a known artefact
 
     path = probe_centre_path(outline_base, probe_radius_m)
     c0 = np.array([prior.c_rr, prior.c_rt, prior.c_tt])

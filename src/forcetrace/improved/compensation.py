@@ -14,7 +14,7 @@ section 3, Record Position) but does not compensate. Here:
 * Each recorded set-point position p (where the tip would be with rigid drives and probe) is
   corrected to the probe centre p - C F, F the measured force on the object.
 * The object's outline is the compensated probe-centre path offset inwards by the probe radius
-  (`forcetrace.outline.object_outline`, which any contour's outline uses).
+  (`forcetrace.shapes.implied_outline.object_outline`, which any contour's outline uses).
 """
 
 from __future__ import annotations

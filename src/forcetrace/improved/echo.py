@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.hardware.interfaces import Arm
-from forcetrace.kinematics import ArmGeometry
 
 
 class EchoArm(Arm):

@@ -1,11 +1,11 @@
 """The improved algorithm for callers that hold an arm, a sensor and a clock (`run_improved`,
-through `forcetrace.run.run`), and its calibration on a known artefact (`calibrate_on`).
+through `forcetrace.tracing.pipeline.run`), and its calibration on a known artefact (`calibrate_on`).
 
-Accuracy is added afterwards by `forcetrace.evaluation.score_outcome`: there the main figures
+Accuracy is added afterwards by `forcetrace.evaluation.metrics.score_outcome`: there the main figures
 (``rms_error_mm`` ...) are those of the COMPENSATED probe-centre points, ``raw_*`` those of the
 uncompensated (calibrated rigid-arm) points, ``outline_*`` the object outline (compensated path
 offset inwards by the probe radius) against the true outline. Only `calibrate_on` reads a true
-outline here (calibration on a known artefact), through `forcetrace.evaluation`.
+outline here (calibration on a known artefact), through `forcetrace.evaluation.metrics`.
 """
 
 from __future__ import annotations
@@ -16,19 +16,19 @@ from typing import Any
 
 import numpy as np
 
-from forcetrace.approach import Approach
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
+from forcetrace.hardware.workstation import Devices, Workstation
+from forcetrace.improved.algorithm import CompensationFinisher, improved_algorithm
 from forcetrace.improved.calibration import Calibration
 from forcetrace.improved.compensation import Compliance
-from forcetrace.improved.config import IMPROVED_CONFIG, ImprovedConfig
-from forcetrace.improved.strategies import CompensationFinisher, improved_algorithm
-from forcetrace.kinematics import ArmGeometry
-from forcetrace.run import Sinks, TraceOutcome, run
+from forcetrace.improved.parameters import IMPROVED_CONFIG, ImprovedConfig
+from forcetrace.tracing.approach import Approach
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.io import EventSink, PointSink
+from forcetrace.tracing.pipeline import Sinks, TraceOutcome, run
 from forcetrace.tracing.strategies import Algorithm
 from forcetrace.units import ozf_to_newtons
-from forcetrace.workstation import Devices, Workstation
 
 
 def run_improved(arm: Arm, sensor: ForceSensor, clock: Clock, *, probe_radius_m: float,
@@ -37,7 +37,7 @@ def run_improved(arm: Arm, sensor: ForceSensor, clock: Clock, *, probe_radius_m:
                  compliance: Compliance | None = None, improved: ImprovedConfig = IMPROVED_CONFIG,
                  on_point: PointSink | None = None, on_event: EventSink | None = None,
                  should_abort: Callable[[], bool] | None = None) -> TraceOutcome:
-    """The improved algorithm through `forcetrace.run.run` on these devices (the signature of
+    """The improved algorithm through `forcetrace.tracing.pipeline.run` on these devices (the signature of
     `runner.run_trace`, plus ``calibration``, ``compliance`` (a calibrated tip compliance) and
     ``improved``). ``result.contour`` is the compensated contour, ``result.recorded`` the
     points as recorded."""
@@ -77,11 +77,11 @@ def calibrate_on(ws: Workstation, shape: Any, *, approach: Approach | None = Non
     Raises:
         CalibrationError: a reference trace did not close or gave too few points.
     """
-    from forcetrace.evaluation import Truth, score_outcome
+    from forcetrace.evaluation.metrics import Truth, score_outcome
     from forcetrace.improved.calibration import CalibrationError, calibrate, calibrate_with_compliance
-    from forcetrace.runner import search_start
+    from forcetrace.tracing.runner import search_start
 
-    from forcetrace.runner import check_tall_enough
+    from forcetrace.tracing.runner import check_tall_enough
 
     check_tall_enough(shape.height_m, ws.probe_radius_m, config=config)
     if approach is None:
@@ -132,7 +132,7 @@ def calibrate_geometry_on(ws: Workstation, shape: Any, algorithm: Algorithm, *,
     Raises:
         CalibrationError: the reference was not found or its trace did not close.
     """
-    from forcetrace.evaluation import Truth, score_outcome
+    from forcetrace.evaluation.metrics import Truth, score_outcome
     from forcetrace.improved.calibration import CalibrationError, calibrate
 
     approach = approach or _found(ws, shape, algorithm.config)
@@ -153,7 +153,7 @@ def calibrate_geometry_on(ws: Workstation, shape: Any, algorithm: Algorithm, *,
 def _found(ws: Workstation, shape: Any, config: TraceConfig) -> Approach:
     """The table search's start on the reference (CalibrationError if it finds nothing)."""
     from forcetrace.improved.calibration import CalibrationError
-    from forcetrace.runner import search_start
+    from forcetrace.tracing.runner import search_start
 
     search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
                           probe_radius_m=ws.probe_radius_m, config=config, geometry=ws.nominal_geometry)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from forcetrace.kinematics import ArmGeometry, forward
+from forcetrace.arm.kinematics import ArmGeometry, forward
 
 MAX_TIP_STEP_M = 0.036
 """Longest nominal tip chord of one setup set point [m]: the envelope's 40 mm less a margin."""

@@ -1,7 +1,7 @@
 """The analysis exercise's figures (paper, "Analysis Of Results"): shrink, edge distortion,
 jaggedness, chatter, retrace time, measured from a run's points against the part's drawing.
 
-Signed errors are those of `forcetrace.evaluation.signed_errors_m` (probe-centre points against
+Signed errors are those of `forcetrace.evaluation.metrics.signed_errors_m` (probe-centre points against
 the outline offset by the probe radius, + outside). The broad distortion and the point-to-point
 jaggedness are separated by a moving average over SMOOTH_POINTS points (cyclic: the contour is
 closed): edge distortion is the peak-to-peak of the average, jaggedness the rms of what is left.
@@ -31,11 +31,11 @@ def figures(p_xy_m: np.ndarray, forces_oz: np.ndarray, path: LineString, *, retr
     Args:
         p_xy_m: Recorded probe-centre points, (n, 2) [m] in the base frame.
         forces_oz: |F_xy| at each point, (n,) [oz].
-        path: The probe centre's true path (`forcetrace.evaluation.probe_centre_path`).
+        path: The probe centre's true path (`forcetrace.evaluation.metrics.probe_centre_path`).
         retrace_time_s: The retrace's time [s], or None.
         trace_time_s: The trace's time [s].
     """
-    from forcetrace.evaluation import signed_errors_m
+    from forcetrace.evaluation.metrics import signed_errors_m
 
     out: dict[str, float | None] = dict.fromkeys(FIGURES)
     if retrace_time_s is not None and trace_time_s > 0:
@@ -70,7 +70,7 @@ RUNS = {"compliant": ("square", "compliant"), "stiff": ("square", "stiff")}
 def measured(run: dict[str, Any]) -> dict[str, float | None]:
     """The reported figures of one saved run, measured from its points against the lab part's
     drawing (not from figures the run file claims)."""
-    from forcetrace.evaluation import Truth, probe_centre_path
+    from forcetrace.evaluation.metrics import Truth, probe_centre_path
     from forcetrace.lab.lab_parts import report_part
     from forcetrace.sim import DEFAULT_TABLE_ORIGIN_M
     from forcetrace.sim.profile import Profile

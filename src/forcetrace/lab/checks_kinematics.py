@@ -1,6 +1,6 @@
 """Exercise 1 checks: the student's fixed-point kinematics (kinematics.py).
 
-Against the float kinematics (`forcetrace.kinematics`, eqs 11-69) on POSES seeded poses across
+Against the float kinematics (`forcetrace.arm.kinematics`, eqs 11-69) on POSES seeded poses across
 the tracing workspace, within the error bound of the paper's arithmetic itself (what the
 reference fixed-point code, `forcetrace.fixedpoint`, achieves on the same poses, plus one LSB):
 a student's arithmetic may differ from the reference in rounding, never by more than that.
@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, forward as float_forward, inverse as float_inverse
 from forcetrace.errors import ForcetraceError
-from forcetrace.fixedpoint import kinematics as reference
-from forcetrace.kinematics import DEFAULT_GEOMETRY, forward as float_forward, inverse as float_inverse
+from forcetrace.fixedpoint import fixed_kinematics as reference
 from forcetrace.lab.sandbox import CheckResult, CheckSpec, Context, last_line
 
 POSES = 1000

@@ -8,7 +8,7 @@ A part file (JSON) is
 
 ``start`` and ``toward`` are the operator's (the lab sheet says where to start, in the base
 frame, as the paper's operator did); the outline is the part's drawing, which only measures
-(`forcetrace.evaluation`): the tracer never sees it. The grader's built-in set
+(`forcetrace.evaluation.metrics`): the tracer never sees it. The grader's built-in set
 (`forcetrace/lab/parts/*.json`) is not copied into a workspace; an instructor keeps other
 parts hidden with ``lab check --parts DIR``.
 """
@@ -66,9 +66,9 @@ def part_from_dict(data: Any, *, where: str) -> LabPart:
     Raises:
         UsageError: a missing or unknown key, a bad shape, or a start that is not two numbers.
     """
+    from forcetrace.errors import ForcetraceError
     from forcetrace.shapes import Placement, load_shape, place
     from forcetrace.shapes.jsonfile import shape_from_json_dict
-    from forcetrace.errors import ForcetraceError
 
     if not isinstance(data, dict):
         raise UsageError(f"{where}: a lab part is a JSON object with keys {', '.join(PART_KEYS)}")

@@ -2,9 +2,9 @@
 
 `trace_part` opens the workstation for the part (the simulator, or ``--robot/--sensor``
 serial devices through the same constructor `forcetrace trace` uses), runs the algorithm in
-the one loop behind the safety envelope (`forcetrace.run.run`), checks the arm ended parked,
+the one loop behind the safety envelope (`forcetrace.tracing.pipeline.run`), checks the arm ended parked,
 optionally retraces the contour to time it, and measures the contour against the part's drawing
-afterwards (`forcetrace.evaluation`: the truth only measures).
+afterwards (`forcetrace.evaluation.metrics`: the truth only measures).
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from forcetrace.approach import Approach
 from forcetrace.lab.lab_parts import LabPart, report_part
+from forcetrace.tracing.approach import Approach
 from forcetrace.tracing.strategies import Algorithm
 from forcetrace.units import newtons_to_ozf
 
@@ -29,15 +29,15 @@ def trace_part(part: LabPart, algorithm: Algorithm, *, robot: str | None = None,
     Returns:
         JSON-ready: closed, status, message, stopped_safely, parked, points, moves,
         max_force_oz, reading_band_fraction, sim_time_s, retrace_time_s (None without
-        `retrace`), the truth figures (`forcetrace.evaluation.TRUTH_FIELDS`), the analysis
+        `retrace`), the truth figures (`forcetrace.evaluation.metrics.TRUTH_FIELDS`), the analysis
         figures (`forcetrace.lab.analysis.figures`) and "p_xy_m", "f_oz" per point.
     """
-    from forcetrace.commands.common import open_workstation
-    from forcetrace.evaluation import Truth, probe_centre_path, truth_metrics
-    from forcetrace.lab.analysis import figures
-    from forcetrace.run import run
     from forcetrace.arms import default_arm
     from forcetrace.channel import MotionChannel
+    from forcetrace.commands.common import open_workstation
+    from forcetrace.evaluation.metrics import Truth, probe_centre_path, truth_metrics
+    from forcetrace.lab.analysis import figures
+    from forcetrace.tracing.pipeline import run
 
     devices = argparse.Namespace(robot=robot or "sim", sensor=sensor, arm=default_arm())
     with open_workstation(devices, part.shape, profile=part.profile, seed=part.seed, probe=part.probe) as ws:
@@ -86,10 +86,10 @@ def trace_and_save(workspace: Path, *, part: str, probe: str, params: list[str])
     Raises:
         UsageError: not a workspace, a bad part or parameter, or the tracer does not import.
     """
-    from forcetrace.lab.student_api import parse_params, student_algorithm
+    from forcetrace.errors import UsageError
     from forcetrace.lab.checks_tracer import student_kinematics_ready
     from forcetrace.lab.sandbox import Context, StudentCodeError, last_line, load_student_module
-    from forcetrace.errors import UsageError
+    from forcetrace.lab.student_api import parse_params, student_algorithm
 
     if not (workspace / "tracer.py").is_file():
         raise UsageError(f"{workspace}: no tracer.py; give a workspace made by `forcetrace lab new`")

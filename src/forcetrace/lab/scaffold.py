@@ -18,9 +18,9 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
 from forcetrace.errors import UsageError
-from forcetrace.fixedpoint.kinematics import FixedGeometry
-from forcetrace.kinematics import DEFAULT_GEOMETRY
+from forcetrace.fixedpoint.fixed_kinematics import FixedGeometry
 
 WORKSPACE_FILES = {"kinematics.py": "kinematics.py.tmpl", "interfaces.py": "interfaces.py.tmpl",
                    "tracer.py": "tracer.py.tmpl", "analysis.toml": "analysis.toml.tmpl",

@@ -18,13 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
+from forcetrace.contour import TraceStatus
 from forcetrace.errors import Unreachable, UsageError
-from forcetrace.kinematics import DEFAULT_GEOMETRY
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.paper import NominalKinematics
 from forcetrace.tracing.result import TraceStopped
 from forcetrace.tracing.strategies import Algorithm, Kinematics, Loss, Tracer
-from forcetrace.contour import TraceStatus
 from forcetrace.units import ozf_to_newtons
 
 N_PER_OZ = float(ozf_to_newtons(1.0))

@@ -2,5 +2,5 @@
 symmetry, datum alignments, coverage and the uncertainty of a deviation.
 
 These modules measure: they read nominal drawings and recorded points, never move the arm.
-`forcetrace.inspection` composes them into an inspection.
+`forcetrace.evaluation.inspection` composes them into an inspection.
 """

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcetrace.alignment import AlignmentError, RigidTransform
+from forcetrace.evaluation.alignment import AlignmentError, RigidTransform
 
 MIN_EDGE_M = 2e-3
 """Shortest straight edge that counts as a datum feature [m]."""

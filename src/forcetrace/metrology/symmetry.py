@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 from shapely.affinity import rotate
 from shapely.geometry import Polygon
 
-from forcetrace.alignment import RigidTransform
+from forcetrace.evaluation.alignment import RigidTransform
 
 MAX_ORDER = 72
 """Highest order tried; an outline symmetric under every order up to it is a circle (order 0)."""

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from forcetrace.alignment import RigidTransform
+from forcetrace.evaluation.alignment import RigidTransform
 
 COVERAGE_FACTOR = 2.0
 """k of the expanded uncertainty U = k u_c."""
@@ -97,7 +97,7 @@ def bootstrap_fit_m(points_m: np.ndarray, fitted: RigidTransform,
         AlignmentError: fewer than half the resamples could be refitted (a datum fit whose
             datum edges hold a handful of points: a resample can leave one with too few).
     """
-    from forcetrace.alignment import AlignmentError
+    from forcetrace.evaluation.alignment import AlignmentError
 
     n = len(points_m)
     refitted = []
@@ -137,8 +137,8 @@ def workstation_floors_m(profile_name: str) -> tuple[float | None, float | None]
     workstation profile `profile_name` (`forcetrace.sim.floors`, nominal geometry at the
     tracing reference pose); (None, None) for a profile the simulator does not know (a trace
     from hardware or an import without one)."""
+    from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
     from forcetrace.errors import ForcetraceError
-    from forcetrace.kinematics import DEFAULT_GEOMETRY
     from forcetrace.sim.floors import accuracy_floor_mm
     from forcetrace.sim.profile import Profile
 

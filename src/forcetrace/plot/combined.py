@@ -9,9 +9,9 @@ from forcetrace.contour import Contour
 from forcetrace.errors import UsageError
 from forcetrace.plot.data import ForceData, OutlineData
 from forcetrace.plot.error import draw_error, plot_error
+from forcetrace.plot.figures import single_axes_figure
 from forcetrace.plot.force import draw_force, plot_force
 from forcetrace.plot.kinds import KINDS
-from forcetrace.plot.figures import single_axes_figure
 from forcetrace.plot.outline import draw_contour, draw_outline, plot_outline
 
 
@@ -41,7 +41,7 @@ def trace_figure(kind: str, contour: Contour, outline_base: Polygon | None, prob
         probe_radius_m: Probe tip radius [m].
         f_contact_min_oz: Contact threshold [oz] (paper: 5).
         f_jam_oz: Top of the paper's force band [oz] (paper: 15).
-        peaks_n: (t_s [s], |F_xy| [N]) of the force peaks between points (`forcetrace.peaks`).
+        peaks_n: (t_s [s], |F_xy| [N]) of the force peaks between points (`forcetrace.tracing.peaks`).
         lockup_oz: The simulator's jam (lock-up) force [oz], or None.
         title: Figure title, or None for the default.
         max_force_oz: The trace's stored peak force [oz] (the figure its record and JSON give),

@@ -1,7 +1,7 @@
 """Data behind the trace plots, computed before anything is drawn.
 
 Errors are measured against the true probe-centre path (the object outline offset by the probe
-radius, ``forcetrace.evaluation``, the only reader of a true outline). For each recorded point p, the nearest point n on the path gives
+radius, ``forcetrace.evaluation.metrics``, the only reader of a true outline). For each recorded point p, the nearest point n on the path gives
 the error vector e = p - n with components e_x, e_y in the base frame, and the signed normal
 error: |e|, negative when p lies inside the path (the recorded outline has shrunk there).
 """
@@ -15,7 +15,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from forcetrace.contour import Contour
-from forcetrace.evaluation import point_errors_m, probe_centre_path
+from forcetrace.evaluation.metrics import point_errors_m, probe_centre_path
 from forcetrace.units import newtons_to_ozf
 
 
@@ -75,7 +75,7 @@ class ForceData:
         f_jam_oz: Top of the paper's force band F_jam [oz] (paper: 15, eq 71).
         t_s: Workstation time of each recorded point, shape (n,), in [s].
         peak_t_s: Workstation time of each force peak above F_jam between points (approach,
-            corners), shape (m,), in [s] (`forcetrace.peaks`).
+            corners), shape (m,), in [s] (`forcetrace.tracing.peaks`).
         peak_oz: |F_xy| of each peak, shape (m,), in [oz].
         lockup_oz: The simulator's jam (lock-up) force F_jam_max [oz], where the actuators
             saturate and the controller locks up; None when unknown (not the paper's F_jam).

@@ -29,10 +29,10 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.contour import ContourPoint, TraceStatus
 from forcetrace.errors import PluginFailed, Unreachable
 from forcetrace.hardware.interfaces import Arm
-from forcetrace.kinematics import ArmGeometry
 from forcetrace.plugin.watch import PluginLimits, PluginWatch
 from forcetrace.tracing.config import TraceConfig
 from forcetrace.tracing.paper import NominalKinematics

@@ -18,7 +18,7 @@ Mechanisms (chosen for what each can stop):
   ``PyThreadState_SetAsyncExc``: that stops Python loops, but a blocking call (``time.sleep``)
   only when it returns (the call still counts as over its time then).
 - Ctrl-C (SIGINT, SIGTERM, SIGHUP), main thread: while a plug-in call runs, the command's own
-  handler (`forcetrace.interrupts`) is called first, then the plug-in's code is interrupted at
+  handler (`forcetrace.terminal.interrupts`) is called first, then the plug-in's code is interrupted at
   once, so a plug-in that sleeps or loops is stopped within milliseconds.
 - Memory: the address-space limit (``RLIMIT_AS``) is set to what the process uses now plus
   ``memory_bytes`` for the length of a plug-in call (its callbacks' small allocations fit in
@@ -48,8 +48,8 @@ from typing import Any, TypeVar
 
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import ForcetraceError, PluginFailed, UsageError
-from forcetrace.interrupts import SIGNALS
 from forcetrace.plugin import DEFAULT_STEP_TIMEOUT_S
+from forcetrace.terminal.interrupts import SIGNALS
 from forcetrace.tracing.result import TraceStopped
 
 T = TypeVar("T")
@@ -268,7 +268,7 @@ class PluginWatch:
         self._signalled = True
         previous = self._previous.get(number)
         if callable(previous):
-            previous(number, frame)  # e.g. `forcetrace.interrupts`: sets the stop flag
+            previous(number, frame)  # e.g. `forcetrace.terminal.interrupts`: sets the stop flag
         elif previous == signal.SIG_IGN:
             return
         elif previous == signal.SIG_DFL:

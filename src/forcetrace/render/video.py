@@ -64,7 +64,7 @@ class VideoRecorder:
         every: Take a frame at every `every`-th recorded point (>= 1).
         backend: OpenGL backend; default chosen from the environment.
         follow: Aim the camera at the probe in every frame (default: for the close-up).
-        quiet: No progress line while the file is written (see `forcetrace.progress`).
+        quiet: No progress line while the file is written (see `forcetrace.terminal.progress`).
 
     Attributes:
         written: The file written, once `close` has written it (None before, or with no frame).
@@ -122,7 +122,7 @@ class VideoRecorder:
         self._camera.__exit__(None, None, None)
         if not self.frames:
             return sink.discard()
-        from forcetrace.progress import Progress
+        from forcetrace.terminal.progress import Progress
 
         with Progress(f"video {self.path.name}", quiet=self.quiet) as progress:
             progress.show(f"writing {self.frames} frames", now=True)

@@ -1,7 +1,7 @@
 """The safety envelope: every joint set point is checked against it before it is sent.
 
 Checks (each names itself and its limit when it refuses a set point). The probe's pose comes
-from all five joint angles (`forcetrace.kinematics.tool_pose`), never from the tracing-pose
+from all five joint angles (`forcetrace.arm.kinematics.tool_pose`), never from the tracing-pose
 shortcut of `forward`, so a wrist turned away from pointing down is seen where it really is:
     * joint limits: ArmGeometry.lower_rad <= q <= upper_rad;
     * table clearance: the probe ball's lowest point (ball centre minus its radius) and every
@@ -12,7 +12,7 @@ shortcut of `forward`, so a wrist turned away from pointing down is seen where i
       the set point and along the segment (the turret and the base are a cylinder round it);
     * workspace: horizontal distance of the ball centre from the waist axis and its height;
     * step length: tip displacement from the previous set point. Long moves must be broken up
-      by the caller (`forcetrace.motion`, `forcetrace.channel`).
+      by the caller (`forcetrace.arm.paths`, `forcetrace.channel`).
 
 A segment that starts outside the clearance (after a power-up, say) may still rise out of it:
 only going lower than both the clearance and the segment's start is refused.
@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from forcetrace.errors import SafetyViolation
-from forcetrace.kinematics import (PROBE_POINTS, ArmGeometry, ToolPose, probe_fractions,
+from forcetrace.arm.kinematics import (PROBE_POINTS, ArmGeometry, ToolPose, probe_fractions,
                                    tool_pose)
 from forcetrace.safety.monitor import DEFAULT_WATCHDOG_N
 
@@ -61,7 +61,7 @@ class Envelope:
             (r_max admits the stretched-out software zero, 0.44 m with the default geometry).
         z_max_m: Highest ball centre [m].
         max_step_m: Longest nominal tip displacement between consecutive set points [m]; a 5 deg
-            joint step (`forcetrace.motion.MAX_JOINT_STEP_RAD`) moves the tip at most 0.44 m x
+            joint step (`forcetrace.arm.paths.MAX_JOINT_STEP_RAD`) moves the tip at most 0.44 m x
             5 deg = 38 mm, tracing steps are below 1 mm.
         joint_tolerance_rad: Slack on the joint limits for rounding [rad] (one controller unit).
         turret_clearance_m: Least horizontal distance of any probe point from the waist axis

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry, forward
 from forcetrace.hardware.interfaces import Arm
-from forcetrace.kinematics import ArmGeometry, forward
+from forcetrace.hardware.workstation import Workstation
 from forcetrace.safety.envelope import DEFAULT_ENVELOPE, Envelope, check_set_point
-from forcetrace.workstation import Workstation
 
 
 class GuardedArm(Arm):

@@ -6,7 +6,7 @@ y along base y). The exact outline is the ground truth a recorded contour is com
 """
 
 from forcetrace.shapes.generate import RANDOM_KINDS, random_shape
-from forcetrace.shapes.library import load_shape, named_shapes
+from forcetrace.shapes.named import load_shape, named_shapes
 from forcetrace.shapes.placement import NO_PLACEMENT, Placement, check_reach, parse_placement, place
 from forcetrace.shapes.shape import (
     DEFAULT_HEIGHT_M,

@@ -38,8 +38,8 @@ from numpy.typing import ArrayLike
 from shapely.geometry import Polygon, box
 from shapely.ops import unary_union
 
+from forcetrace.arm.kinematics import DEFAULT_GEOMETRY, ArmGeometry
 from forcetrace.errors import ShapeError
-from forcetrace.kinematics import DEFAULT_GEOMETRY, ArmGeometry
 from forcetrace.shapes.placement import Placement, check_reach, place
 from forcetrace.shapes.primitives import (CHORD_TOLERANCE_M, arc_segments, ellipse_outline,
                                           rounded_rectangle_outline)

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from forcetrace.arm.kinematics import ArmGeometry, inverse
 from forcetrace.errors import ShapeError, Unreachable, UsageError
 from forcetrace.inputs.numeric import Range, parse_numbers
-from forcetrace.kinematics import ArmGeometry, inverse
 from forcetrace.shapes.shape import Shape, shape_from_outline
 
 REACH_MARGIN_M = 0.003

@@ -5,7 +5,7 @@ Ctrl-X byte (0x18) can be seen at once; `AbortKey.pressed` polls stdin with ``se
 timeout, so the tracer can call it between moves without any thread. The terminal's settings
 are restored when the command ends, however it ends.
 
-SIGINT, SIGTERM and SIGHUP during a command count as Ctrl-X (`forcetrace.interrupts`): the
+SIGINT, SIGTERM and SIGHUP during a command count as Ctrl-X (`forcetrace.terminal.interrupts`): the
 command stops at the next set point, backs off and lifts; ``signal`` then tells the command loop
 which one arrived (SIGTERM and SIGHUP end the session afterwards, SIGINT returns to the prompt).
 """
@@ -19,7 +19,7 @@ import termios
 import tty
 from typing import TextIO
 
-from forcetrace.interrupts import Interrupts
+from forcetrace.terminal.interrupts import Interrupts
 
 ABORT_BYTE = b"\x18"
 """Ctrl-X."""

@@ -9,16 +9,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from forcetrace.arm.kinematics import check_limits, correct, forward, inverse, wrist_error_rad
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import SensorNotInitialised, Unreachable, UsageError
 from forcetrace.fixedpoint import format_fixed, parse_point_tenths_mm
-from forcetrace.kinematics import check_limits, correct, forward, inverse, wrist_error_rad
-from forcetrace.retrace import retrace as replay
-from forcetrace.session import beside_point, trace_and_store
+from forcetrace.jobs.session import beside_point, trace_and_store
 from forcetrace.shell import motion
+from forcetrace.shell.console import ask, ask_yes_no, parse_trace_id
 from forcetrace.shell.context import ShellContext
-from forcetrace.shell.io import ask, ask_yes_no, parse_trace_id
-from forcetrace.shell.progress import TraceProgress
+from forcetrace.shell.trace_progress import TraceProgress
+from forcetrace.tracing.replay import retrace as replay
 from forcetrace.units import NEWTONS_PER_OZF, metres_to_tenths_mm, tenths_mm_to_metres
 
 WRIST_TOLERANCE_RAD = float(np.radians(0.5))
@@ -168,7 +168,7 @@ def trace(ctx: ShellContext, rest: str) -> None:
     from forcetrace.store import Library
 
     if ctx.shape is not None:  # a simulated part lower than the probe: refused before it moves
-        from forcetrace.runner import check_tall_enough
+        from forcetrace.tracing.runner import check_tall_enough
 
         check_tall_enough(ctx.shape.height_m, ctx.ws.probe_radius_m, config=ctx.config)
     if ctx.stopped_at_m is not None:
@@ -191,7 +191,7 @@ def trace(ctx: ShellContext, rest: str) -> None:
 
 def _approach_from_here(ctx: ShellContext, text: str):
     """The approach from the tip's xy now, along "dx dy" (blank: towards the table centre)."""
-    from forcetrace.approach import approach_from
+    from forcetrace.tracing.approach import approach_from
 
     from forcetrace.inputs.numeric import DIRECTION_COMPONENT, parse_numbers
 
@@ -261,7 +261,7 @@ def _replay(ctx: ShellContext, contour):
 
     Returns the RetraceResult, or None if aborted before the replay began.
 
-    The way down ends beside the first point (`forcetrace.session.beside_point`), against its
+    The way down ends beside the first point (`forcetrace.jobs.session.beside_point`), against its
     recorded force: the probe comes down outside the area parts lie in, on the far side of that
     point from the part (`motion.outside_the_table`), and goes across to it at the tracing
     height in short watched steps, so a part placed elsewhere than when the contour was made is

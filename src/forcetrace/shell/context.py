@@ -1,7 +1,7 @@
 """What a shell session holds: the open workstation, the object (if simulated), the library file.
 
 Nothing here reads a true outline: ``truth`` is only handed to ``measure`` (built by the
-command layer from `forcetrace.evaluation`) and stored with each trace.
+command layer from `forcetrace.evaluation.metrics`) and stored with each trace.
 """
 
 from __future__ import annotations
@@ -10,14 +10,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from forcetrace.kinematics import ArmGeometry
-from forcetrace.shell.abort import AbortKey
+from forcetrace.arm.kinematics import ArmGeometry
+from forcetrace.hardware.workstation import Workstation
 from forcetrace.shapes import Shape
+from forcetrace.shell.abort import AbortKey
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
-from forcetrace.workstation import Workstation
 
 UNKNOWN_OBJECT = "unknown"
-"""The name of a part nobody named (over serial without --truth): `forcetrace.session.UNKNOWN_SHAPE`."""
+"""The name of a part nobody named (over serial without --truth): `forcetrace.jobs.session.UNKNOWN_SHAPE`."""
 
 
 @dataclass
@@ -35,7 +35,7 @@ class ShellContext:
         config: Tracer parameters; ``safe_p_base_m`` is the SAFE position.
         abort: The Ctrl-X watcher.
         viewer: A `forcetrace.render.LiveViewer` showing the workstation (shell --view), or None.
-        truth: A known outline (`forcetrace.evaluation.Truth`) to measure traces against, or
+        truth: A known outline (`forcetrace.evaluation.metrics.Truth`) to measure traces against, or
             None: TRACE then reports no accuracy.
         measure: Adds the accuracy figures to a trace's outcome (`evaluation.score_outcome`
             bound to ``truth``), or None.

@@ -16,12 +16,12 @@ from collections.abc import Callable
 
 import numpy as np
 
+from forcetrace.arm.kinematics import forward, inverse
+from forcetrace.arm.parking import backed_off, touching
 from forcetrace.channel import MotionChannel, StopReport, stopped_text
 from forcetrace.errors import ControllerLocked, ForceLimit, ForcetraceError
-from forcetrace.kinematics import forward, inverse
-from forcetrace.parking import backed_off, touching
-from forcetrace.search import DEFAULT_PATTERN
 from forcetrace.shell.context import ShellContext
+from forcetrace.tracing.search import DEFAULT_PATTERN
 
 Abort = Callable[[], bool]
 
@@ -110,7 +110,7 @@ def line_to(ctx: ShellContext, p_target: np.ndarray, *, should_abort: Abort = _n
 
 def outside_the_table(ctx: ShellContext, p_base_m: np.ndarray, away_xy: np.ndarray) -> np.ndarray:
     """Where the ray from p (3,) [m] along away_xy (2,) leaves the area parts lie in (the table
-    search's: `forcetrace.search.DEFAULT_PATTERN` round the force-table origin, plus the probe
+    search's: `forcetrace.tracing.search.DEFAULT_PATTERN` round the force-table origin, plus the probe
     radius), at p's height, (3,) [m]; p itself if it is outside already. Coming down there and
     then across to p at that height meets a part, if it stands in the way, on its side (where
     the probe is compliant and the watch stops it), never on its top."""
@@ -167,7 +167,7 @@ def lift(ctx: ShellContext, p_base_m: np.ndarray, *, should_abort: Abort = _neve
 def retreat(ctx: ShellContext, *, f_xy_hint: np.ndarray | None = None) -> None:
     """Park safely after an abort: reset a locked controller, back off the object, lift.
 
-    Backs off `forcetrace.parking.BACK_OFF_M` against the sensed contact force (or `f_xy_hint`,
+    Backs off `forcetrace.arm.parking.BACK_OFF_M` against the sensed contact force (or `f_xy_hint`,
     (2,) [N] in the base frame, when the sensor cannot tell), then goes straight up to the safe
     height (`lift`: as high as it can where that is out of reach).
     """

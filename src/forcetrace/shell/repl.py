@@ -9,8 +9,8 @@ from typing import Any
 from forcetrace.errors import ForcetraceError
 from forcetrace.shell import motion
 from forcetrace.shell.commands import COMMANDS
+from forcetrace.shell.console import PROMPT, read_line, split_command
 from forcetrace.shell.context import ShellContext
-from forcetrace.shell.io import PROMPT, read_line, split_command
 
 
 def run_shell(ctx: ShellContext) -> int:

@@ -10,11 +10,11 @@ from typing import TYPE_CHECKING, Any
 from forcetrace.sim.profile import PROBE_KINDS, PROFILE_NAMES, Profile
 
 if TYPE_CHECKING:
-    from forcetrace.sim.workstation import DEFAULT_TABLE_ORIGIN_M, Workstation
+    from forcetrace.sim.mujoco_workstation import DEFAULT_TABLE_ORIGIN_M, Workstation
 
 __all__ = ["DEFAULT_TABLE_ORIGIN_M", "PROBE_KINDS", "PROFILE_NAMES", "Profile", "Workstation"]
 
-_LAZY = {"Workstation": "forcetrace.sim.workstation", "DEFAULT_TABLE_ORIGIN_M": "forcetrace.sim.workstation"}
+_LAZY = {"Workstation": "forcetrace.sim.mujoco_workstation", "DEFAULT_TABLE_ORIGIN_M": "forcetrace.sim.mujoco_workstation"}
 
 
 def __getattr__(name: str) -> Any:

@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry, check_limits
 from forcetrace.errors import ControllerLocked
 from forcetrace.hardware.interfaces import Arm
-from forcetrace.kinematics import ArmGeometry, check_limits
 from forcetrace.sim.clock import SimClock
 from forcetrace.sim.plant import Plant
 from forcetrace.sim.profile import Profile

@@ -43,7 +43,7 @@ from forcetrace.hardware.protocol import (
     parse_command,
     wrench_to_counts,
 )
-from forcetrace.kinematics import ArmGeometry
+from forcetrace.arm.kinematics import ArmGeometry
 
 logger = logging.getLogger(__name__)
 

@@ -30,8 +30,8 @@ import numpy as np
 
 from forcetrace.errors import ControllerLocked, SerialTimeout, UsageError
 from forcetrace.hardware.interfaces import Arm, ForceReading, ForceSensor
+from forcetrace.hardware.workstation import Scene, Workstation
 from forcetrace.units import ozf_to_newtons
-from forcetrace.workstation import Scene, Workstation
 
 FAULT_KINDS = ("dropout", "spike", "stuck", "lockup", "slip", "serial-noise")
 """The faults `--faults` can name."""

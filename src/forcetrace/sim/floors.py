@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from forcetrace.kinematics import ArmGeometry, forward, inverse
+from forcetrace.arm.kinematics import ArmGeometry, forward, inverse
 from forcetrace.sim.profile import Profile
 from forcetrace.units import ozf_to_newtons
 
@@ -167,7 +167,7 @@ def measure_move_s(arm, clock, geometry: ArmGeometry, *, step_m: float,
                    pose_m=(0.24, 0.0, 0.02), repeats: int = 3) -> float:
     """Mean time of a move of step_m [m] across the arm at a free pose, serial transfer and
     servo motion, round trips [s]. Moves the arm: use a fresh workstation."""
-    from forcetrace.motion import joint_path
+    from forcetrace.arm.paths import joint_path
 
     p = np.asarray(pose_m, float)
     q_above = inverse(np.array([p[0], p[1], p[2] + 0.07]), geometry)

@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from forcetrace.kinematics import ArmGeometry
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.sim.profile import Profile
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from forcetrace.kinematics import ArmGeometry
+    from forcetrace.arm.kinematics import ArmGeometry
     from forcetrace.shapes import Placement, Shape
 
 MAX_PART_REFLEX = 200

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from forcetrace.errors import SimulationError
-from forcetrace.sim.model import ARM_JOINTS, MOTOR_JOINTS, PROBE_SLIDES
+from forcetrace.sim.spec import ARM_JOINTS, MOTOR_JOINTS, PROBE_SLIDES
 
 
 class Plant:
@@ -44,7 +44,7 @@ class Plant:
 
     @classmethod
     def from_spec(cls, spec: mujoco.MjSpec) -> Plant:
-        """The plant of a compiled `forcetrace.sim.model.workstation_spec` (compiled here)."""
+        """The plant of a compiled `forcetrace.sim.spec.workstation_spec` (compiled here)."""
         return cls(spec.compile())
 
     @property

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcetrace.kinematics import inverse
+from forcetrace.arm.kinematics import inverse
 
 
 @dataclass(frozen=True)

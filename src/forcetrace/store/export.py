@@ -13,7 +13,7 @@ import numpy as np
 
 from forcetrace.contour import Contour, TraceStatus
 from forcetrace.errors import StoreError
-from forcetrace.segments import Segment
+from forcetrace.store.segments import Segment
 
 if TYPE_CHECKING:  # annotations only: the package loads without shapely (fast --help)
     from shapely.geometry import Polygon
@@ -170,7 +170,7 @@ def export_dxf(contour: Contour, path: str | Path, *, estimated_base: Polygon | 
         contour: The recorded contour (at least 2 points).
         path: The .dxf file.
         estimated_base: Estimated object outline, [m] in the base frame, or None.
-        outline_segments: `forcetrace.segments.Segment`s in [mm] (base frame) replacing the
+        outline_segments: `forcetrace.store.segments.Segment`s in [mm] (base frame) replacing the
             outline's vertices, or None.
     """
     import ezdxf

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.errors import StoreError
-from forcetrace.kinematics import ArmGeometry
 
 MAX_IMPORT_ROWS = 100_000
 """Most points an imported CSV may hold (a trace is capped at a few thousand)."""

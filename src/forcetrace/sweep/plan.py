@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.arms import ArmDescription, default_arm
 from forcetrace.errors import ForcetraceError, UsageError
-from forcetrace.kinematics import ArmGeometry
 
 RANDOM_SHIFT_M = 0.02
 """--random-place draws DX, DY uniformly in +-this [m] (table frame)."""
@@ -231,8 +231,8 @@ def check_place(shape: str, place: str, *, profile: str, geometry: ArmGeometry) 
     Raises:
         ShapeError / UsageError: the shape is unknown, or off the table or out of reach there.
     """
-    from forcetrace.sim.part import load_placed_shape
     from forcetrace.shapes import parse_placement
+    from forcetrace.sim.part import load_placed_shape
 
     placement = parse_placement(place)
     load_placed_shape(shape, placement, profile=profile, geometry=geometry)

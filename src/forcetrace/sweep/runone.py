@@ -4,7 +4,7 @@
 goes, without the part library: the placed shape, the workstation, its faults, the algorithm
 resolved from the spec's text (`forcetrace.algorithms.resolve`, a plug-in as well) and built
 for the arm (`build_for_arm`, from the arm's calibration), the search and the trace
-(`forcetrace.runner.locate_and_run`, i.e. `forcetrace.run.run`) and the measurement; so a row's
+(`forcetrace.tracing.runner.locate_and_run`, i.e. `forcetrace.tracing.pipeline.run`) and the measurement; so a row's
 figures are those `forcetrace trace --json` prints for the same arguments
 (`RunSpec.trace_args`). `calibrate_arm` does what `forcetrace calibrate` does; its result
 reaches the runs of that arm whose algorithm uses a calibration through Dask (one calibration
@@ -63,10 +63,10 @@ def calibrate_arm(profile: str, seed: int, reference: str, arm_toml: str = "") -
         and returns them: through its JSON), or ``{"error": "one line"}`` if it could not.
     """
     try:
-        from forcetrace.sim.part import load_placed_shape
         from forcetrace.improved.run import calibrate_on
         from forcetrace.shapes import NO_PLACEMENT
         from forcetrace.sim import Workstation
+        from forcetrace.sim.part import load_placed_shape
 
         from forcetrace.sweep.plan import described_arm
 
@@ -132,17 +132,17 @@ class _RunFailed(ForcetraceError):
 def _trace(spec: RunSpec, calibration: dict | None) -> tuple[dict[str, Any], str]:
     """`forcetrace trace`'s run without the part library; (summary, digest)."""
     from forcetrace.algorithms import arm_key_for, build_for_arm, resolve
-    from forcetrace.sim.part import load_placed_shape
-    from forcetrace.evaluation import Truth, score_outcome
-    from forcetrace.runner import check_tall_enough, locate_and_run
+    from forcetrace.contour import TraceStatus
+    from forcetrace.evaluation.metrics import Truth, score_outcome
+    from forcetrace.hardware.workstation import Devices
     from forcetrace.shapes import parse_placement
     from forcetrace.sim import Workstation
     from forcetrace.sim.faults import parse_faults, with_faults
-    from forcetrace.contour import TraceStatus
-    from forcetrace.peaks import PeakLog
-    from forcetrace.trace import PAPER_CONFIG
+    from forcetrace.sim.part import load_placed_shape
+    from forcetrace.tracing.config import PAPER_CONFIG
     from forcetrace.tracing.ending import one_peak_figure, parked_figures
-    from forcetrace.workstation import Devices
+    from forcetrace.tracing.peaks import PeakLog
+    from forcetrace.tracing.runner import check_tall_enough, locate_and_run
 
     choice = resolve(spec.algorithm)
     arm = spec.arm_description

@@ -48,7 +48,7 @@ class TraceConfig:
         z_m: Tracing height of the probe centre above the table top [m].
         safe_p_base_m: The SAFE position, clear above the force table [m] in the base frame.
         back_off_m: How far the force watchdog backs the probe off along -F before it
-            re-approaches [m] (parking after a stop backs off `forcetrace.parking.BACK_OFF_M`).
+            re-approaches [m] (parking after a stop backs off `forcetrace.arm.parking.BACK_OFF_M`).
         reapproach_m: How far a re-approach from the last good point may go towards the
             object after a contact jump (slip) or a loss the bisection did not regain [m].
         reapproach_step_m: Step of a re-approach [m]: finer than the first approach's, as the
@@ -62,7 +62,7 @@ class TraceConfig:
         f_jam_test_n: Force [N] past which a lock-up counts as a jam (default F_contact_min).
         f_reapproach_n: Contact threshold [N] of a re-approach (default F_contact_min).
         f_park_n: Force [N] above which parking backs off along -F first (default
-            F_contact_min; `forcetrace.parking` takes a share of it).
+            F_contact_min; `forcetrace.arm.parking` takes a share of it).
     """
 
     approach_step_m: float = 0.0006

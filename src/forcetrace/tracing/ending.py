@@ -8,7 +8,7 @@ from typing import Any
 
 def one_peak_figure(metrics: dict[str, Any], peaks: Any) -> None:
     """Set ``max_force_oz`` to the largest reading of the whole trace: the tracer's own figure or
-    the largest reading the `forcetrace.peaks.PeakLog` `peaks` passed through (the readings
+    the largest reading the `forcetrace.tracing.peaks.PeakLog` `peaks` passed through (the readings
     between points: approach, corners, parking), whichever is larger [oz]."""
     from forcetrace.units import newtons_to_ozf
 

@@ -17,11 +17,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from forcetrace.arm.parking import lift_path
+from forcetrace.arm.paths import line_path
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import PluginFailed, SafetyViolation, SensorFault, Unreachable
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.motion import line_path
-from forcetrace.parking import lift_path
 from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.tracing.io import EventSink, PointSink, TraceIO
 from forcetrace.tracing.recovery import DescentBlocked, Recovery
@@ -99,7 +99,7 @@ def initialise(io: TraceIO, algorithm: Algorithm, start_xy: np.ndarray, *,
     The long moves go as the algorithm's setup moves say (the paper's: short joint steps to
     SAFE, 5 mm line steps over to above the start); a probe below SAFE's height first rises
     straight up to it (`lift_first`), so no setup move crosses the table low; the descent beside
-    the part always goes in short straight-line steps (`forcetrace.motion`). A start on the part
+    the part always goes in short straight-line steps (`forcetrace.arm.paths`). A start on the part
     (the probe comes down on it: `descend`) is moved back against the approach `direction`, as
     often as it takes within max_approach_m.
 

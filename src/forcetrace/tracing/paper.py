@@ -18,10 +18,18 @@ F_y(sensor) = F_x(base). `paper_step_sensor_frame` is the printed formula; tests
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Callable
 
-from forcetrace.kinematics import ArmGeometry, forward, inverse
+import numpy as np
+from numpy.typing import ArrayLike
+
+from forcetrace.arm.kinematics import ArmGeometry, forward, inverse
+from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
+from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
+from forcetrace.tracing.io import EventSink, PointSink
+from forcetrace.tracing.loop import run_algorithm
+from forcetrace.tracing.result import TraceResult, TraceStopped
 from forcetrace.tracing.strategies import Algorithm, Loss, Tracer
 
 
@@ -138,3 +146,21 @@ def paper_algorithm(*, geometry: ArmGeometry,
     """The paper's algorithm on the nominal `geometry` with `config` (the paper's values)."""
     return Algorithm(name="paper", config=config, kinematics=NominalKinematics(geometry),
                      hold=BandHold(), stepper=RightAngleStep(), loss=Bisection())
+
+
+def trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, start_xy_m: ArrayLike,
+          approach_dir_xy: ArrayLike, config: TraceConfig = PAPER_CONFIG,
+          geometry: ArmGeometry, on_point: PointSink | None = None,
+          on_event: EventSink | None = None, should_abort: Callable[[], bool] | None = None,
+          monitor: ForceMonitor | None = None) -> TraceResult:
+    """Run TRACE with the paper's algorithm: learn the outline of the object on the table by touch.
+
+    `forcetrace.tracing.loop.run_algorithm` with `paper_algorithm(geometry=, config=)`; the
+    other arguments are run_algorithm's (devices, start and direction of the approach in the
+    base frame [m], sinks, abort poll, force monitor), and so is the result.
+    """
+    return run_algorithm(paper_algorithm(geometry=geometry, config=config), arm, sensor, clock,
+                         start_xy_m=np.asarray(start_xy_m, dtype=float),
+                         approach_dir_xy=np.asarray(approach_dir_xy, dtype=float),
+                         on_point=on_point, on_event=on_event, should_abort=should_abort,
+                         monitor=monitor)

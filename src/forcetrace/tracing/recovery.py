@@ -13,9 +13,9 @@ from typing import NoReturn
 
 import numpy as np
 
+from forcetrace.arm.parking import park_path, touching
 from forcetrace.contour import TraceStatus
 from forcetrace.errors import ControllerLocked, ForcetraceError
-from forcetrace.parking import park_path, touching
 from forcetrace.tracing.io import TraceIO
 from forcetrace.tracing.result import TraceStopped
 from forcetrace.units import ozf_to_newtons
@@ -181,7 +181,7 @@ class Recovery:
 
     def park(self) -> bool:
         """Unlock, back off along -F if in contact, lift straight up to SAFE's height
-        (`forcetrace.parking`), every set point through the algorithm's kinematics; whether
+        (`forcetrace.arm.parking`), every set point through the algorithm's kinematics; whether
         every park move went.
 
         Sends through the channel directly, not the lock-up retries (each set point still passes

@@ -29,7 +29,7 @@ class TraceResult:
         chatter_flips: Flips of the force across the band (`forcetrace.tracing.chatter`).
         stopped_safely: The trace ended early (not closed: a fault, a safety limit, a jam, an
             abort, a failure) and the arm was parked: unlocked, backed off the object and lifted
-            (`forcetrace.parking`). False for a closed trace, and for one whose park failed.
+            (`forcetrace.arm.parking`). False for a closed trace, and for one whose park failed.
         recorded: The points exactly as recorded, when the algorithm's finisher replaced their
             Cartesian positions in ``contour`` (None: ``contour`` is as recorded).
         extras: The algorithm's own figures for the JSON summary (strict JSON values).

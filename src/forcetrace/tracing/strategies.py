@@ -33,10 +33,10 @@ from typing import Any, NoReturn, Protocol, runtime_checkable
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry
+from forcetrace.arm.paths import joint_path, line_path
 from forcetrace.contour import ContourPoint
 from forcetrace.hardware.interfaces import Arm
-from forcetrace.kinematics import ArmGeometry
-from forcetrace.motion import joint_path, line_path
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.result import TraceResult
 
@@ -198,7 +198,7 @@ class JointSensing(Protocol):
 
 class ShortSetupMoves:
     """The paper's setup: joint steps of at most 5 deg to SAFE, 5 mm line steps over
-    (`forcetrace.motion`)."""
+    (`forcetrace.arm.paths`)."""
 
     def to_safe(self, q_from_rad: np.ndarray, q_safe_rad: np.ndarray) -> np.ndarray:
         """`motion.joint_path`."""
@@ -262,7 +262,7 @@ class Algorithm:
     """A tracing algorithm: a name, the loop's parameters and its five strategies.
 
     Strategies may keep state for one trace, so build a fresh Algorithm per trace (a factory,
-    see `forcetrace.run.ALGORITHMS`). ``uses_calibration`` says whether the algorithm used
+    see `forcetrace.tracing.pipeline.ALGORITHMS`). ``uses_calibration`` says whether the algorithm used
     the setup's calibration (reported as ``calibration_id``). ``stopping`` and ``approach``
     replace the loop's stopping circle (Figure 9) and approach (eq 70) when given (None: the
     paper's, with the config's radius, step and threshold).

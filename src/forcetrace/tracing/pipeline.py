@@ -8,7 +8,7 @@ the safety envelope (`forcetrace.safety`) and runs the one tracing loop, whose m
 pass the force monitor and the watchdog and whose points and events go to the sinks; none of
 that is the algorithm's to change. The outcome's ``metrics`` are the run's own figures
 (`run_figures`, plus the algorithm's ``extras``). Nothing here reads a true outline: accuracy is
-added afterwards by `forcetrace.evaluation.score_outcome`.
+added afterwards by `forcetrace.evaluation.metrics.score_outcome`.
 """
 
 from __future__ import annotations
@@ -20,11 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from forcetrace.approach import Approach
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.contour import TraceStatus
 from forcetrace.hardware.interfaces import Arm
-from forcetrace.kinematics import ArmGeometry
+from forcetrace.hardware.workstation import Workstation
 from forcetrace.safety import Envelope, guarded
+from forcetrace.tracing.approach import Approach
 from forcetrace.tracing.config import TraceConfig
 from forcetrace.tracing.io import EventSink, PointSink
 from forcetrace.tracing.loop import run_algorithm
@@ -32,7 +33,6 @@ from forcetrace.tracing.result import TraceResult
 from forcetrace.tracing.stiffness import chatter_predicted
 from forcetrace.tracing.strategies import Algorithm
 from forcetrace.units import newtons_to_ozf
-from forcetrace.workstation import Workstation
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,7 @@ def run(workstation: Workstation, algorithm: Algorithm, start: Approach, sinks: 
 class TraceOutcome:
     """A finished run: the tracer's result, its figures and its place in the library.
 
-    ``metrics`` holds the run's own figures (`run_figures`); `forcetrace.evaluation` adds the
+    ``metrics`` holds the run's own figures (`run_figures`); `forcetrace.evaluation.metrics` adds the
     truth figures (or None for each) afterwards.
     """
 

@@ -6,7 +6,7 @@ hinges on one body with the same axis: ``<name>_motor`` (the motor, rotor inerti
 ``armature``, back-EMF as damping, driven by a position servo, read by the joint sensor) and
 ``<name>`` (the drive train's wind-up: a torsional spring and damper). The link angle is their
 sum. With the ``<name>_motor`` angles at the paper's equation angles theta1..theta5 and no load,
-the probe ball's centre (site ``probe_tip``) is at `forcetrace.kinematics.forward` of them.
+the probe ball's centre (site ``probe_tip``) is at `forcetrace.arm.kinematics.forward` of them.
 
 MuJoCo's "discrete" integrator treats the joint springs implicitly (stable at 1 ms), friction
 uses the elliptic cone with noslip iterations (see `Profile` for why).
@@ -32,7 +32,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from forcetrace.kinematics import ArmGeometry, inverse
+from forcetrace.arm.kinematics import ArmGeometry, inverse
 from forcetrace.sim.profile import Profile
 
 ARM_JOINTS = ("waist", "shoulder", "elbow", "wrist_pitch", "wrist_roll")

@@ -11,7 +11,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from forcetrace.inspection import Inspection
+from forcetrace.evaluation.inspection import Inspection
 
 UNDER, WITHIN, OVER = "tab:blue", "tab:green", "tab:red"
 """Colours of points under, within and over the tolerance zone."""
@@ -80,7 +80,7 @@ def _unreached(axes: Axes, inspection: Inspection) -> None:
 def _whiskers(axes: Axes, inspection: Inspection, path_mm: np.ndarray) -> None:
     """Each deviation drawn from the nominal path along its normal, magnified so that the
     largest is about 6 % of the part's size (inspection software's deviation whiskers)."""
-    from forcetrace.alignment import RingDistance
+    from forcetrace.evaluation.alignment import RingDistance
 
     points = inspection.points_table_m * 1e3
     d, normals = RingDistance(path_mm[:-1]).signed_and_normals(points)

@@ -6,7 +6,7 @@ An alignment carries the drawing onto the table:
 
     p_table = R(rotation) p_drawing + (dx, dy),
 
-found by a best fit (`forcetrace.alignment`: least squares, CMM software's Gaussian fit, or
+found by a best fit (`forcetrace.evaluation.alignment`: least squares, CMM software's Gaussian fit, or
 minimum zone, its Chebyshev fit), set by datums (`forcetrace.metrology.datums`: a line and a
 point, a CMM's 3-2-1 alignment) or given (`fit="none"`: the drawing where a fixture holds it).
 A symmetric part's fit reports its smallest equivalent rotation (`forcetrace.metrology.symmetry`).
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcetrace.alignment import (AlignmentError, Fit, RigidTransform, RingDistance, fit_ring, offset_ring,
+from forcetrace.evaluation.alignment import (AlignmentError, Fit, RigidTransform, RingDistance, fit_ring, offset_ring,
                                   refine_least_squares, refine_minimum_zone, signed_distances)
 from forcetrace.metrology.coverage import covered_share
 from forcetrace.metrology.reach import Reach, unreachable
@@ -310,7 +310,7 @@ def _align(points: np.ndarray, nominal: np.ndarray, target: RingDistance, *, fit
            probe_radius_m: float, placement: RigidTransform | None, datums: str | None,
            symmetric: bool) -> tuple[RigidTransform, Refit | None, tuple[str, str] | None]:
     """(placement drawing -> table, how to refit a resample or None, datum names or None)."""
-    from forcetrace.alignment import MIN_POINTS
+    from forcetrace.evaluation.alignment import MIN_POINTS
 
     if len(points) < MIN_POINTS or not np.all(np.isfinite(points)):
         raise AlignmentError(f"a fit needs at least {MIN_POINTS} finite points, got {len(points)}")
@@ -386,7 +386,7 @@ def compare_contours(a_xy_m: ArrayLike, b_xy_m: ArrayLike) -> Repeatability:
     Raises:
         AlignmentError: fewer than 3 points in either.
     """
-    from forcetrace.alignment import RingDistance
+    from forcetrace.evaluation.alignment import RingDistance
 
     a = np.asarray(a_xy_m, dtype=float).reshape(-1, 2)
     b = np.asarray(b_xy_m, dtype=float).reshape(-1, 2)

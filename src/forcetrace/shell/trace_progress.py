@@ -11,7 +11,7 @@ from rich.live import Live
 from rich.text import Text
 
 from forcetrace.contour import ContourPoint
-from forcetrace.progress import PointTally
+from forcetrace.terminal.progress import PointTally
 
 REFRESH_S = 0.1
 """Shortest time between two redraws [s]."""
@@ -21,7 +21,7 @@ class TraceProgress:
     """A one-line live display fed with each recorded point; a context manager.
 
     Attributes:
-        tally: Points, perimeter [m] and newest force [oz] so far (`forcetrace.progress.PointTally`).
+        tally: Points, perimeter [m] and newest force [oz] so far (`forcetrace.terminal.progress.PointTally`).
     """
 
     def __init__(self, console: Console | None = None) -> None:

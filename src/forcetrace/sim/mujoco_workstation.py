@@ -18,16 +18,16 @@ from numpy.typing import ArrayLike
 
 from forcetrace.errors import UsageError
 
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.arms import ArmDescription, default_arm
-from forcetrace.kinematics import ArmGeometry
 from forcetrace.shapes import Shape
 from forcetrace.sim.clock import SimClock
 from forcetrace.sim.controller import SimArm
-from forcetrace.sim.model import workstation_spec
 from forcetrace.sim.parametric import true_geometry
 from forcetrace.sim.plant import Plant
 from forcetrace.sim.profile import Profile
 from forcetrace.sim.sensor import SimForceSensor
+from forcetrace.sim.spec import workstation_spec
 
 DEFAULT_TABLE_ORIGIN_M = (0.30, 0.0)
 """Force table origin in the base frame [m]: in front of the arm, centre of the tracing workspace."""
@@ -136,7 +136,7 @@ class Workstation:
 
     @property
     def scene(self) -> Workstation:
-        """The MuJoCo scene (`forcetrace.workstation.Scene`): this workstation."""
+        """The MuJoCo scene (`forcetrace.hardware.workstation.Scene`): this workstation."""
         return self
 
     @property

@@ -1,11 +1,11 @@
 """Starting a trace without an operator's start (the table search), the outcome when nothing is
-found, `locate_and_run` (the search if there is no start, then `forcetrace.run.run`: what
+found, `locate_and_run` (the search if there is no start, then `forcetrace.tracing.pipeline.run`: what
 `forcetrace trace` and a sweep's run do), and `run_trace`, the paper's algorithm through
-`forcetrace.run.run` for callers that hold an arm, a sensor and a clock.
+`forcetrace.tracing.pipeline.run` for callers that hold an arm, a sensor and a clock.
 
 The runner sees only the hardware interfaces and where the operator (or the table search) says
 to start: it never reads a true outline. Accuracy against a known outline is added afterwards by
-`forcetrace.evaluation.score_outcome`, which this module does not import.
+`forcetrace.evaluation.metrics.score_outcome`, which this module does not import.
 """
 
 from __future__ import annotations
@@ -14,19 +14,19 @@ from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
-from forcetrace.approach import Approach, approach_from
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import ArmGeometry
-from forcetrace.run import (NO_SINKS, Sinks, TraceOutcome, band_fraction, faults_detected,
+from forcetrace.tracing.approach import Approach, approach_from
+from forcetrace.tracing.pipeline import (NO_SINKS, Sinks, TraceOutcome, band_fraction, faults_detected,
                             guard_arm, run, run_figures)
+from forcetrace.hardware.workstation import Devices, Workstation
 from forcetrace.safety import Envelope
-from forcetrace.search import SearchResult, search_table
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.paper import paper_algorithm
 from forcetrace.tracing.result import TraceResult
+from forcetrace.tracing.search import SearchResult, search_table
 from forcetrace.tracing.strategies import Algorithm
-from forcetrace.workstation import Devices, Workstation
 
 __all__ = ["Approach", "TraceOutcome", "approach_from", "band_fraction", "faults_detected",
            "guard_arm", "locate_and_run", "nothing_found", "run_figures", "run_trace", "search_start"]
@@ -58,7 +58,7 @@ def run_trace(arm: Arm, sensor: ForceSensor, clock: Clock, *, probe_radius_m: fl
               on_event: Callable[[str, float, str], None] | None = None,
               should_abort: Callable[[], bool] | None = None,
               envelope: Envelope | None = None) -> TraceOutcome:
-    """Trace one contour with the paper's algorithm from the given approach: `forcetrace.run.run`
+    """Trace one contour with the paper's algorithm from the given approach: `forcetrace.tracing.pipeline.run`
     on these devices (behind the envelope, unless the arm already is).
 
     Args:
@@ -79,7 +79,7 @@ def search_start(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m:
                  geometry: ArmGeometry,
                  should_abort: Callable[[], bool] | None = None,
                  envelope: Envelope | None = None) -> SearchResult:
-    """Search the force table (`forcetrace.search.search_table`) behind the safety envelope."""
+    """Search the force table (`forcetrace.tracing.search.search_table`) behind the safety envelope."""
     arm = guard_arm(arm, probe_radius_m=probe_radius_m, geometry=geometry, envelope=envelope)
     return search_table(arm, sensor, clock, table_origin_m=table_origin_m,
                         probe_radius_m=probe_radius_m, config=config, geometry=geometry,

@@ -15,8 +15,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from forcetrace.arm.kinematics import ArmGeometry
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import ArmGeometry
 
 
 class Scene(Protocol):

@@ -228,7 +228,7 @@ def truth_metrics(contour: Contour, truth: Truth | None, *, probe_radius_m: floa
 def score_outcome(outcome: Any, truth: Truth | None, *, probe_radius_m: float) -> None:
     """Add the truth figures to a finished run's metrics (in place), and ``truth``.
 
-    `outcome` is a `forcetrace.run.TraceOutcome`. The main figures are those of the result's
+    `outcome` is a `forcetrace.tracing.pipeline.TraceOutcome`. The main figures are those of the result's
     ``contour`` (the algorithm's finished points: for the improved algorithm the compensated
     ones). When the algorithm's finisher changed the recorded points (``result.recorded``),
     IMPROVED_TRUTH_FIELDS are added too (``raw_*`` of the points as recorded, ``outline_*`` of
@@ -249,7 +249,7 @@ def _improved_figures(result: Any, truth: Truth | None, probe_radius_m: float) -
     raw = truth_metrics(result.recorded, truth, probe_radius_m=probe_radius_m, moves=result.moves)
     figures.update(raw_rms_error_mm=raw["rms_error_mm"], raw_max_error_mm=raw["max_error_mm"])
     from forcetrace.errors import ForcetraceError
-    from forcetrace.outline import object_outline
+    from forcetrace.shapes.implied_outline import object_outline
 
     xy = result.contour.p_base_m[:, :2]
     try:

@@ -5,7 +5,7 @@ trace come in between (the approach's first push, concave corners, a step that p
 far) and are counted only in ``max_force_oz``. `PeakLog` sits between the tracer and the force
 sensor, passes every reading through unchanged and reports each excursion above a threshold
 (the band's top, F_jam) once, with its largest |F_xy| and the workstation time of that reading.
-`forcetrace.session` stores them as ``force_peak`` events, which `forcetrace plot` draws.
+`forcetrace.jobs.session` stores them as ``force_peak`` events, which `forcetrace plot` draws.
 
 It only watches: nothing that moves the arm reads it.
 """

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from forcetrace.motion import line_path
+from forcetrace.arm.paths import line_path
 
 BACK_OFF_M = 0.003
 """How far the probe backs away from the object, against the contact force, before it lifts [m]."""

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from shapely.geometry import Polygon
 
+from forcetrace.arm.kinematics import ArmGeometry, inverse
 from forcetrace.errors import Unreachable, UsageError
-from forcetrace.kinematics import ArmGeometry, inverse
 
 
 @dataclass(frozen=True)

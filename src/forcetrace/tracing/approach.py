@@ -2,7 +2,7 @@
 
 The start is the probe centre's point at tracing height in [m] in the base frame: given by the
 operator (`trace --start X,Y [--toward DX,DY]`, the shell's current position) or found by the
-table search (`forcetrace.search`). The default direction is towards the force-table origin.
+table search (`forcetrace.tracing.search`). The default direction is towards the force-table origin.
 """
 
 from __future__ import annotations

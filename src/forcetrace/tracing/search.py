@@ -20,7 +20,7 @@ that locks up with the probe in free air or at rest on the part is reset and sen
 point again; the faults it survived are counted (`SearchResult.faults`). A lock-up with the
 force risen (a jam) ends the search, parked.
 
-On contact the probe backs off along -F and lifts to SAFE's height (`forcetrace.parking`); the trace then starts a
+On contact the probe backs off along -F and lifts to SAFE's height (`forcetrace.arm.parking`); the trace then starts a
 whole number of approach steps (about `start_back_m`) back along the lane from the contact,
 approaching along the lane, so its steps land where the search's did, and the paper's
 algorithm takes over. With no contact in any lane the arm goes to SAFE and the search
@@ -36,15 +36,15 @@ from typing import Any
 
 import numpy as np
 
-from forcetrace.approach import Approach
+from forcetrace.arm.kinematics import ArmGeometry, forward, inverse
+from forcetrace.arm.parking import lift_path, park_path, touching
+from forcetrace.arm.paths import joint_path, line_path
 from forcetrace.channel import MotionChannel
 from forcetrace.errors import ControllerLocked, ForcetraceError
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.kinematics import ArmGeometry, forward, inverse
-from forcetrace.motion import joint_path, line_path
-from forcetrace.parking import lift_path, park_path, touching
 from forcetrace.safety.monitor import ForceMonitor
-from forcetrace.trace import PAPER_CONFIG, TraceConfig
+from forcetrace.tracing.approach import Approach
+from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.units import newtons_to_ozf
 
 NOTHING_FOUND = "no object found on the force table"
@@ -207,7 +207,7 @@ class _Search:
 
     def back_off_and_lift(self) -> None:
         """Back off the object along the last force (if it says the probe touches) by
-        `forcetrace.parking.BACK_OFF_M` and lift to SAFE's height (`forcetrace.parking.park_path`)."""
+        `forcetrace.arm.parking.BACK_OFF_M` and lift to SAFE's height (`forcetrace.arm.parking.park_path`)."""
         here = forward(self.channel.joints(), self.geometry)
         f_base = self.f_last if touching(self.f_last, self.config.f_contact_min_n) else None
         for point in park_path(here, f_base, lift_z_m=float(self.config.safe_p_base_m[2])):
@@ -236,7 +236,7 @@ def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m:
     """Sweep the force table for the object (see the module doc); the arm ends off the object.
 
     Args:
-        arm: The arm (behind the safety envelope: `forcetrace.runner.search_start`).
+        arm: The arm (behind the safety envelope: `forcetrace.tracing.runner.search_start`).
         sensor: The force table's sensor (initialised and biased here, at SAFE).
         clock: Workstation time.
         table_origin_m: Force-table origin, (2,) or (3,), [m] in the base frame.

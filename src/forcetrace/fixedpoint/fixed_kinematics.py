@@ -1,4 +1,4 @@
-"""Fixed-point twin of forcetrace.kinematics (the paper's kin.c): same equations, integers only.
+"""Fixed-point twin of forcetrace.arm.kinematics (the paper's kin.c): same equations, integers only.
 
 Units: positions in [0.1 mm] (1 LSB = 1e-4 m), angles in [1/SCALE rad] (1 LSB = 1e-4 rad),
 unit quantities (S, C, C3, S3, K3) scaled by SCALE = 10000 (1 LSB = 1e-4).
@@ -46,9 +46,9 @@ from forcetrace.fixedpoint.arith import (
     single,
     tdiv,
 )
-from forcetrace.fixedpoint.trig import atan2, cos, isqrt_round, sin
+from forcetrace.arm.kinematics import JOINT_NAMES, ArmGeometry
 from forcetrace.arms import default_arm
-from forcetrace.kinematics import JOINT_NAMES, ArmGeometry
+from forcetrace.fixedpoint.trig import atan2, cos, isqrt_round, sin
 
 
 @dataclass(frozen=True)
@@ -96,7 +96,7 @@ def _int_array(a: ArrayLike, last: int, what: str) -> np.ndarray:
 def inverse(p: ArrayLike, *, geometry: FixedGeometry = DEFAULT_FIXED_GEOMETRY) -> np.ndarray:
     """Joint angles for tip positions, approach vector down, shoulder up, in fixed point.
 
-    Implements eqs 16-20, 29-31, 46, 60b, 67-69 like forcetrace.kinematics.inverse.
+    Implements eqs 16-20, 29-31, 46, 60b, 67-69 like forcetrace.arm.kinematics.inverse.
 
     Args:
         p: Tip positions, integer array of shape (..., 3), in [0.1 mm] (1 LSB = 1e-4 m) in the

@@ -10,22 +10,22 @@ from typing import Any
 
 import numpy as np
 
-from forcetrace.approach import Approach
+from forcetrace.algorithms import resolve
+from forcetrace.arm.kinematics import ArmGeometry, forward, inverse
+from forcetrace.arm.parking import BACK_OFF_M, backed_off, park_path
+from forcetrace.arm.paths import joint_path, line_path
 from forcetrace.contour import Contour, ContourPoint, TraceStatus
 from forcetrace.errors import ForcetraceError, RecordingFailed, StoreError, TraceFailed
-from forcetrace.kinematics import ArmGeometry, forward, inverse
-from forcetrace.motion import joint_path, line_path
-from forcetrace.parking import BACK_OFF_M, backed_off, park_path
-from forcetrace.peaks import PEAK_EVENT, PeakLog, peak_detail
+from forcetrace.hardware.interfaces import ForceSensor
+from forcetrace.hardware.workstation import Devices, Workstation
 from forcetrace.store.recorder import TraceRecorder
-from forcetrace.algorithms import resolve
-from forcetrace.run import Sinks, TraceOutcome
-from forcetrace.runner import locate_and_run
+from forcetrace.tracing.approach import Approach
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.ending import one_peak_figure
+from forcetrace.tracing.peaks import PEAK_EVENT, PeakLog, peak_detail
+from forcetrace.tracing.pipeline import Sinks, TraceOutcome
+from forcetrace.tracing.runner import locate_and_run
 from forcetrace.tracing.strategies import Algorithm, AlgorithmSetup
-from forcetrace.hardware.interfaces import ForceSensor
-from forcetrace.workstation import Devices, Workstation
 
 UNKNOWN_SHAPE = "unknown"
 """The shape name stored for a part nobody named (a real table, no --truth)."""
@@ -44,13 +44,13 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
     """Find the start (or take the operator's), trace, and commit every point and event.
 
     Nothing here reads a true outline: the start is the operator's `approach` or, when it is
-    None, the table search's (`forcetrace.search`); a known outline is only stored and handed
+    None, the table search's (`forcetrace.tracing.search`); a known outline is only stored and handed
     to `measure`.
 
     Every point and event is committed as it is recorded, by a `TraceRecorder` (its own
     transaction, written while the arm makes its next move; all of them are on disk before
     the trace is finished). Every force peak above F_jam between points is stored as a
-    ``force_peak`` event (`forcetrace.peaks`).
+    ``force_peak`` event (`forcetrace.tracing.peaks`).
 
     Args:
         ws: An open workstation (``arm``, ``sensor``, ``clock``, ``table_origin_m``,
@@ -73,7 +73,7 @@ def trace_and_store(ws: Workstation, library: Any, *, approach: Approach | None,
             a video frame or a live view of the arm at the point), maybe before it is committed.
         should_abort: Polled by the tracer; True ends the trace as aborted (kept in the library).
         measure: Adds accuracy figures to the outcome's metrics before they are stored (e.g.
-            `forcetrace.evaluation.score_outcome` bound to a truth), or None.
+            `forcetrace.evaluation.metrics.score_outcome` bound to a truth), or None.
         faults_injected: The live count of injected faults {kind: count} (stored with the
             trace when it ends), or None if no faults were asked for.
         calibration_id: The arm calibration the runner uses (stored with the trace), or None.
@@ -169,7 +169,7 @@ def _locate_and_trace(ws: Workstation, recorder: TraceRecorder, trace_id: int, a
 
 RETRACE_CLEARANCE_M = BACK_OFF_M
 """The retrace comes down this far from the first point, against its recorded force [m]
-(`forcetrace.parking.BACK_OFF_M`: where a park after a trace backs off to)."""
+(`forcetrace.arm.parking.BACK_OFF_M`: where a park after a trace backs off to)."""
 
 
 def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry,
@@ -180,7 +180,7 @@ def retrace_waypoints(contour: Contour, safe_p_base_m, geometry: ArmGeometry,
     RETRACE_CLEARANCE_M beside the first contact (against its recorded force), straight down
     there; the replay's first move then goes into contact. Off: back off the last point against
     its force, straight up, joint steps to SAFE. (Single long moves curve and can sweep through
-    the object, see `forcetrace.motion`.)
+    the object, see `forcetrace.arm.paths`.)
 
     Args:
         contour: The stored contour (at least one point).

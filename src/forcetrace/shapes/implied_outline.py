@@ -2,7 +2,7 @@
 probe radius (the ball touches the object one radius from its centre).
 
 Used for any closed trace's estimated outline (`forcetrace parts`), for the outline figures of
-`forcetrace.evaluation`, and on the improved algorithm's compensated points.
+`forcetrace.evaluation.metrics`, and on the improved algorithm's compensated points.
 """
 
 from __future__ import annotations

@@ -1,0 +1,1 @@
+"""Jobs a person starts: a trace with the part library (every point committed)."""
