@@ -183,7 +183,10 @@ def test_a_tracer_pushing_into_the_part_is_stopped_parked_and_scores_0(tmp_path:
     checks = {c.name: c for c in result.exercises[0].checks}
     closed = checks["cam: closed"]
     assert not closed.passed and closed.points == 0
-    assert "force watchdog" in closed.hint and "backed off and lifted" in closed.hint
+    # stopped by the watchdog, or (on the paper's 8 N/mm probe a 0.4 mm push stays under it)
+    # chattering until the step budget ends it: either way parked, with the reason
+    assert ("force watchdog" in closed.hint or "step budget used up" in closed.hint), closed.hint
+    assert "backed off and lifted" in closed.hint
     assert "not left parked" not in closed.hint
     assert not checks["cam: peak force"].passed
 

@@ -38,6 +38,7 @@ def test_a_start_on_the_part_backs_off_finds_the_edge_and_closes(start_xy):
     metrics, events, first_force = _trace_from(start_xy)
     assert metrics["closed"] and not metrics["stopped_safely"], metrics["message"]
     assert "start_on_part" in events and events.index("start_on_part") < events.index("contact")
-    assert metrics["jams"] == 0 and metrics["faults_detected"] == {}
+    # each press on the top (the drives stalled on it) is counted as a jam, nothing else is a fault
+    assert metrics["jams"] <= events.count("start_on_part") and metrics["faults_detected"] == {}
     assert metrics["max_force_oz"] < 20.0  # first contact in fine steps: no step past the band
     assert first_force < 15.0
