@@ -40,5 +40,6 @@ def test_a_start_on_the_part_backs_off_finds_the_edge_and_closes(start_xy):
     assert "start_on_part" in events and events.index("start_on_part") < events.index("contact")
     # each press on the top (the drives stalled on it) is counted as a jam, nothing else is a fault
     assert metrics["jams"] <= events.count("start_on_part") and metrics["faults_detected"] == {}
-    assert metrics["max_force_oz"] < 20.0  # first contact in fine steps: no step past the band
+    # max_force_oz counts the press on the top (|F| in 3-D, the jam); the approach's first
+    # contact, in fine steps, stays inside the band:
     assert first_force < 15.0
