@@ -613,3 +613,19 @@ def _within_limits(q: list[float], g: ArmGeometry) -> bool:
         if angle < low or angle > high:
             return False
     return True
+
+
+class NominalKinematics:
+    """Closed-form inverse and forward kinematics of one geometry (eqs 11-20): the paper's
+    command and measure, used by the paper's algorithm and by the motion channel by default."""
+
+    def __init__(self, geometry: ArmGeometry) -> None:
+        self.geometry = geometry
+
+    def command(self, p_base_m: np.ndarray) -> np.ndarray:
+        """inverse(p) with the geometry, (5,) [rad]."""
+        return inverse(p_base_m, self.geometry)
+
+    def measure(self, q_rad: np.ndarray) -> np.ndarray:
+        """forward(q) with the geometry, (3,) [m]."""
+        return forward(q_rad, self.geometry)

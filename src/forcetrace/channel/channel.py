@@ -35,7 +35,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from forcetrace.arm.kinematics import ArmGeometry, check_limits, forward, inverse
+from forcetrace.arm.kinematics import ArmGeometry, NominalKinematics, check_limits, forward, inverse
 from forcetrace.arm.parking import park_path
 from forcetrace.arm.paths import LINE_STEP_M, MAX_JOINT_STEP_RAD, joint_path, line_path
 from forcetrace.errors import ControllerLocked, ForceLimit, ForcetraceError, SensorNotInitialised, Unreachable
@@ -85,19 +85,6 @@ class Kinematics(Protocol):
 
     def measure(self, q_rad: np.ndarray) -> np.ndarray:
         """Probe centre (3,) [m] for the joint reading q (5,) [rad]."""
-
-
-class _Nominal:
-    """The nominal geometry's closed-form kinematics (eqs 11-14, 16-20)."""
-
-    def __init__(self, geometry: ArmGeometry) -> None:
-        self.geometry = geometry
-
-    def command(self, p_base_m: np.ndarray) -> np.ndarray:
-        return inverse(p_base_m, self.geometry)
-
-    def measure(self, q_rad: np.ndarray) -> np.ndarray:
-        return forward(q_rad, self.geometry)
 
 
 def _oz(f_n: float) -> str:
@@ -152,7 +139,7 @@ class MotionChannel:
         self.arm, self.sensor, self._nominal = arm, sensor, geometry
         if kinematics is None and geometry is None:
             raise ForcetraceError("a motion channel needs a geometry or the algorithm's kinematics")
-        self.kinematics: Kinematics = kinematics or _Nominal(self.geometry)
+        self.kinematics: Kinematics = kinematics or NominalKinematics(self.geometry)
         self.watch_limit_n = float(watch_limit_n)
         self.on_waiting = on_waiting
         self.peak_n = 0.0

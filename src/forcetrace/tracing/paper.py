@@ -23,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcetrace.arm.kinematics import ArmGeometry, forward, inverse
+from forcetrace.arm.kinematics import ArmGeometry, NominalKinematics
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.safety.monitor import ForceMonitor
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
@@ -62,21 +62,6 @@ def bisect_towards(direction: np.ndarray, toward: np.ndarray) -> np.ndarray:
 def magnitude_xy(f_base_n: np.ndarray) -> float:
     """|F_xy| of a force (2,) or (3,) [N]."""
     return float(np.hypot(f_base_n[0], f_base_n[1]))
-
-
-class NominalKinematics:
-    """Closed-form inverse and forward kinematics of the nominal geometry (eqs 11-20)."""
-
-    def __init__(self, geometry: ArmGeometry) -> None:
-        self.geometry = geometry
-
-    def command(self, p_base_m: np.ndarray) -> np.ndarray:
-        """inverse(p) with the nominal geometry, (5,) [rad]."""
-        return inverse(p_base_m, self.geometry)
-
-    def measure(self, q_rad: np.ndarray) -> np.ndarray:
-        """forward(q) with the nominal geometry, (3,) [m]."""
-        return forward(q_rad, self.geometry)
 
 
 class BandHold:
