@@ -27,8 +27,8 @@ def test_floor_compliance_is_the_simulated_arms_within_two_percent():
 
 def test_floors_follow_the_profile():
     f = floors(PAPER, DEFAULT_GEOMETRY, move_step_s=0.2, move_setup_s=0.5, setup_moves=10)
-    # force noise 0.25 oz through ~0.14 mm/N: about 0.01 mm
-    assert 0.008 < f.accuracy_mm < 0.012 and f.accuracy_bound_mm > f.accuracy_mm
+    # force noise 0.25 oz through ~0.26 mm/N (the paper arm, radially, in series with the probe): about 0.02 mm
+    assert 0.014 < f.accuracy_mm < 0.022 and f.accuracy_bound_mm > f.accuracy_mm
     k_t = 1e3 / f.c_tangential_mm_per_n  # N/m
     s = concave_bound_m(np.array([ozf_to_newtons(10.0), 0.0]), np.array([0.0, 1.0]),
                         np.diag([k_t, k_t]), float(ozf_to_newtons(19.5)))

@@ -1,10 +1,23 @@
-"""The paper's algorithm on the paper profile is the reference: its contours stay bit-identical.
+"""The paper's algorithm is the reference: its contours stay bit-identical.
 
-`forcetrace trace --shape S --profile paper --seed N` (the table search, then the paper's
-algorithm) must record the same points, to the last bit of every joint angle, position, force
-and time, as when these digests were taken. A change to the approach, the steps, the band hold,
-the watchdog or the simulated paper workstation that alters them fails here; such a change needs
-a stated reason and new digests.
+Two ways in, both pinned by digest (SHA-256 of joint angles, points, forces and times as float64
+bytes, `forcetrace.sweep.runone.contour_digest`):
+
+- `forcetrace trace --shape S --profile paper --seed N` (the table search, then the paper's
+  algorithm), as a user runs it;
+- a sweep's run (`forcetrace.sweep.runone.run_one`), from its fixed start.
+
+A change to the approach, the steps, the band hold, the watchdog, what the arm is sent or when
+the force is read, or to the simulated workstation, that alters them fails here (the motion
+channel must not); such a change needs a stated reason (CHANGELOG.md) and new digests.
+
+History of the digests:
+- the ideal profile's probe became the paper's 8 N/mm spring (default traces close on any part):
+  its contours changed once there;
+- the paper profile was re-identified once, for the paper's analysis: the radial compliance 2.3
+  times the tangential (shoulder, elbow and wrist-pitch drives), 0.01 degree of backlash at the
+  shoulder and elbow, gear eccentricity, and a 0.15 s force read. The ideal profile's digest did
+  not change with it.
 """
 
 from __future__ import annotations
@@ -17,17 +30,25 @@ import pytest
 
 from forcetrace.cli import main
 from forcetrace.store import Library
-from forcetrace.sweep.runone import contour_digest
+from forcetrace.sweep.plan import RunSpec
+from forcetrace.sweep.runone import contour_digest, run_one
 
 pytestmark = pytest.mark.slow
 
-GOLDEN = {
-    ("square", 0): (536, "aa516110a84aee140a5d021cbdceb55aff265b347ebc38a5e87abbaf39158f75"),
-    ("l-notch", 4): (533, "815bc9b0272ee80f9155607288562359d1758b07a1f06079a705d1a39f522fec"),
+GOLDEN_CLI = {
+    ("square", 0): (531, "92879a7bfa86c584d3e7b17191e35125866dbc2e5d551f5f4af5eb4f0343c83e"),
+    ("l-notch", 4): (526, "8ddd9d5b041a46e211da2b1574a37ce7472c7a10796375d0d30b41a5a049498b"),
+}
+
+GOLDEN_SWEEP = {
+    RunSpec("square", "0,0,0", 1, "paper", "paper"):
+        "348aad47cee2d4e13061c02a3a6880525f87bd14dd888b9bee3116f6ab8b563e",
+    RunSpec("star", "0,0,10", 3, "ideal", "paper"):
+        "05d13d26708f4c68b3e318cd45544c99818d9fe510cb28a7d47e43df24e5a9e2",
 }
 
 
-@pytest.mark.parametrize(("shape", "seed"), sorted(GOLDEN))
+@pytest.mark.parametrize(("shape", "seed"), sorted(GOLDEN_CLI))
 def test_the_paper_algorithm_on_the_paper_profile_records_the_golden_contour(shape, seed, tmp_path):
     db = tmp_path / "golden.db"
     out = io.StringIO()
@@ -38,6 +59,13 @@ def test_the_paper_algorithm_on_the_paper_profile_records_the_golden_contour(sha
     assert code == 0 and report["closed"], report["message"]
     with Library.open(str(db)) as library:
         contour = library.contour(report["trace_id"])
-    points, digest = GOLDEN[shape, seed]
+    points, digest = GOLDEN_CLI[shape, seed]
     assert len(contour.q_rad) == points
     assert contour_digest(contour.q_rad, contour.p_base_m, contour.f_base_n, contour.t_s) == digest
+
+
+@pytest.mark.parametrize("spec", list(GOLDEN_SWEEP), ids=lambda spec: spec.key)
+def test_the_paper_algorithms_sweep_contours_are_bit_identical(spec):
+    row = run_one(spec)
+    assert row["status"] == "complete", row["error"] or row["message"]
+    assert row["contour_sha256"] == GOLDEN_SWEEP[spec]

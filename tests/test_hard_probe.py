@@ -22,4 +22,6 @@ def test_a_compliant_probe_does_not_chatter(tmp_path, capsys):
     code = main(["trace", "--shape", "square", "--profile", "paper", "--seed", "0",
                  "--db", str(tmp_path / "lib.db"), "--json", "--quiet"])
     report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert code == 0 and report["chatter_flips"] <= 2 and "chattered" not in report["message"]
+    # at most one excursion out of the band and back at each of the square's four corners (the
+    # radially soft paper arm lets the force dip leaving a corner); the stiff probe makes 40 and more
+    assert code == 0 and report["chatter_flips"] <= 8 and "chattered" not in report["message"]

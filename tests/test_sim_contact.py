@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import shapely
@@ -10,6 +12,7 @@ from shapely.geometry import Point
 from forcetrace.errors import ControllerLocked
 from forcetrace.shapes import load_shape
 from forcetrace.sim import Workstation
+from forcetrace.sim.profile import PAPER
 from forcetrace.sim.compliance import stiffness_along_n_per_m, tip_compliance_m_per_n
 from forcetrace.sim.wallpush import find_contact, go_near, point_q, push
 from forcetrace.units import ozf_to_newtons
@@ -47,7 +50,13 @@ def _contact(ws, start, direction):
     return find_contact(ws, start, direction, step_m=2e-5)
 
 
-@pytest.mark.parametrize("profile", ["ideal", "paper"])
+@pytest.fixture(scope="module")
+def paper_without_play():
+    """The paper profile without its gear backlash: eq 77 models the springs, not the play."""
+    return _open(dataclasses.replace(PAPER, backlash_rad=(0.0,) * 5))
+
+
+@pytest.mark.parametrize("profile", ["ideal", "paper_without_play"])
 def test_wall_force_follows_the_effective_stiffness_of_eq_77(profile, request):
     ws = request.getfixturevalue(profile)
     contact = _contact(ws, X_WALL, [1, 0, 0])
@@ -73,24 +82,28 @@ def _compliance_along(ws, start, direction, distances):
 
 
 def test_radial_deflection_is_at_least_twice_the_tangential_under_the_same_force(paper_stiff):
-    radial, f_x = _compliance_along(paper_stiff, X_WALL, [1, 0, 0], [0.0, 5e-5, 1e-4, 1.5e-4])
-    tangential, f_y = _compliance_along(paper_stiff, Y_WALL, [0, 1, 0], [0.0, 5e-5, 7e-5])
+    # the arm alone (stiff probe): about 0.21 mm/N radially (shoulder, elbow, wrist pitch), 0.02
+    # tangentially (the waist): pushed 1 mm radially, 0.15 mm tangentially, each past 2 N
+    radial, f_x = _compliance_along(paper_stiff, X_WALL, [1, 0, 0], np.arange(0.0, 1.01e-3, 2.5e-4))
+    tangential, f_y = _compliance_along(paper_stiff, Y_WALL, [0, 1, 0], [0.0, 5e-5, 1e-4, 1.5e-4])
     assert f_x.max() > 2.0 and f_y.max() > 2.0  # both pushes loaded the arm
     assert radial >= 2.0 * tangential > 0.0
 
 
-def _force_change_of_a_tenth_mm_step(ws):
-    contact = _contact(ws, X_WALL, [1, 0, 0])
-    samples = push(ws, contact, [1, 0, 0], [0.0, 1e-4])
-    return samples.force_n[1] - samples.force_n[0]
+def _force_change_of_a_tenth_mm_step(ws, start=X_WALL, direction=(1, 0, 0)):
+    contact = _contact(ws, start, list(direction))
+    samples = push(ws, contact, list(direction), [0.0, 5e-5, 1.5e-4])  # from a light preload
+    return samples.force_n[2] - samples.force_n[1]
 
 
 def test_a_tenth_mm_step_changes_the_force_by_less_than_the_band_with_the_compliant_probe(paper):
     assert 0.0 < _force_change_of_a_tenth_mm_step(paper) < ozf_to_newtons(BAND_OZ)
+    assert 0.0 < _force_change_of_a_tenth_mm_step(paper, Y_WALL, (0, 1, 0)) < ozf_to_newtons(BAND_OZ)
 
 
 def test_a_tenth_mm_step_changes_the_force_by_more_than_the_band_with_the_stiff_probe(paper_stiff):
-    assert _force_change_of_a_tenth_mm_step(paper_stiff) > ozf_to_newtons(BAND_OZ)
+    # across the arm the stiff probe meets the waist drive alone (about 50 N/mm: 5 N per 0.1 mm)
+    assert _force_change_of_a_tenth_mm_step(paper_stiff, Y_WALL, (0, 1, 0)) > ozf_to_newtons(BAND_OZ)
 
 
 def test_pushing_past_f_jam_max_locks_the_controller_until_reset():

@@ -53,7 +53,7 @@ def test_free_move_ends_at_rest_on_the_commanded_controller_units(paper_ws):
     ws.arm.move(q)
     units = ws.nominal_geometry.to_controller(q)
     np.testing.assert_array_equal(ws.arm.joints(), ws.nominal_geometry.from_controller(units))
-    true_q = ws.true_geometry.from_controller(units)
+    true_q = ws.transmission.output_rad(units)  # the true gear ratios, zeros and eccentricity
     half_unit_rad = 0.5 / np.asarray(ws.true_geometry.units_per_rad)
     assert np.all(np.abs(ws.plant.motor_rad() - true_q) < half_unit_rad)
     assert np.max(np.abs(ws.data.qvel)) < ws.profile.settle_speed_rad_s

@@ -15,6 +15,7 @@ from fakes import operator_start
 from forcetrace.cli import main
 from forcetrace.shapes import load_shape
 from forcetrace.sim import Workstation
+from forcetrace.tracing.approach import Approach
 from forcetrace.tracing.config import PAPER_CONFIG
 from forcetrace.tracing.runner import run_trace
 from forcetrace.tracing.stiffness import StiffnessGauge, chatter_predicted
@@ -65,11 +66,15 @@ def test_a_stiff_probe_that_stops_says_the_force_chatters():
     fine = dataclasses.replace(PAPER_CONFIG, approach_step_m=0.0001)  # as the paper's lab did
     shape = load_shape("circle")
     with Workstation.from_profile("paper", shape=shape, seed=0, probe="stiff") as ws:
-        approach = operator_start(shape.placed(ws.table_origin_m), ws.probe_radius_m)
+        # across the arm (+y), where the stiff probe on the paper's arm is stiff: radially its
+        # three compliant drives leave it about 4.7 N/mm, under the 23 N/mm edge
+        outline = shape.placed(ws.table_origin_m)
+        approach = Approach(start_xy_m=np.array([outline.centroid.x, outline.bounds[1] - 0.011]),
+                            direction_xy=np.array([0.0, 1.0]))
         m = run_trace(ws.arm, ws.sensor, ws.clock, probe_radius_m=ws.probe_radius_m, approach=approach,
                       config=fine, geometry=ws.nominal_geometry).metrics
     assert not m["closed"] and m["chatter_predicted"] is True
-    assert m["stiffness_n_per_mm"] > 23.0  # the stiff probe on the paper's arm: about 35 N/mm
+    assert m["stiffness_n_per_mm"] > 23.0  # the stiff probe across the paper's arm: about 50 N/mm
     assert "the force chatters (paper, eqs 76-77)" in m["message"] and "compliant" in m["message"]
 
 

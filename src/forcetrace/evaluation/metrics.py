@@ -23,8 +23,14 @@ from shapely.geometry import LineString, Polygon
 
 from forcetrace.contour import Contour
 
-COVERAGE_TOLERANCE_M = 0.001
-"""A stretch of true path farther than this from the recorded contour counts as missed [m]."""
+COVERAGE_TOLERANCE_M = 0.002
+"""A stretch of true path farther than this from the recorded contour counts as missed [m].
+
+Wider than the uncompensated shrink of the paper's workstation, so that a trace that touched a
+stretch is not counted as missing it: under F_jam (15 oz, 4.2 N) the paper profile's radial
+compliance (about 0.34 mm/N) puts the recorded probe centre about 1.4 mm inside the true path,
+plus up to about 0.3 mm of parametric error. A stretch the probe never touched (a notch cut
+across, a shortcut) lies farther off."""
 
 TRUTH_FIELDS = ("rms_error_mm", "max_error_mm", "mean_signed_error_mm", "largest_gap_mm",
                 "x_extent_error_mm", "y_extent_error_mm", "area_error_mm2", "area_error_fraction",

@@ -20,9 +20,10 @@ tracer: about 0.8 on the paper profile)."""
 MAX_PEAK_OZ = 25.0
 """Highest |F_xy| a trace may reach [oz] (the reference: about 18 oz; the watchdog stops at 30)."""
 
-MAX_RMS_MM = 1.0
+MAX_RMS_MM = 1.6
 """Largest rms error of the contour against the part's probe-centre path [mm] (the reference:
-about 0.6 mm on the paper profile, mostly the compliance's shrink)."""
+about 1.0-1.1 mm on the paper profile, mostly the compliance's shrink, larger across x than y as
+the paper found; a step not at a right angle to F drifts off by millimetres)."""
 
 TRACE_LIMIT_S = 120.0
 """Time limit of one part's trace [s] on the simulator (the reference: about 10 s on one loaded
