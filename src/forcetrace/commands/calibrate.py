@@ -71,11 +71,10 @@ def run(args: argparse.Namespace) -> int:
     """Trace the reference, fit, store, report."""
     from forcetrace.algorithms import arm_key_for
     from forcetrace.improved.calibration import CalibrationError
+    from forcetrace.improved.compensation import CompensationError
     from forcetrace.improved.run import calibrate_geometry_on, calibrate_on
     from forcetrace.store import Library
     from forcetrace.tracing.strategies import AlgorithmSetup
-
-    from forcetrace.improved.calibration import CalibrationError
 
     shape = load_placed_shape(args.shape, args.place, profile=args.profile, geometry=args.arm.geometry)
     with Library.open(args.db) as library:
@@ -91,9 +90,9 @@ def run(args: argparse.Namespace) -> int:
                         algorithm = chosen_algorithm(args).build(AlgorithmSetup(geometry=ws.nominal_geometry))
                         fit, outcome = calibrate_geometry_on(ws, shape, algorithm, on_point=progress.on_point,
                                                              should_abort=interrupts.should_abort)
-            except CalibrationError as error:
+            except (CalibrationError, CompensationError) as error:
                 if interrupts.received is None:  # ran, but the reference gave no fit: exit 1
-                    return _failed(args, key, shape.name, str(error))
+                    return _failed(args, key, shape.name, str(error), ws)
                 return _aborted(args, ws, interrupts)
         calibration_id = library.save_calibration(arm_key=key, parameters=fit.parameters(),
                                                   residual_mm=fit.residual_mm)
@@ -133,11 +132,17 @@ def with_units(values: dict) -> dict:
     return out
 
 
-def _failed(args: argparse.Namespace, key: str, shape: str, message: str) -> int:
-    """No calibration stored: the JSON line (calibration_id null) or one line on stderr; exit 1."""
+def _failed(args: argparse.Namespace, key: str, shape: str, message: str, ws) -> int:
+    """No calibration stored: the JSON line (calibration_id null, whether the arm is parked) or
+    one line on stderr; exit 1."""
+    from forcetrace.channel import MotionChannel
+    from forcetrace.tracing.config import PAPER_CONFIG
+
+    parked = MotionChannel.of(ws).is_parked(lift_z_m=PAPER_CONFIG.safe_p_base_m[2])
     if args.json:
         sys.stdout.write(dumps({"calibration_id": None, "arm_key": key, "reference_shape": shape,
-                                      "message": message}) + "\n")
+                                "message": message, "parked": parked}) + "\n")
     else:
-        print(f"forcetrace: calibration failed: {message}", file=sys.stderr)
+        said = "the arm is parked (backed off and lifted)" if parked else "the arm is NOT parked"
+        print(f"forcetrace: calibration failed: {message}; {said}", file=sys.stderr)
     return 1
