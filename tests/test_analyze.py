@@ -120,6 +120,23 @@ def test_jaggedness_is_explained_by_force_variation_times_the_measured_complianc
     assert findings.force_threshold_jaggedness_mm == pytest.approx(findings.jaggedness_rms_mm, rel=0.15)
 
 
+def test_the_labs_analysis_exercise_measures_what_analyze_measures():
+    from forcetrace.lab.analysis import figures
+    from forcetrace.units import newtons_to_ozf
+
+    xy, force = synthetic(shrink_x_m=1e-3, bend_m=3e-4)
+    contour = contour_of(xy, force)
+    findings, deviation = analyse(contour, truth_base(), probe_radius_m=PROBE_M, band_n=BAND_N)
+    lab = figures(contour.p_base_m[:, :2], newtons_to_ozf(force), truth_base(), probe_radius_m=PROBE_M,
+                  retrace_time_s=None, trace_time_s=1.0)
+    assert deviation is not None
+    assert lab["x_shrink_mm"] == pytest.approx(-findings.x_extent_error_mm, abs=1e-9)
+    assert lab["y_shrink_mm"] == pytest.approx(-findings.y_extent_error_mm, abs=1e-9)
+    assert lab["jaggedness_mm"] == pytest.approx(findings.jaggedness_rms_mm, rel=1e-9)
+    assert lab["edge_distortion_mm"] == pytest.approx(float(np.ptp(deviation.broad_mm)), rel=1e-9)
+    assert lab["edge_distortion_mm"] > 0.15  # the 0.3 mm bow, as analyze sees it
+
+
 def test_without_a_truth_every_truth_figure_is_none():
     findings, deviation = analyse(contour_of(*synthetic()), None, probe_radius_m=PROBE_M, band_n=BAND_N,
                                   stiffness_n_per_mm=8.0)

@@ -134,7 +134,25 @@ def path_deviation(contour: Contour, outline_base: Polygon, *, probe_radius_m: f
         window_mm: The low-pass window [mm].
         closed: The trace closed (the low-pass wraps round).
     """
-    p_xy = contour.p_base_m[:, :2]
+    return deviation_of_points(contour.p_base_m[:, :2], np.linalg.norm(contour.f_base_n, axis=1),
+                               outline_base, probe_radius_m=probe_radius_m, window_mm=window_mm,
+                               closed=closed)
+
+
+def deviation_of_points(p_xy_m: np.ndarray, force_n: np.ndarray, outline_base: Polygon, *,
+                        probe_radius_m: float, window_mm: float = DEFAULT_WINDOW_MM,
+                        closed: bool = True) -> PathDeviation:
+    """`path_deviation` of bare points: recorded probe centres and the force at each.
+
+    Args:
+        p_xy_m: Recorded probe-centre points, shape (n, 2), n >= MIN_POINTS, in [m] in the base frame.
+        force_n: |F| at each point, shape (n,), in [N].
+        outline_base: The true object outline in [m] in the base frame.
+        probe_radius_m: Probe tip radius [m].
+        window_mm: The low-pass window [mm].
+        closed: The trace closed (the low-pass wraps round).
+    """
+    p_xy = np.asarray(p_xy_m, dtype=float).reshape(-1, 2)
     ring = np.asarray(outline_base.exterior.coords)[:-1]
     fit = fit_ring(p_xy, ring, offset_m=probe_radius_m)
     steps = np.linalg.norm(np.diff(p_xy, axis=0), axis=1)
@@ -142,7 +160,7 @@ def path_deviation(contour: Contour, outline_base: Polygon, *, probe_radius_m: f
     deviation = fit.distances_m * 1e3
     broad = moving_mean(s_mm, deviation, window=window_mm, closed=closed)
     return PathDeviation(s_mm=s_mm, deviation_mm=deviation, broad_mm=broad,
-                         force_n=np.linalg.norm(contour.f_base_n, axis=1))
+                         force_n=np.asarray(force_n, dtype=float).reshape(-1))
 
 
 def analyse(contour: Contour, outline_base: Polygon | None, *, probe_radius_m: float,

@@ -35,7 +35,7 @@ def trace_part(part: LabPart, algorithm: Algorithm, *, robot: str | None = None,
     from forcetrace.arms import default_arm
     from forcetrace.channel import MotionChannel
     from forcetrace.commands.common import open_workstation
-    from forcetrace.evaluation.metrics import Truth, probe_centre_path, truth_metrics
+    from forcetrace.evaluation.metrics import Truth, truth_metrics
     from forcetrace.lab.analysis import figures
     from forcetrace.tracing.pipeline import run
 
@@ -55,8 +55,8 @@ def trace_part(part: LabPart, algorithm: Algorithm, *, robot: str | None = None,
     summary.update(part=part.name, probe=part.probe, parked=bool(parked), retrace_time_s=retrace_s)
     summary.update(truth_metrics(contour, truth, probe_radius_m=probe_radius_m, moves=outcome.result.moves))
     forces_oz = newtons_to_ozf(np.hypot(contour.f_base_n[:, 0], contour.f_base_n[:, 1])) if len(contour) else np.zeros(0)
-    path = probe_centre_path(truth.outline_base, probe_radius_m)
-    summary.update(figures(contour.p_base_m[:, :2], forces_oz, path, retrace_time_s=retrace_s,
+    summary.update(figures(contour.p_base_m[:, :2], forces_oz, truth.outline_base,
+                           probe_radius_m=probe_radius_m, retrace_time_s=retrace_s,
                            trace_time_s=outcome.result.sim_time_s))
     summary["p_xy_m"] = [[float(v) for v in p[:2]] for p in contour.p_base_m]
     summary["f_oz"] = [float(v) for v in forces_oz]
