@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         fits = dict(zip(seeds, pool.map(calibrate, [args.profile] * len(seeds), seeds,
                                         [args.reference] * len(seeds))))
-        jobs = [(s, a, args.profile, seed, fits[seed][0].geometry, fits[seed][0].compliance)
+        jobs = [(s, a, args.profile, seed, fits[seed][0].gear_trains, fits[seed][0].compliance)
                 for seed in seeds for s in specs for a in ALGORITHMS]
         rows = mapped(pool, run_one, jobs, label="compare", quiet=args.quiet)
     for seed in seeds:

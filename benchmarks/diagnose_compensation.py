@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     geometry = compliance = None
     if not args.no_calibration:
         fit, _ = calibrate(args.profile, args.seed, args.reference)
-        geometry, compliance = fit.geometry, fit.compliance
+        geometry, compliance = fit.gear_trains, fit.compliance
         print(f"calibration: {json.dumps(fit.parameters(), default=float)}")
     run = trace_with_truth(args.profile, args.seed, args.shape, geometry, compliance=compliance)
     m = run["outcome"].metrics

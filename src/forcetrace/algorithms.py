@@ -61,13 +61,13 @@ def paper(setup: AlgorithmSetup) -> Algorithm:
 def improved(setup: AlgorithmSetup) -> Algorithm:
     """The improved algorithm (`forcetrace.improved`), with the arm's calibration if it has one."""
     from forcetrace.improved.algorithm import improved_algorithm
-    from forcetrace.improved.calibration import compliance_from_parameters, geometry_from_parameters
+    from forcetrace.improved.calibration import compliance_from_parameters, gear_trains_from_parameters
 
     if setup.calibration is None:
         return improved_algorithm(geometry=setup.geometry, config=setup.config)
     algorithm = improved_algorithm(
         geometry=setup.geometry, config=setup.config,
-        calibration=geometry_from_parameters(dict(setup.calibration), setup.geometry),
+        calibration=gear_trains_from_parameters(dict(setup.calibration), setup.geometry),
         compliance=compliance_from_parameters(dict(setup.calibration)))
     return replace(algorithm, uses_calibration=True)
 

@@ -101,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
                "residual_mm": fit.residual_mm, "residual_before_mm": fit.residual_before_mm,
                "points": fit.points, "iterations": fit.iterations,
                "sim_time_s": outcome.result.sim_time_s, **with_units(fit.parameters()["fitted"]),
+               "eccentricity": fit.eccentricity.as_dict(),
                **{k: v for k, v in fit.extra.items() if k.endswith("_factor")}}
     if fit.compliance is not None:
         summary.update(compliance=fit.compliance.as_dict(), sigma=fit.sigma,
@@ -117,10 +118,13 @@ FITTED_UNITS = {"l2": ("l2_change_m", 1.0), "l3": ("l3_change_m", 1.0),
                 "zero1": ("zero1_change_counts", 1.0), "zero2": ("zero2_change_counts", 1.0),
                 "zero3": ("zero3_change_counts", 1.0), "gear2": ("gear2_change_rel", 1.0),
                 "gear3": ("gear3_change_rel", 1.0), "c_rr": ("c_rr_mm_per_n", 1e3),
-                "c_rt": ("c_rt_mm_per_n", 1e3), "c_tt": ("c_tt_mm_per_n", 1e3)}
+                "c_rt": ("c_rt_mm_per_n", 1e3), "c_tt": ("c_tt_mm_per_n", 1e3),
+                "backlash": ("backlash_mm", 1e3),
+                **{f"ecc{j}_{part}": (f"eccentricity{j}_{part}_counts", 1.0) for j in (1, 2, 3, 4)
+                   for part in ("cos", "sin")}}
 """The calibrate JSON's key [and scale] of each fitted parameter (`forcetrace.improved.calibration`
-names them l2, zero1, ..., in m, controller counts, relative gear error and m/N): every key
-carries its unit. ``sigma`` keeps the internal names and units, as documented."""
+names them l2, zero1, ..., ecc1_cos, ..., in m, controller counts, relative gear error and m/N):
+every key carries its unit. ``sigma`` keeps the internal names and units, as documented."""
 
 
 def with_units(values: dict) -> dict:

@@ -27,6 +27,7 @@ from forcetrace.improved.adaptive import AdaptiveStep, concave_bound_m, turn_rad
 from forcetrace.improved.calibration import command_q, measured_xy
 from forcetrace.improved.compensation import Compliance, ProbeSample, compensate, fit_compliance
 from forcetrace.improved.echo import EchoArm
+from forcetrace.improved.gear_trains import GearTrains
 from forcetrace.improved.parameters import IMPROVED_CONFIG, ImprovedConfig
 from forcetrace.improved.regulation import NormalRegulator
 from forcetrace.improved.setup import long_joint_path, long_line_path
@@ -48,16 +49,17 @@ def waist_angle(p_xy: np.ndarray) -> float:
 
 
 class CalibratedKinematics:
-    """Command and measure through a calibrated geometry, in the nominal geometry's units.
+    """Command and measure through calibrated gear trains, in the nominal geometry's units.
 
     Args:
         nominal: The geometry the controller maps angles with.
-        calibrated: The fitted geometry (`forcetrace.improved.calibration`); None: nominal.
+        calibrated: The fitted gear trains (geometry and gear eccentricity,
+            `forcetrace.improved.calibration`), a fitted geometry alone, or None: nominal.
     """
 
-    def __init__(self, nominal: ArmGeometry, calibrated: ArmGeometry | None) -> None:
+    def __init__(self, nominal: ArmGeometry, calibrated: ArmGeometry | GearTrains | None) -> None:
         self.nominal = nominal
-        self.calibrated = calibrated if calibrated is not None else nominal
+        self.calibrated = GearTrains.of(calibrated if calibrated is not None else nominal)
 
     def command(self, p_base_m: np.ndarray) -> np.ndarray:
         """Joint set points (5,) [rad] for p (3,) [m] by the calibrated inverse."""
@@ -66,7 +68,7 @@ class CalibratedKinematics:
     def measure(self, q_rad: np.ndarray) -> np.ndarray:
         """The calibrated rigid-arm probe centre (3,) [m] for joint sensors q (5,) [rad]."""
         cal = self.calibrated
-        z = forward(cal.from_controller(self.nominal.to_controller(q_rad)), cal)[2]
+        z = forward(cal.output_rad(self.nominal.to_controller(q_rad)), cal.geometry)[2]
         return np.array([*measured_xy(q_rad, self.nominal, cal), z])
 
 
@@ -391,14 +393,15 @@ class CompensationFinisher:
 
 
 def improved_algorithm(*, geometry: ArmGeometry,
-                       calibration: ArmGeometry | None = None, compliance: Compliance | None = None,
-                       config: TraceConfig = PAPER_CONFIG,
+                       calibration: ArmGeometry | GearTrains | None = None,
+                       compliance: Compliance | None = None, config: TraceConfig = PAPER_CONFIG,
                        improved: ImprovedConfig = IMPROVED_CONFIG) -> Algorithm:
     """The improved algorithm for one trace.
 
     Args:
         geometry: The nominal geometry (the controller's angle units).
-        calibration: A calibrated geometry, or None for nominal.
+        calibration: The calibrated gear trains (or a calibrated geometry alone), or None for
+            nominal.
         compliance: The tip compliance a calibration identified: used for the compensation and
             the step bounds, and no stiffness probes are made; None probes as usual.
         config: The loop's parameters (the paper's, with the approach step of ``improved``).
@@ -433,14 +436,16 @@ class ImprovedResult(TraceResult):
 def trace_improved(arm: Arm, sensor: ForceSensor, clock: Clock, *, start_xy_m: ArrayLike,
                    approach_dir_xy: ArrayLike, config: TraceConfig = PAPER_CONFIG,
                    geometry: ArmGeometry,
-                   improved: ImprovedConfig = IMPROVED_CONFIG, calibration: ArmGeometry | None = None,
+                   improved: ImprovedConfig = IMPROVED_CONFIG,
+                   calibration: ArmGeometry | GearTrains | None = None,
                    compliance: Compliance | None = None, on_point: PointSink | None = None, on_event: EventSink | None = None,
                    should_abort: Callable[[], bool] | None = None) -> ImprovedResult:
     """Run the improved TRACE (arguments as `forcetrace.tracing.paper.trace`, plus these).
 
     Args:
         improved: The improved algorithm's parameters.
-        calibration: A calibrated geometry (`forcetrace.improved.calibration`), or None for nominal.
+        calibration: The calibrated gear trains (`forcetrace.improved.calibration`), a calibrated
+            geometry alone, or None for nominal.
         compliance: The tip compliance a calibration identified: used for the compensation and
             the step bounds, and no stiffness probes are made; None probes as usual.
 

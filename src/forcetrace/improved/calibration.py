@@ -21,6 +21,18 @@ tolerance (a steel-ruler length, a few controller units, a fraction of a per cen
 chosen here, not taken from the simulator) and a ridge pulls it toward nominal: a MAP estimate
 that spreads a radial offset over the parameters instead of letting them run away. What matters
 downstream is the corrected position over the traced patch, which the data do pin down.
+
+Gear eccentricity (section 4: "along with the eccentricity of the gears this will lead to
+nonlinear distortion"). Beside the geometry the fit identifies, for the waist and the elbow
+(ECCENTRIC_JOINTS says why not the shoulder and the wrist pitch), the once-per-revolution error
+of the joint's eccentric gear stage (`forcetrace.improved.gear_trains`):
+a cos(n theta) + b sin(n theta) controller units, n the stage's turns per joint turn, design data
+the fit takes as given (`turns`, by default the NNK manual's gear train,
+`parameters.NNK_ECCENTRIC_STAGE_TURNS`). Over the patch the waist turns about 10 degrees, so its
+stage (24 turns) sweeps most of a period and the error bends the sides of a part broadly, which
+no zero or gear ratio mimics; the elbow's stage sweeps most of a period across the part
+radially. The calibrated gear trains are used both to read positions (`measured_xy`) and to
+command (`command_q`). Joint 5 (wrist roll) does not move the ball.
 """
 
 from __future__ import annotations
@@ -33,6 +45,8 @@ from shapely.geometry import LineString, Polygon
 from forcetrace.arm.kinematics import ArmGeometry, forward, inverse
 from forcetrace.errors import ForcetraceError
 from forcetrace.improved.compensation import Compliance
+from forcetrace.improved.gear_trains import Eccentricity, GearTrains
+from forcetrace.improved.parameters import NNK_ECCENTRIC_STAGE_TURNS
 
 PARAMETERS = ("l2", "l3", "zero1", "zero2", "zero3", "gear2", "gear3")
 """The identified subset (see module doc)."""
@@ -48,6 +62,26 @@ compliance estimates (30 %)."""
 
 NUISANCE = ("compliance_radial", "compliance_tangential")
 
+ECCENTRIC_JOINTS = (0, 2)
+"""Joints whose gear eccentricity is identified: the waist and the elbow. Over one patch at the
+tracing height the shoulder's, elbow's and wrist pitch's angles all follow the radius alone, and
+the shoulder's stage (18 turns over its 6 degrees across a 50 mm part) and the wrist pitch's (12
+turns over 12 degrees) sweep nearly the same phase per mm of radius (2.3 and 2.8 deg/mm): one
+artefact cannot tell them from each other, from the radial scale or from the backlash (which
+shrinks a part radially by a constant). Fitted, they took up the backlash (measured on the
+square, seeds 4 and 11: b 0.010-0.013 mm instead of about 0.045) and the star and L-notch came
+out 0.010-0.018 mm rms worse than with the waist and elbow alone. The elbow's stage sweeps
+6.5 deg/mm and the waist's most of a period across the part: those the data pin down. The model
+and the stored form keep all five joints."""
+
+ECCENTRICITY_PARAMETERS = tuple(f"ecc{j + 1}_{part}" for j in ECCENTRIC_JOINTS for part in ("cos", "sin"))
+"""The eccentricity's cosine and sine amplitudes, per joint of ECCENTRIC_JOINTS [controller units]."""
+
+ECCENTRICITY_PRIOR_UNITS = (3.0, 3.0)
+"""Prior tolerance of each amplitude, per joint of ECCENTRIC_JOINTS [controller units]: 3 units
+(0.03 deg) of once-per-revolution runout, the size of a zero set by eye, chosen here, not taken
+from the simulator."""
+
 
 class CalibrationError(ForcetraceError):
     """The calibration data are too few or the fit did not converge."""
@@ -62,6 +96,30 @@ def perturbed(nominal: ArmGeometry, x: np.ndarray) -> ArmGeometry:
     return replace(nominal, l2=nominal.l2 + float(x[0]), l3=nominal.l3 + float(x[1]),
                    zero_units=tuple(float(z) for z in zeros),
                    units_per_rad=tuple(float(g) for g in gears))
+
+
+def eccentricity_of(e: np.ndarray, turns: tuple[int, ...]) -> Eccentricity:
+    """The eccentricity with amplitudes e (ECCENTRICITY_PARAMETERS order [controller units])
+    of stages with `turns` per joint turn (five)."""
+    cos_units, sin_units = np.zeros(5), np.zeros(5)
+    cos_units[list(ECCENTRIC_JOINTS)] = e[0::2]
+    sin_units[list(ECCENTRIC_JOINTS)] = e[1::2]
+    return Eccentricity(turns=tuple(turns), cos_units=tuple(float(a) for a in cos_units),
+                        sin_units=tuple(float(b) for b in sin_units))
+
+
+def _model(nominal: ArmGeometry, z: np.ndarray, turns: tuple[int, ...]) -> GearTrains:
+    """The gear trains for scaled parameters z: PARAMETERS, then ECCENTRICITY_PARAMETERS (each
+    in units of its prior tolerance)."""
+    k, m = len(PARAMETERS), len(ECCENTRICITY_PARAMETERS)
+    return GearTrains(perturbed(nominal, z[:k] * PRIOR_SCALE),
+                      eccentricity_of(z[k:k + m] * _eccentricity_scale(), turns))
+
+
+def _eccentricity_scale() -> np.ndarray:
+    """Prior tolerance of each of ECCENTRICITY_PARAMETERS [controller units] (cosine and sine
+    of a joint share its ECCENTRICITY_PRIOR_UNITS)."""
+    return np.repeat(np.asarray(ECCENTRICITY_PRIOR_UNITS, float), 2)
 
 
 def tip_xy(q_rad: np.ndarray, geometry: ArmGeometry) -> np.ndarray:
@@ -88,28 +146,32 @@ def tip_xy(q_rad: np.ndarray, geometry: ArmGeometry) -> np.ndarray:
     return xy + extra[..., None] * np.stack([np.cos(q[..., 0]), np.sin(q[..., 0])], axis=-1)
 
 
-def measured_xy(q_sensor_rad: np.ndarray, nominal: ArmGeometry, cal: ArmGeometry) -> np.ndarray:
+def measured_xy(q_sensor_rad: np.ndarray, nominal: ArmGeometry, cal: ArmGeometry | GearTrains) -> np.ndarray:
     """Tip xy from joint sensor angles read through the nominal geometry, via the calibration.
 
-    units = nominal.to_controller(q_sensor); q_true = cal.from_controller(units);
-    tip_xy(q_true, cal) (the wrist pitch included).
+    units = nominal.to_controller(q_sensor); q_true = cal.output_rad(units) (the calibrated
+    geometry and gear eccentricity); tip_xy(q_true, cal.geometry) (the wrist pitch included).
 
     Args:
         q_sensor_rad: Sensor angles as the arm reports them, shape (n, 5) [rad].
+        nominal: The geometry the controller maps angles with.
+        cal: The calibrated gear trains (a bare geometry: without eccentricity).
 
     Returns:
         Rigid-arm tip positions, shape (n, 2), in [m] in the base frame.
     """
-    units = nominal.to_controller(q_sensor_rad)
-    return tip_xy(cal.from_controller(units), cal)
+    gears = GearTrains.of(cal)
+    return tip_xy(gears.output_rad(nominal.to_controller(q_sensor_rad)), gears.geometry)
 
 
-def command_q(p_base_m: np.ndarray, nominal: ArmGeometry, cal: ArmGeometry) -> np.ndarray:
+def command_q(p_base_m: np.ndarray, nominal: ArmGeometry, cal: ArmGeometry | GearTrains) -> np.ndarray:
     """Joint set points (nominal equation angles, (..., 5) [rad]) that put the calibrated tip at p.
 
-    q_cal = inverse(p, cal); units = cal.to_controller(q_cal); q = nominal.from_controller(units).
+    q_cal = inverse(p, cal.geometry); units = cal.encoder_units(q_cal) (the eccentricity
+    inverted); q = nominal.from_controller(units).
     """
-    return nominal.from_controller(cal.to_controller(inverse(p_base_m, cal)))
+    gears = GearTrains.of(cal)
+    return nominal.from_controller(gears.encoder_units(inverse(p_base_m, gears.geometry)))
 
 
 @dataclass
@@ -126,8 +188,9 @@ class Calibration:
         extra: Further JSON-ready figures (reference shape, nuisance factors, probe estimate).
         compliance: The secant tip compliance fitted with the geometry
             (`calibrate_with_compliance`), or None.
-        sigma: 1-sigma uncertainty of each fitted parameter, by name (PARAMETERS in their
-            units, COMPLIANCE_PARAMETERS in [m/N]).
+        sigma: 1-sigma uncertainty of each fitted parameter, by name (PARAMETERS and
+            ECCENTRICITY_PARAMETERS in their units, COMPLIANCE_PARAMETERS in [m/N]).
+        eccentricity: The gear eccentricity fitted with the geometry (zeros: none fitted).
     """
 
     geometry: ArmGeometry
@@ -139,17 +202,26 @@ class Calibration:
     extra: dict = field(default_factory=dict)
     compliance: Compliance | None = None
     sigma: dict = field(default_factory=dict)
+    eccentricity: Eccentricity = Eccentricity()
+
+    @property
+    def gear_trains(self) -> GearTrains:
+        """The calibrated model the algorithm commands and measures with."""
+        return GearTrains(self.geometry, self.eccentricity)
 
     def parameters(self) -> dict:
-        """JSON-ready: the fitted changes and the full calibrated geometry."""
-        g = self.geometry
-        fitted = {"fitted": dict(zip(PARAMETERS, (float(v) for v in self.x)))}
+        """JSON-ready: the fitted changes, the full calibrated geometry and the eccentricity."""
+        g, e = self.geometry, self.eccentricity
+        eccentric = {f"ecc{j + 1}_{part}": float(values[j]) for j in ECCENTRIC_JOINTS
+                     for part, values in (("cos", e.cos_units), ("sin", e.sin_units))}
+        fitted = {"fitted": {**dict(zip(PARAMETERS, (float(v) for v in self.x))), **eccentric}}
         if self.compliance is not None:
             fitted["compliance"] = self.compliance.as_dict()
             fitted["sigma"] = dict(self.sigma)
         return {**fitted,
                 "geometry": {"l1": g.l1, "l2": g.l2, "l3": g.l3, "l4": g.l4, "l5": g.l5,
                              "zero_units": list(g.zero_units), "units_per_rad": list(g.units_per_rad)},
+                "eccentricity": e.as_dict(),
                 "residual_before_mm": self.residual_before_mm, "residual_mm": self.residual_mm,
                 "points": self.points, **self.extra}
 
@@ -164,12 +236,13 @@ def nominal_calibration(nominal: ArmGeometry) -> Calibration:
 
 def compliance_from_parameters(parameters: dict) -> Compliance | None:
     """The calibrated tip compliance stored by `Calibration.parameters`, or None (an older
-    calibration, fitted without the compliance)."""
+    calibration, fitted without the compliance); one stored before the backlash was identified
+    has none (b = 0)."""
     c = parameters.get("compliance")
     if not isinstance(c, dict) or "c_rr_mm_per_n" not in c or "sigma" not in parameters:
         return None
     return Compliance(c["c_rr_mm_per_n"] * 1e-3, c["c_rt_mm_per_n"] * 1e-3, c["c_tt_mm_per_n"] * 1e-3,
-                      samples=int(c.get("samples", 0)))
+                      samples=int(c.get("samples", 0)), backlash_m=float(c.get("backlash_mm", 0.0)) * 1e-3)
 
 
 def geometry_from_parameters(parameters: dict, nominal: ArmGeometry) -> ArmGeometry:
@@ -179,14 +252,33 @@ def geometry_from_parameters(parameters: dict, nominal: ArmGeometry) -> ArmGeome
                    zero_units=tuple(g["zero_units"]), units_per_rad=tuple(g["units_per_rad"]))
 
 
-def _residuals(z: np.ndarray, q: np.ndarray, deflection_xy: np.ndarray, nominal: ArmGeometry,
-               path: LineString) -> np.ndarray:
-    """Signed distances [m] for scaled parameters z (PARAMETERS, then the NUISANCE factors)."""
-    k = len(PARAMETERS)
-    p = measured_xy(q, nominal, perturbed(nominal, z[:k] * PRIOR_SCALE))
-    from forcetrace.evaluation.metrics import signed_errors_m  # the fit reads the truth, the tracer does not
+def gear_trains_from_parameters(parameters: dict, nominal: ArmGeometry) -> GearTrains:
+    """The calibrated gear trains stored by `Calibration.parameters`: the geometry and the
+    eccentricity (zeros for a calibration stored before the eccentricity was identified)."""
+    return GearTrains(geometry_from_parameters(parameters, nominal),
+                      Eccentricity.from_dict(parameters.get("eccentricity")))
 
-    return signed_errors_m(p - _scaled_radially(deflection_xy, p, 1.0 + z[k:] * COMPLIANCE_SCALE_PRIOR), path)
+
+def _gauss_newton(residuals, n: int, *, noise_m: float, iterations: int, tol: float
+                  ) -> tuple[np.ndarray, np.ndarray, int]:
+    """Minimise |residuals(z) / noise|^2 + |z|^2 over z (n,) (each unknown scaled by its prior
+    tolerance) by Gauss-Newton with a forward-difference Jacobian.
+
+    Returns:
+        (z, the last stacked normal-equation matrix (data and prior rows), iterations made).
+    """
+    z = np.zeros(n)
+    a = np.eye(n)
+    it = 0
+    for it in range(1, iterations + 1):
+        r = residuals(z)
+        jac = np.column_stack([(residuals(z + 1e-3 * e) - r) / 1e-3 for e in np.eye(n)])
+        a = np.vstack([jac / noise_m, np.eye(n)])
+        dz, *_ = np.linalg.lstsq(a, np.concatenate([-r / noise_m, -z]), rcond=None)
+        z = z + dz
+        if np.max(np.abs(dz)) < tol:
+            break
+    return z, a, it
 
 
 def _scaled_radially(v_xy: np.ndarray, p_xy: np.ndarray, factors: np.ndarray) -> np.ndarray:
@@ -199,15 +291,18 @@ def _scaled_radially(v_xy: np.ndarray, p_xy: np.ndarray, factors: np.ndarray) ->
 
 def calibrate(q_sensor_rad: np.ndarray, deflection_xy_m: np.ndarray, *, outline_base: Polygon,
               probe_radius_m: float, nominal: ArmGeometry, noise_m: float = 2e-5,
-              iterations: int = 12, tol: float = 1e-4) -> Calibration:
-    """Fit PARAMETERS so the compensated reference points lie on the known probe-centre path.
+              iterations: int = 12, tol: float = 1e-4,
+              turns: tuple[int, ...] = NNK_ECCENTRIC_STAGE_TURNS) -> Calibration:
+    """Fit PARAMETERS and ECCENTRICITY_PARAMETERS so the compensated reference points lie on the
+    known probe-centre path.
 
-    Minimises sum(r_i^2) / noise^2 + |x / PRIOR_SCALE|^2 + (a / COMPLIANCE_SCALE_PRIOR)^2 by
-    Gauss-Newton with a forward-difference Jacobian; r_i is the signed distance of point i to the
-    true path with the deflection's radial and tangential parts scaled by (1 + a_r), (1 + a_t).
-    These nuisance factors take up the error of the reference run's own stiffness estimate (an
-    offset along the normals, larger on the faces it is larger for), which the kinematic
-    parameters would otherwise mimic by scaling the shape; they are not transferred.
+    Minimises sum(r_i^2) / noise^2 + |x / PRIOR_SCALE|^2 + |e / ECCENTRICITY_PRIOR_UNITS|^2
+    + (a / COMPLIANCE_SCALE_PRIOR)^2 by Gauss-Newton with a forward-difference Jacobian; r_i is
+    the signed distance of point i to the true path with the deflection's radial and tangential
+    parts scaled by (1 + a_r), (1 + a_t). These nuisance factors take up the error of the
+    reference run's own stiffness estimate (an offset along the normals, larger on the faces it
+    is larger for), which the kinematic parameters would otherwise mimic by scaling the shape;
+    they are not transferred.
 
     Args:
         q_sensor_rad: Joint sensor angles of the reference trace, shape (n, 5) [rad].
@@ -218,59 +313,68 @@ def calibrate(q_sensor_rad: np.ndarray, deflection_xy_m: np.ndarray, *, outline_
         noise_m: Expected point noise [m] (weighs the data against the prior).
         iterations: Most Gauss-Newton steps.
         tol: Stop when the step (in prior units) is smaller than this.
+        turns: Turns of each joint's eccentric gear stage per joint turn (five; the gear
+            train's design data, default the NNK manual's).
 
     Raises:
         CalibrationError: fewer points than twice the parameters.
     """
     q = np.asarray(q_sensor_rad, float)
-    if len(q) < 2 * len(PARAMETERS):
-        raise CalibrationError(f"{len(q)} reference points; need at least {2 * len(PARAMETERS)}")
-    from forcetrace.evaluation.metrics import probe_centre_path  # calibration on a known artefact
+    k, m = len(PARAMETERS), len(ECCENTRICITY_PARAMETERS)
+    if len(q) < 2 * (k + m):
+        raise CalibrationError(f"{len(q)} reference points; need at least {2 * (k + m)}")
+    from forcetrace.evaluation.metrics import probe_centre_path, signed_errors_m  # a known artefact
 
     path = probe_centre_path(outline_base, probe_radius_m)
-    z = np.zeros(len(PARAMETERS) + len(NUISANCE))
-    before = _residuals(z, q, deflection_xy_m, nominal, path)
-    for it in range(1, iterations + 1):
-        r = _residuals(z, q, deflection_xy_m, nominal, path)
-        jac = np.column_stack([(_residuals(z + 1e-3 * e, q, deflection_xy_m, nominal, path) - r) / 1e-3
-                               for e in np.eye(len(z))])
-        a = np.vstack([jac / noise_m, np.eye(len(z))])
-        b = np.concatenate([-r / noise_m, -z])
-        dz, *_ = np.linalg.lstsq(a, b, rcond=None)
-        z = z + dz
-        if np.max(np.abs(dz)) < tol:
-            break
-    x = z[:len(PARAMETERS)] * PRIOR_SCALE
-    after = _residuals(z, q, deflection_xy_m, nominal, path)
-    factors = 1.0 + z[len(PARAMETERS):] * COMPLIANCE_SCALE_PRIOR
-    return Calibration(geometry=perturbed(nominal, x), x=x, residual_mm=_rms_mm(after),
+
+    def residuals(z: np.ndarray) -> np.ndarray:
+        p = measured_xy(q, nominal, _model(nominal, z, turns))
+        factors = 1.0 + z[k + m:] * COMPLIANCE_SCALE_PRIOR
+        return signed_errors_m(p - _scaled_radially(deflection_xy_m, p, factors), path)
+
+    before = residuals(np.zeros(k + m + len(NUISANCE)))
+    z, _, it = _gauss_newton(residuals, k + m + len(NUISANCE), noise_m=noise_m, iterations=iterations, tol=tol)
+    model = _model(nominal, z, turns)
+    factors = 1.0 + z[k + m:] * COMPLIANCE_SCALE_PRIOR
+    return Calibration(geometry=model.geometry, x=z[:k] * PRIOR_SCALE, residual_mm=_rms_mm(residuals(z)),
                        residual_before_mm=_rms_mm(before), points=len(q), iterations=it,
-                       extra={f"{name}_factor": float(f) for name, f in zip(NUISANCE, factors)})
+                       extra={f"{name}_factor": float(f) for name, f in zip(NUISANCE, factors)},
+                       eccentricity=model.eccentricity)
 
 
 def _rms_mm(r: np.ndarray) -> float:
     return float(np.sqrt(np.mean(r**2)) * 1e3)
 
 
-COMPLIANCE_PARAMETERS = ("c_rr", "c_rt", "c_tt")
-"""The secant tip compliance in the radial frame [m/N], identified jointly with the geometry."""
+COMPLIANCE_PARAMETERS = ("c_rr", "c_rt", "c_tt", "backlash")
+"""The secant tip compliance in the radial frame [m/N] and the radial backlash b [m]
+(`compensation.Compliance.backlash_m`), identified jointly with the geometry."""
+
+BACKLASH_PRIOR_M = 0.0001
+"""Prior tolerance of the radial backlash b at the tip [m]: 0.1 mm, about what 0.01 degree of play
+in each of the shoulder and elbow gears gives through their levers (0.2-0.3 m); its mean is 0."""
 
 
 def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, outline_base: Polygon,
                               probe_radius_m: float, nominal: ArmGeometry, prior: Compliance,
                               prior_rel: float = 0.3, noise_m: float = 2e-5, iterations: int = 15,
-                              tol: float = 1e-4) -> Calibration:
-    """Fit PARAMETERS and the tip compliance together, from a reference traced at several forces.
+                              tol: float = 1e-4, turns: tuple[int, ...] = NNK_ECCENTRIC_STAGE_TURNS
+                              ) -> Calibration:
+    """Fit PARAMETERS, the gear eccentricity and the tip compliance together, from a reference
+    traced at several forces.
 
-    The point i is compensated as p_i - C(theta1_i) F_i with C the constant radial-frame
-    compliance (c_rr, c_rt, c_tt); its signed distance to the known probe-centre path is the
+    The point i is compensated as p_i - C(theta1_i) F_i - b tanh(F_r / BACKLASH_FORCE_N) e_r
+    with C the constant radial-frame compliance (c_rr, c_rt, c_tt) and b the radial backlash
+    (`compensation.Compliance.deflection_base`: it does not grow with the force, so the two
+    force levels separate it from c_rr as they separate c_rr from the radial scale); its signed distance to the known probe-centre path is the
     residual. At one force level a radial compliance error is a radial offset that l2, l3 and
     the zeros mimic; with the force varied (the reference traced at two desired forces) the
     deflection changes while the kinematics does not, so the two separate. C found here is the
     secant compliance from a set point to where the ball's contact path lies (drives, probe and
     the contact's own penetration), exactly what the compensation needs, unlike an incremental
     stiffness from probe moves (whose commanded moves are off by the controller's rounding and
-    the servo's dead band).
+    the servo's dead band). The eccentricity (ECCENTRICITY_PARAMETERS, stages of `turns`) is
+    the gear trains' once-per-revolution error (module doc).
 
     Args:
         q_sensor_rad: Joint sensor angles of the reference points, shape (n, 5) [rad].
@@ -283,54 +387,50 @@ def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, o
         noise_m: Expected point noise [m].
         iterations: Most Gauss-Newton steps.
         tol: Stop when the step (in prior units) is smaller than this.
+        turns: Turns of each joint's eccentric gear stage per joint turn (five; the gear
+            train's design data, default the NNK manual's).
 
     Returns:
-        The calibration; ``compliance`` holds the fitted C, ``sigma`` the 1-sigma uncertainty of
-        every parameter (PARAMETERS in their units, compliances [m/N]) from the Gauss-Newton
+        The calibration; ``compliance`` holds the fitted C and b, ``eccentricity`` the gears',
+        ``sigma`` the 1-sigma uncertainty of every parameter (PARAMETERS and
+        ECCENTRICITY_PARAMETERS in their units, compliances [m/N], backlash [m]) from the Gauss-Newton
         normal matrix scaled by the residual.
 
     Raises:
         CalibrationError: fewer points than twice the parameters.
     """
     q, f = np.asarray(q_sensor_rad, float), np.asarray(f_xy_n, float)
-    k = len(PARAMETERS)
-    if len(q) < 2 * (k + 3):
-        raise CalibrationError(f"{len(q)} reference points; need at least {2 * (k + 3)}")
+    k, m = len(PARAMETERS), len(ECCENTRICITY_PARAMETERS)
+    n = k + m + len(COMPLIANCE_PARAMETERS)
+    if len(q) < 2 * n:
+        raise CalibrationError(f"{len(q)} reference points; need at least {2 * n}")
     from forcetrace.evaluation.metrics import probe_centre_path, signed_errors_m  # a known artefact
 
     path = probe_centre_path(outline_base, probe_radius_m)
-    c0 = np.array([prior.c_rr, prior.c_rt, prior.c_tt])
     c_scale = prior_rel * 0.5 * (prior.c_rr + prior.c_tt)
+    c0 = np.array([prior.c_rr, prior.c_rt, prior.c_tt, 0.0])
+    c_scales = np.array([c_scale, c_scale, c_scale, BACKLASH_PRIOR_M])
 
-    def unpack(z: np.ndarray) -> tuple[ArmGeometry, Compliance]:
-        c = c0 + z[k:] * c_scale
-        return perturbed(nominal, z[:k] * PRIOR_SCALE), Compliance(float(c[0]), float(c[1]), float(c[2]))
+    def compliance_of(z: np.ndarray) -> Compliance:
+        c = c0 + z[k + m:] * c_scales
+        return Compliance(float(c[0]), float(c[1]), float(c[2]), backlash_m=float(c[3]))
 
     def residuals(z: np.ndarray) -> np.ndarray:
-        geometry, compliance = unpack(z)
-        p = measured_xy(q, nominal, geometry)
+        p = measured_xy(q, nominal, _model(nominal, z, turns))
         theta1 = np.arctan2(p[:, 1], p[:, 0])
-        return signed_errors_m(p - np.einsum("nij,nj->ni", compliance.matrix_base(theta1), f), path)
+        return signed_errors_m(p - compliance_of(z).deflection_base(f, theta1), path)
 
-    z = np.zeros(k + 3)
-    before = residuals(z)
-    a = np.eye(k + 3)
-    for it in range(1, iterations + 1):
-        r = residuals(z)
-        jac = np.column_stack([(residuals(z + 1e-3 * e) - r) / 1e-3 for e in np.eye(len(z))])
-        a = np.vstack([jac / noise_m, np.eye(len(z))])
-        dz, *_ = np.linalg.lstsq(a, np.concatenate([-r / noise_m, -z]), rcond=None)
-        z = z + dz
-        if np.max(np.abs(dz)) < tol:
-            break
+    before = residuals(np.zeros(n))
+    z, a, it = _gauss_newton(residuals, n, noise_m=noise_m, iterations=iterations, tol=tol)
     after = residuals(z)
-    geometry, compliance = unpack(z)
-    scale = np.concatenate([PRIOR_SCALE, np.full(3, c_scale)])
+    model, compliance = _model(nominal, z, turns), compliance_of(z)
+    scale = np.concatenate([PRIOR_SCALE, _eccentricity_scale(), c_scales])
     chi2 = max(float(np.mean((after / noise_m) ** 2)), 1.0)
     sigma = np.sqrt(np.diag(np.linalg.inv(a.T @ a)) * chi2) * scale
-    fit = Calibration(geometry=geometry, x=z[:k] * PRIOR_SCALE, residual_mm=_rms_mm(after),
-                      residual_before_mm=_rms_mm(before), points=len(q), iterations=it,
-                      compliance=Compliance(compliance.c_rr, compliance.c_rt, compliance.c_tt,
-                                            samples=len(q), rms_residual_n=float("nan")),
-                      sigma=dict(zip(PARAMETERS + COMPLIANCE_PARAMETERS, (float(v) for v in sigma))))
-    return fit
+    names = PARAMETERS + ECCENTRICITY_PARAMETERS + COMPLIANCE_PARAMETERS
+    return Calibration(geometry=model.geometry, x=z[:k] * PRIOR_SCALE, residual_mm=_rms_mm(after),
+                       residual_before_mm=_rms_mm(before), points=len(q), iterations=it,
+                       compliance=Compliance(compliance.c_rr, compliance.c_rt, compliance.c_tt,
+                                             samples=len(q), rms_residual_n=float("nan"),
+                                             backlash_m=compliance.backlash_m),
+                       sigma=dict(zip(names, (float(v) for v in sigma))), eccentricity=model.eccentricity)

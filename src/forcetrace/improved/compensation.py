@@ -12,7 +12,15 @@ section 3, Record Position) but does not compensate. Here:
   tangential = across it), because the drive compliance is radial/tangential (section 4:
   "three joints along the arm ... much more compliance in x than along the y-axis").
 * Each recorded set-point position p (where the tip would be with rigid drives and probe) is
-  corrected to the probe centre p - C F, F the measured force on the object.
+  corrected to the probe centre p - C F - b tanh(F_r / BACKLASH_FORCE_N) e_r, F the measured
+  force on the object. The last term is the free play of the shoulder and elbow gears
+  (backlash): a contact takes the play up in the direction of its force, so the ball sits a
+  fixed distance b further back along the radial direction e_r whichever the force's size, on
+  the side the radial force F_r points to. A linear compliance cannot represent it (it does not
+  grow with the force); it matters only where the force has a radial part, which is where the
+  radial direction lies along the contact normal. b is identified by the calibration
+  (`forcetrace.improved.calibration.calibrate_with_compliance`); the probe moves cannot see it
+  (they measure the slope, not the offset).
 * The object's outline is the compensated probe-centre path offset inwards by the probe radius
   (`forcetrace.shapes.implied_outline.object_outline`, which any contour's outline uses).
 """
@@ -24,6 +32,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from forcetrace.errors import ForcetraceError
+
+
+BACKLASH_FORCE_N = 0.3
+"""Radial force [N] over which the backlash offset turns from one side of the play to the other
+(the width of the tanh): the play is taken up once the contact's torque about the shoulder and
+elbow beats the gear friction, a fraction of a newton at the tip; the trace's 2-3 N contact holds
+it firmly to one side. Chosen here, not taken from the simulator."""
 
 
 class CompensationError(ForcetraceError):
@@ -63,6 +78,8 @@ class Compliance:
         samples: Probe moves it was fitted from.
         rms_residual_n: RMS residual of the fit, normal force [N].
         isotropic: The fit fell back to one stiffness for all directions.
+        backlash_m: Half the radial free play at the tip, b [m]: the ball sits b further back
+            along the radial direction on the side the radial force points to (0: none).
     """
 
     c_rr: float
@@ -71,6 +88,7 @@ class Compliance:
     samples: int = 0
     rms_residual_n: float = float("nan")
     isotropic: bool = False
+    backlash_m: float = 0.0
 
     def matrix_base(self, theta1_rad) -> np.ndarray:
         """C in the base frame at waist angle(s) theta1, shape (..., 2, 2), [m/N]."""
@@ -78,6 +96,24 @@ class Compliance:
         rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
         local = np.array([[self.c_rr, self.c_rt], [self.c_rt, self.c_tt]])
         return rot @ local @ np.swapaxes(rot, -1, -2)
+
+    def deflection_base(self, f_xy_n: np.ndarray, theta1_rad) -> np.ndarray:
+        """Where the ball sits back from the rigid set point under forces F: C F plus the
+        backlash's b tanh(F_r / BACKLASH_FORCE_N) e_r.
+
+        Args:
+            f_xy_n: Forces of the probe on the object, shape (n, 2), in [N] in the base frame.
+            theta1_rad: Waist angle of each point, shape (n,), [rad] (orients the radial frame).
+
+        Returns:
+            Deflections, shape (n, 2), in [m] in the base frame (subtract from the set point).
+        """
+        f = np.asarray(f_xy_n, float)
+        theta1 = np.asarray(theta1_rad, float)
+        radial = np.stack([np.cos(theta1), np.sin(theta1)], axis=-1)
+        f_r = np.einsum("ni,ni->n", f, radial)
+        play = self.backlash_m * np.tanh(f_r / BACKLASH_FORCE_N)
+        return np.einsum("nij,nj->ni", self.matrix_base(theta1), f) + play[:, None] * radial
 
     def along(self, normal_xy: np.ndarray, theta1_rad: float) -> float:
         """Compliance n^T C n seen along a unit normal (2,) [m/N]."""
@@ -93,7 +129,8 @@ class Compliance:
         return {"c_rr_mm_per_n": self.c_rr * 1e3, "c_rt_mm_per_n": self.c_rt * 1e3,
                 "c_tt_mm_per_n": self.c_tt * 1e3, "k_radial_n_per_mm": 1e-3 / self.c_rr,
                 "k_tangential_n_per_mm": 1e-3 / self.c_tt, "samples": self.samples,
-                "rms_residual_n": self.rms_residual_n, "isotropic": self.isotropic}
+                "rms_residual_n": self.rms_residual_n, "isotropic": self.isotropic,
+                "backlash_mm": self.backlash_m * 1e3}
 
 
 def _radial(v: np.ndarray, theta1: np.ndarray) -> np.ndarray:
@@ -168,7 +205,8 @@ def _isotropic(dn: np.ndarray, y: np.ndarray, lost: np.ndarray) -> Compliance:
 
 def compensate(p_xy_m: np.ndarray, f_xy_n: np.ndarray, theta1_rad: np.ndarray,
                compliance: Compliance) -> np.ndarray:
-    """Probe-centre positions from set-point positions and forces: p - C F.
+    """Probe-centre positions from set-point positions and forces: p - C F less the backlash
+    offset (`Compliance.deflection_base`).
 
     Args:
         p_xy_m: Recorded (rigid-arm) positions, shape (n, 2), in [m] in the base frame.
@@ -179,5 +217,4 @@ def compensate(p_xy_m: np.ndarray, f_xy_n: np.ndarray, theta1_rad: np.ndarray,
     Returns:
         Compensated probe-centre positions, shape (n, 2), in [m].
     """
-    c = compliance.matrix_base(np.asarray(theta1_rad, float))
-    return np.asarray(p_xy_m, float) - np.einsum("nij,nj->ni", c, np.asarray(f_xy_n, float))
+    return np.asarray(p_xy_m, float) - compliance.deflection_base(f_xy_n, theta1_rad)

@@ -81,3 +81,9 @@ class ImprovedConfig:
 
 
 IMPROVED_CONFIG = ImprovedConfig()
+
+NNK_ECCENTRIC_STAGE_TURNS = (24, 18, 18, 12, 12)
+"""Turns of each joint's intermediate gear stage per turn of the joint, waist to wrist roll: the
+NNK manual's gear train (the ratio of each joint's output gear to the intermediate stage's, from
+the tooth counts). Design data, not a measurement: the calibration takes it as given and fits
+only each stage's eccentricity (amplitude and phase, `forcetrace.improved.gear_trains`)."""

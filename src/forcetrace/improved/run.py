@@ -22,6 +22,7 @@ from forcetrace.hardware.workstation import Devices, Workstation
 from forcetrace.improved.algorithm import CompensationFinisher, improved_algorithm
 from forcetrace.improved.calibration import Calibration
 from forcetrace.improved.compensation import Compliance
+from forcetrace.improved.gear_trains import GearTrains
 from forcetrace.improved.parameters import IMPROVED_CONFIG, ImprovedConfig
 from forcetrace.tracing.approach import Approach
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
@@ -33,7 +34,7 @@ from forcetrace.units import ozf_to_newtons
 
 def run_improved(arm: Arm, sensor: ForceSensor, clock: Clock, *, probe_radius_m: float,
                  approach: Approach, config: TraceConfig = PAPER_CONFIG,
-                 geometry: ArmGeometry, calibration: ArmGeometry | None = None,
+                 geometry: ArmGeometry, calibration: ArmGeometry | GearTrains | None = None,
                  compliance: Compliance | None = None, improved: ImprovedConfig = IMPROVED_CONFIG,
                  on_point: PointSink | None = None, on_event: EventSink | None = None,
                  should_abort: Callable[[], bool] | None = None) -> TraceOutcome:
