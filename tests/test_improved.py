@@ -65,7 +65,7 @@ def test_compensation_moves_points_back_by_the_deflection_and_outline_is_inside(
     fit = fit_compliance(_samples(np.diag([6000.0, 6000.0]), np.random.default_rng(3), count=40, noise_n=0.0))
     theta1 = np.arctan2(path[:, 1], path[:, 0])
     recorded = path + f / 6000.0  # the rigid set point is beyond the ball by C F
-    fixed = compensate(recorded, f, theta1, fit)
+    fixed = compensate(recorded, f, fit)
     assert np.max(np.linalg.norm(fixed - path, axis=1)) < 1e-6
     outline = object_outline(fixed, 0.003)
     assert np.max(outline_errors_m(outline, square)) < 5e-5
@@ -215,8 +215,10 @@ def test_two_force_calibration_separates_compliance_and_levels_the_wrist():
     fit = calibrate_with_compliance(q, f, outline_base=reference, probe_radius_m=0.003,
                                     nominal=DEFAULT_GEOMETRY, prior=prior)
     assert fit.residual_before_mm > 0.15 and fit.residual_mm < 0.035  # force noise, rounding
-    assert fit.compliance.c_rr == pytest.approx(c_true[0], rel=0.03)
-    assert fit.compliance.c_tt == pytest.approx(c_true[2], rel=0.03)
+    # 4 %: the reference's whole-count set points are 0.024 mm rms off their targets, a
+    # structured error the backlash, eccentricity and radius terms partly take up
+    assert fit.compliance.c_rr == pytest.approx(c_true[0], rel=0.04)
+    assert fit.compliance.c_tt == pytest.approx(c_true[2], rel=0.04)
     assert 0 < fit.sigma["c_rr"] < 0.02 * c_true[0]
     stored = json.loads(json.dumps(fit.parameters()))
     assert compliance_from_parameters(stored).c_rr == pytest.approx(fit.compliance.c_rr)
@@ -388,27 +390,33 @@ def test_stored_calibration_round_trips_eccentricity_and_backlash_and_older_ones
 
     fit = Calibration(geometry=perturbed(DEFAULT_GEOMETRY, np.array([1e-4, 0, 1.0, 0, 0, 0, 0])),
                       x=np.zeros(7), residual_mm=0.02, residual_before_mm=0.3, points=100, iterations=5,
-                      compliance=Compliance(3.4e-4, 1e-6, 1.5e-4, backlash_m=4.5e-5),
+                      compliance=Compliance(3.4e-4, 1e-6, 1.5e-4, backlash_m=4.5e-5,
+                                            c_rr_per_m=-1.8e-4, c_tt_per_m=1.3e-4, radius_ref_m=0.301),
                       sigma={"c_rr": 1e-6},
                       eccentricity=Eccentricity(cos_units=(1.5, 0.0, -0.7, 0.0, 0.0),
                                                 sin_units=(2.0, 0.0, 0.4, 0.0, 0.0)))
     stored = json.loads(json.dumps(fit.parameters()))
     gears = gear_trains_from_parameters(stored, DEFAULT_GEOMETRY)
     assert gears.eccentricity == fit.eccentricity and gears.geometry.l2 == pytest.approx(fit.geometry.l2)
-    assert compliance_from_parameters(stored).backlash_m == pytest.approx(4.5e-5)
+    loaded = compliance_from_parameters(stored)
+    assert (loaded.backlash_m, loaded.c_rr_per_m, loaded.c_tt_per_m, loaded.radius_ref_m) == pytest.approx(
+        (4.5e-5, -1.8e-4, 1.3e-4, 0.301))
     older = {k: v for k, v in stored.items() if k != "eccentricity"}
-    older["compliance"] = {k: v for k, v in stored["compliance"].items() if k != "backlash_mm"}
+    older["compliance"] = {k: v for k, v in stored["compliance"].items()
+                           if k in ("c_rr_mm_per_n", "c_rt_mm_per_n", "c_tt_mm_per_n", "samples")}
     assert gear_trains_from_parameters(older, DEFAULT_GEOMETRY).eccentricity == Eccentricity()
-    assert compliance_from_parameters(older).backlash_m == 0.0
+    loaded = compliance_from_parameters(older)
+    assert (loaded.backlash_m, loaded.c_rr_per_m, loaded.c_tt_per_m) == (0.0, 0.0, 0.0)
 
 
 def test_compensation_removes_the_backlash_on_the_side_the_radial_force_points():
     from forcetrace.improved.compensation import Compliance
 
-    compliance = Compliance(3.4e-4, 0.0, 1.5e-4, backlash_m=4e-5)
-    theta1 = np.array([0.0, 0.0, 0.0])
-    f = np.array([[2.5, 0.0], [-2.5, 0.0], [0.0, 2.5]])  # outward, inward, across the arm
-    moved = compensate(np.zeros((3, 2)), f, theta1, compliance)
+    compliance = Compliance(3.4e-4, 0.0, 1.5e-4, backlash_m=4e-5, c_rr_per_m=-2e-4, radius_ref_m=0.30)
+    p = np.array([[0.30, 0.0], [0.30, 0.0], [0.30, 0.0], [0.35, 0.0]])
+    f = np.array([[2.5, 0.0], [-2.5, 0.0], [0.0, 2.5], [2.5, 0.0]])  # out, in, across, out further
+    moved = compensate(p, f, compliance) - p
     assert moved[0, 0] == pytest.approx(-(3.4e-4 * 2.5 + 4e-5), rel=1e-3)
     assert moved[1, 0] == pytest.approx(3.4e-4 * 2.5 + 4e-5, rel=1e-3)
     assert moved[2] == pytest.approx([0.0, -1.5e-4 * 2.5], abs=1e-9)  # no radial force: no play
+    assert moved[3, 0] == pytest.approx(-((3.4e-4 - 2e-4 * 0.05) * 2.5 + 4e-5), rel=1e-3)  # C(r)

@@ -119,7 +119,8 @@ FITTED_UNITS = {"l2": ("l2_change_m", 1.0), "l3": ("l3_change_m", 1.0),
                 "zero3": ("zero3_change_counts", 1.0), "gear2": ("gear2_change_rel", 1.0),
                 "gear3": ("gear3_change_rel", 1.0), "c_rr": ("c_rr_mm_per_n", 1e3),
                 "c_rt": ("c_rt_mm_per_n", 1e3), "c_tt": ("c_tt_mm_per_n", 1e3),
-                "backlash": ("backlash_mm", 1e3),
+                "backlash": ("backlash_mm", 1e3), "c_rr_per_m": ("c_rr_mm_per_n_per_m", 1e3),
+                "c_tt_per_m": ("c_tt_mm_per_n_per_m", 1e3),
                 **{f"ecc{j}_{part}": (f"eccentricity{j}_{part}_counts", 1.0) for j in (1, 2, 3, 4)
                    for part in ("cos", "sin")}}
 """The calibrate JSON's key [and scale] of each fitted parameter (`forcetrace.improved.calibration`

@@ -385,8 +385,7 @@ class CompensationFinisher:
         if compliance is None or not len(recorded):
             return
         result.extras["compensated"] = True
-        theta1 = np.arctan2(recorded.p_base_m[:, 1], recorded.p_base_m[:, 0])
-        xy = compensate(recorded.p_base_m[:, :2], recorded.f_base_n[:, :2], theta1, compliance)
+        xy = compensate(recorded.p_base_m[:, :2], recorded.f_base_n[:, :2], compliance)
         points = [ContourPoint(q_rad=p.q_rad, p_base_m=np.array([*xy[i], p.p_base_m[2]]),
                                f_base_n=p.f_base_n, t_s=p.t_s) for i, p in enumerate(recorded.points)]
         result.recorded, result.contour = recorded, Contour(points, status=recorded.status)

@@ -236,13 +236,16 @@ def nominal_calibration(nominal: ArmGeometry) -> Calibration:
 
 def compliance_from_parameters(parameters: dict) -> Compliance | None:
     """The calibrated tip compliance stored by `Calibration.parameters`, or None (an older
-    calibration, fitted without the compliance); one stored before the backlash was identified
-    has none (b = 0)."""
+    calibration, fitted without the compliance); one stored before the backlash and the
+    compliance's change with the radius were identified has neither (zeros)."""
     c = parameters.get("compliance")
     if not isinstance(c, dict) or "c_rr_mm_per_n" not in c or "sigma" not in parameters:
         return None
     return Compliance(c["c_rr_mm_per_n"] * 1e-3, c["c_rt_mm_per_n"] * 1e-3, c["c_tt_mm_per_n"] * 1e-3,
-                      samples=int(c.get("samples", 0)), backlash_m=float(c.get("backlash_mm", 0.0)) * 1e-3)
+                      samples=int(c.get("samples", 0)), backlash_m=float(c.get("backlash_mm", 0.0)) * 1e-3,
+                      c_rr_per_m=float(c.get("c_rr_mm_per_n_per_m", 0.0)) * 1e-3,
+                      c_tt_per_m=float(c.get("c_tt_mm_per_n_per_m", 0.0)) * 1e-3,
+                      radius_ref_m=float(c.get("radius_ref_m", 0.30)))
 
 
 def geometry_from_parameters(parameters: dict, nominal: ArmGeometry) -> ArmGeometry:
@@ -346,9 +349,14 @@ def _rms_mm(r: np.ndarray) -> float:
     return float(np.sqrt(np.mean(r**2)) * 1e3)
 
 
-COMPLIANCE_PARAMETERS = ("c_rr", "c_rt", "c_tt", "backlash")
-"""The secant tip compliance in the radial frame [m/N] and the radial backlash b [m]
-(`compensation.Compliance.backlash_m`), identified jointly with the geometry."""
+COMPLIANCE_PARAMETERS = ("c_rr", "c_rt", "c_tt", "backlash", "c_rr_per_m", "c_tt_per_m")
+"""The secant tip compliance in the radial frame [m/N], the radial backlash b [m]
+(`compensation.Compliance.backlash_m`) and the change of c_rr and c_tt with the radius
+[m/N per m], identified jointly with the geometry."""
+
+COMPLIANCE_SLOPE_PRIOR = 0.0002
+"""Prior tolerance of the change of c_rr and c_tt per metre of radius [m/N per m]: 0.2 mm/N per
+metre, what a lever changing by about 3 % across a 50 mm part does to a 0.3 mm/N compliance."""
 
 BACKLASH_PRIOR_M = 0.0001
 """Prior tolerance of the radial backlash b at the tip [m]: 0.1 mm, about what 0.01 degree of play
@@ -363,8 +371,9 @@ def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, o
     """Fit PARAMETERS, the gear eccentricity and the tip compliance together, from a reference
     traced at several forces.
 
-    The point i is compensated as p_i - C(theta1_i) F_i - b tanh(F_r / BACKLASH_FORCE_N) e_r
-    with C the constant radial-frame compliance (c_rr, c_rt, c_tt) and b the radial backlash
+    The point i is compensated as p_i - C(theta1_i, r_i) F_i - b tanh(F_r / BACKLASH_FORCE_N) e_r
+    with C the radial-frame compliance (c_rr, c_rt, c_tt at the reference's mean radius, c_rr
+    and c_tt changing linearly with the radius r_i) and b the radial backlash
     (`compensation.Compliance.deflection_base`: it does not grow with the force, so the two
     force levels separate it from c_rr as they separate c_rr from the radial scale); its signed distance to the known probe-centre path is the
     residual. At one force level a radial compliance error is a radial offset that l2, l3 and
@@ -408,17 +417,20 @@ def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, o
 
     path = probe_centre_path(outline_base, probe_radius_m)
     c_scale = prior_rel * 0.5 * (prior.c_rr + prior.c_tt)
-    c0 = np.array([prior.c_rr, prior.c_rt, prior.c_tt, 0.0])
-    c_scales = np.array([c_scale, c_scale, c_scale, BACKLASH_PRIOR_M])
+    c0 = np.array([prior.c_rr, prior.c_rt, prior.c_tt, 0.0, 0.0, 0.0])
+    c_scales = np.array([c_scale, c_scale, c_scale, BACKLASH_PRIOR_M, COMPLIANCE_SLOPE_PRIOR,
+                         COMPLIANCE_SLOPE_PRIOR])
+    nominal_xy = measured_xy(q, nominal, nominal)
+    radius_ref = float(np.mean(np.hypot(nominal_xy[:, 0], nominal_xy[:, 1])))
 
     def compliance_of(z: np.ndarray) -> Compliance:
         c = c0 + z[k + m:] * c_scales
-        return Compliance(float(c[0]), float(c[1]), float(c[2]), backlash_m=float(c[3]))
+        return Compliance(float(c[0]), float(c[1]), float(c[2]), backlash_m=float(c[3]),
+                          c_rr_per_m=float(c[4]), c_tt_per_m=float(c[5]), radius_ref_m=radius_ref)
 
     def residuals(z: np.ndarray) -> np.ndarray:
         p = measured_xy(q, nominal, _model(nominal, z, turns))
-        theta1 = np.arctan2(p[:, 1], p[:, 0])
-        return signed_errors_m(p - compliance_of(z).deflection_base(f, theta1), path)
+        return signed_errors_m(p - compliance_of(z).deflection_base(f, p), path)
 
     before = residuals(np.zeros(n))
     z, a, it = _gauss_newton(residuals, n, noise_m=noise_m, iterations=iterations, tol=tol)
@@ -430,7 +442,5 @@ def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, o
     names = PARAMETERS + ECCENTRICITY_PARAMETERS + COMPLIANCE_PARAMETERS
     return Calibration(geometry=model.geometry, x=z[:k] * PRIOR_SCALE, residual_mm=_rms_mm(after),
                        residual_before_mm=_rms_mm(before), points=len(q), iterations=it,
-                       compliance=Compliance(compliance.c_rr, compliance.c_rt, compliance.c_tt,
-                                             samples=len(q), rms_residual_n=float("nan"),
-                                             backlash_m=compliance.backlash_m),
+                       compliance=replace(compliance, samples=len(q)),
                        sigma=dict(zip(names, (float(v) for v in sigma))), eccentricity=model.eccentricity)

@@ -80,6 +80,13 @@ class Compliance:
         isotropic: The fit fell back to one stiffness for all directions.
         backlash_m: Half the radial free play at the tip, b [m]: the ball sits b further back
             along the radial direction on the side the radial force points to (0: none).
+        c_rr_per_m, c_tt_per_m: Change of c_rr and c_tt per metre of radius away from
+            radius_ref_m [m/N per m] (0: the same C everywhere). A drive's compliance reaches
+            the tip through its lever, and the levers change with the radius: the elbow's (its
+            height above the ball) shrinks as the arm reaches out, the waist's (the radius
+            itself) grows, a few per cent across a part.
+        radius_ref_m: The radius at which C is (c_rr, c_rt, c_tt) [m] (the calibration
+            reference's mean radius).
     """
 
     c_rr: float
@@ -89,6 +96,9 @@ class Compliance:
     rms_residual_n: float = float("nan")
     isotropic: bool = False
     backlash_m: float = 0.0
+    c_rr_per_m: float = 0.0
+    c_tt_per_m: float = 0.0
+    radius_ref_m: float = 0.30
 
     def matrix_base(self, theta1_rad) -> np.ndarray:
         """C in the base frame at waist angle(s) theta1, shape (..., 2, 2), [m/N]."""
@@ -97,23 +107,29 @@ class Compliance:
         local = np.array([[self.c_rr, self.c_rt], [self.c_rt, self.c_tt]])
         return rot @ local @ np.swapaxes(rot, -1, -2)
 
-    def deflection_base(self, f_xy_n: np.ndarray, theta1_rad) -> np.ndarray:
-        """Where the ball sits back from the rigid set point under forces F: C F plus the
-        backlash's b tanh(F_r / BACKLASH_FORCE_N) e_r.
+    def deflection_base(self, f_xy_n: np.ndarray, p_xy_m: np.ndarray) -> np.ndarray:
+        """Where the ball sits back from the rigid set point under forces F: C(r) F plus the
+        backlash's b tanh(F_r / BACKLASH_FORCE_N) e_r, with C(r) the radial-frame compliance
+        at the point's radius r (c_rr and c_tt changed by their per-metre slopes).
 
         Args:
             f_xy_n: Forces of the probe on the object, shape (n, 2), in [N] in the base frame.
-            theta1_rad: Waist angle of each point, shape (n,), [rad] (orients the radial frame).
+            p_xy_m: The (rigid-arm) points, shape (n, 2), in [m] in the base frame (their waist
+                angle orients the radial frame, their radius sets C(r)).
 
         Returns:
             Deflections, shape (n, 2), in [m] in the base frame (subtract from the set point).
         """
-        f = np.asarray(f_xy_n, float)
-        theta1 = np.asarray(theta1_rad, float)
+        f, p = np.asarray(f_xy_n, float), np.asarray(p_xy_m, float)
+        theta1 = np.arctan2(p[:, 1], p[:, 0])
+        dr = np.hypot(p[:, 0], p[:, 1]) - self.radius_ref_m
         radial = np.stack([np.cos(theta1), np.sin(theta1)], axis=-1)
-        f_r = np.einsum("ni,ni->n", f, radial)
-        play = self.backlash_m * np.tanh(f_r / BACKLASH_FORCE_N)
-        return np.einsum("nij,nj->ni", self.matrix_base(theta1), f) + play[:, None] * radial
+        across = np.stack([-np.sin(theta1), np.cos(theta1)], axis=-1)
+        f_r, f_t = np.einsum("ni,ni->n", f, radial), np.einsum("ni,ni->n", f, across)
+        along_r = ((self.c_rr + self.c_rr_per_m * dr) * f_r + self.c_rt * f_t
+                   + self.backlash_m * np.tanh(f_r / BACKLASH_FORCE_N))
+        along_t = self.c_rt * f_r + (self.c_tt + self.c_tt_per_m * dr) * f_t
+        return along_r[:, None] * radial + along_t[:, None] * across
 
     def along(self, normal_xy: np.ndarray, theta1_rad: float) -> float:
         """Compliance n^T C n seen along a unit normal (2,) [m/N]."""
@@ -130,7 +146,8 @@ class Compliance:
                 "c_tt_mm_per_n": self.c_tt * 1e3, "k_radial_n_per_mm": 1e-3 / self.c_rr,
                 "k_tangential_n_per_mm": 1e-3 / self.c_tt, "samples": self.samples,
                 "rms_residual_n": self.rms_residual_n, "isotropic": self.isotropic,
-                "backlash_mm": self.backlash_m * 1e3}
+                "backlash_mm": self.backlash_m * 1e3, "c_rr_mm_per_n_per_m": self.c_rr_per_m * 1e3,
+                "c_tt_mm_per_n_per_m": self.c_tt_per_m * 1e3, "radius_ref_m": self.radius_ref_m}
 
 
 def _radial(v: np.ndarray, theta1: np.ndarray) -> np.ndarray:
@@ -203,18 +220,17 @@ def _isotropic(dn: np.ndarray, y: np.ndarray, lost: np.ndarray) -> Compliance:
     return Compliance(1.0 / k, 0.0, 1.0 / k, len(dn), residual, isotropic=True)
 
 
-def compensate(p_xy_m: np.ndarray, f_xy_n: np.ndarray, theta1_rad: np.ndarray,
-               compliance: Compliance) -> np.ndarray:
-    """Probe-centre positions from set-point positions and forces: p - C F less the backlash
+def compensate(p_xy_m: np.ndarray, f_xy_n: np.ndarray, compliance: Compliance) -> np.ndarray:
+    """Probe-centre positions from set-point positions and forces: p - C(r) F less the backlash
     offset (`Compliance.deflection_base`).
 
     Args:
         p_xy_m: Recorded (rigid-arm) positions, shape (n, 2), in [m] in the base frame.
         f_xy_n: Forces of the probe on the object, shape (n, 2), in [N] in the base frame.
-        theta1_rad: Waist angle of each point, shape (n,), [rad].
         compliance: The estimated tip compliance.
 
     Returns:
         Compensated probe-centre positions, shape (n, 2), in [m].
     """
-    return np.asarray(p_xy_m, float) - compliance.deflection_base(f_xy_n, theta1_rad)
+    p = np.asarray(p_xy_m, float)
+    return p - compliance.deflection_base(f_xy_n, p)
