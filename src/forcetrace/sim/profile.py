@@ -214,7 +214,6 @@ PAPER = replace(
     length_sigma_m=0.0001,
     zero_sigma_units=1.5,
     gear_sigma_rel=0.00015,
-    sensor_read_s=0.15,
 )
 
 _NAMED = {"ideal": IDEAL, "paper": PAPER}
