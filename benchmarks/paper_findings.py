@@ -2,7 +2,7 @@
 """The paper's findings on parts nobody tuned for: shrink, distortion, jaggedness, chatter, time.
 
     python3 benchmarks/paper_findings.py [--seeds 0,4,7,11] [--kinds blob,convex] [--jobs 2]
-                                         [--only trace|stiff]
+                                         [--only trace|stiff|params]
 
 For each seeded random part (`forcetrace.shapes.random_shape`) at the table centre, through the
 command line as a user runs it, in a fresh part library per part:
@@ -10,7 +10,11 @@ command line as a user runs it, in a fresh part library per part:
 - ``trace``: `forcetrace trace --profile paper` (compliant probe, paper algorithm), then
   `forcetrace retrace`, then `forcetrace analyze --json`: x/y shrink, broad distortion,
   jaggedness vs force x compliance, retrace / trace time;
-- ``stiff``: `forcetrace trace --profile paper --probe stiff`: points, chatter flips, how it ended.
+- ``stiff``: `forcetrace trace --profile paper --probe stiff`: points, chatter flips, how it ended;
+- ``params``: per arm seed, the size of the parametric errors alone (rigid arm, no force): the
+  true tip of the set points for a 50 mm circle at the table centre against the circle, before
+  and after a rigid best fit (rotation and translation), and the part of it the gear
+  eccentricity makes (the same with the eccentricity set to zero).
 
 Prints one row per run and the worst case of each figure (not the best).
 """
@@ -75,16 +79,56 @@ def stiff_row(seed: int, kind: str) -> dict:
             "message": str(traced.get("message"))[:90]}
 
 
+def params_row(seed: int, kind: str) -> dict:
+    """The parametric error's size for arm `seed` (`kind` unused: one row per seed)."""
+    from dataclasses import replace
+
+    from forcetrace.arm.kinematics import forward, inverse
+    from forcetrace.arms import default_arm
+    from forcetrace.sim.parametric import true_transmission
+    from forcetrace.sim.profile import PAPER
+
+    nominal = default_arm().geometry
+    angle = np.linspace(0.0, 2.0 * np.pi, 360, endpoint=False)
+    p = np.stack([0.3 + 0.025 * np.cos(angle), 0.025 * np.sin(angle), np.full_like(angle, 0.02)], axis=1)
+    units = nominal.to_controller(inverse(p, nominal))
+
+    def residual_mm(profile) -> tuple[float, float]:
+        gears = true_transmission(nominal, profile, seed)
+        tip = forward(np.array([gears.output_rad(u) for u in units]), gears.geometry)[:, :2]
+        raw = np.linalg.norm(tip - p[:, :2], axis=1)
+        return float(np.sqrt(np.mean(raw ** 2)) * 1e3), float(_rigid_rms(tip, p[:, :2]) * 1e3)
+
+    raw, rigid = residual_mm(PAPER)
+    _, rigid_plain = residual_mm(replace(PAPER, eccentricity_sigma_units=0.0))
+    return {"seed": seed, "tip_error_rms_mm": round(raw, 4), "after_rigid_fit_rms_mm": round(rigid, 4),
+            "after_rigid_fit_without_eccentricity_mm": round(rigid_plain, 4)}
+
+
+def _rigid_rms(a: np.ndarray, b: np.ndarray) -> float:
+    """rms distance [m] of points a (n, 2) from b (n, 2) after the best rotation and translation."""
+    ca, cb = a - a.mean(axis=0), b - b.mean(axis=0)
+    u, _, vt = np.linalg.svd(ca.T @ cb)
+    d = np.sign(np.linalg.det(u @ vt))
+    rotation = u @ np.diag([1.0, d]) @ vt
+    return float(np.sqrt(np.mean(np.sum((ca @ rotation - cb) ** 2, axis=1))))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", default="0,4,7,11")
     parser.add_argument("--kinds", default="blob,convex")
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--only", choices=("trace", "stiff"), default=None)
+    parser.add_argument("--only", choices=("trace", "stiff", "params"), default=None)
     args = parser.parse_args()
     jobs = [(int(s), k) for s in args.seeds.split(",") for k in args.kinds.split(",")]
-    for what, row in (("trace", trace_row), ("stiff", stiff_row)):
+    for what, row in (("params", params_row), ("trace", trace_row), ("stiff", stiff_row)):
         if args.only not in (None, what):
+            continue
+        if what == "params":
+            print("## params")
+            for seed in sorted({s for s, _ in jobs}):
+                print(json.dumps(params_row(seed, "")))
             continue
         with ThreadPoolExecutor(args.jobs) as pool:
             rows = list(pool.map(lambda job: row(*job), jobs))

@@ -77,17 +77,20 @@ class ArmGeometry:
         for name, value in checked.items():
             object.__setattr__(self, name, value)
 
-    def to_controller(self, q: ArrayLike) -> np.ndarray:
+    def to_controller(self, q: ArrayLike, *, rounded: bool = True) -> np.ndarray:
         """Equation angles -> controller set points.
 
         Args:
             q: Joint angles, shape (..., 5), in [rad].
+            rounded: Round to whole units (a set point, an encoder count); False gives the
+                exact fractional units (a simulated motor's position between counts).
 
         Returns:
-            Integer controller units, shape (..., 5), rounded to the nearest unit.
+            Controller units, shape (..., 5): integers rounded to the nearest unit, or floats.
         """
         q = _joint_array(q)
-        return np.rint(self._zero_units + self._units_per_rad * q).astype(np.int64)
+        units = self._zero_units + self._units_per_rad * q
+        return np.rint(units).astype(np.int64) if rounded else units
 
     def from_controller(self, units: ArrayLike) -> np.ndarray:
         """Controller units, shape (..., 5) -> equation angles, shape (..., 5), in [rad]."""

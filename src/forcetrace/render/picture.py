@@ -156,10 +156,10 @@ def pose_arm(ws, q_rad: np.ndarray) -> None:
         ws: An open Workstation.
         q_rad: Joint sensor angles (the nominal equation angles a contour stores), shape (5,),
             in [rad]. The motors go where the controller would send them for these angles (the
-            true geometry's gear ratios and zero offsets), springs unwound.
+            true geometry's gear ratios and zero offsets, and the gears' eccentricity), springs unwound.
     """
     units = ws.nominal_geometry.to_controller(np.asarray(q_rad, dtype=float).reshape(5))
-    ws.plant.set_motor_rad(ws.true_geometry.from_controller(units))
+    ws.plant.set_motor_rad(ws.transmission.output_rad(units))
 
 
 def save_picture(rgb: np.ndarray, path: str | Path) -> Path:

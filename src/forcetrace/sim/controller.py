@@ -20,6 +20,7 @@ from forcetrace.arm.kinematics import ArmGeometry, check_limits
 from forcetrace.errors import ControllerLocked
 from forcetrace.hardware.interfaces import Arm
 from forcetrace.sim.clock import SimClock
+from forcetrace.sim.parametric import Transmission
 from forcetrace.sim.plant import Plant
 from forcetrace.sim.profile import Profile
 
@@ -35,18 +36,18 @@ class SimArm(Arm):
         plant: The compiled workstation.
         profile: Servo gains, timing, thresholds.
         nominal: Geometry the controller software converts with.
-        true: Geometry of the simulated arm.
+        true: Gear trains of the simulated arm (its true geometry and gear eccentricity).
         clock: Workstation time (serial latency and motion time are added here).
     """
 
-    def __init__(self, plant: Plant, profile: Profile, *, nominal: ArmGeometry, true: ArmGeometry,
+    def __init__(self, plant: Plant, profile: Profile, *, nominal: ArmGeometry, true: Transmission,
                  clock: SimClock) -> None:
         self._plant, self._p, self._clock = plant, profile, clock
         self.nominal, self.true = nominal, true
         self._steps = max(1, round(profile.control_period_s / profile.timestep_s))
         kp = np.asarray(profile.servo_kp_nm_per_rad)
         self._integral_max_rad = plant.torque_limit_nm / kp
-        self._half_unit_rad = 0.5 / np.asarray(true.units_per_rad)
+        self._half_unit_rad = 0.5 / np.asarray(true.geometry.units_per_rad)
         self._v_max_rad_s = plant.torque_limit_nm / np.asarray(profile.back_emf_nms_per_rad)
         self._integral_rad = np.zeros(5)
         self._integral_gain = profile.control_period_s / profile.servo_integral_time_s
@@ -75,7 +76,7 @@ class SimArm(Arm):
         self._clock.serial(sum(self._p.move_bytes), self._p.serial_bytes_per_s)
         units = self.nominal.to_controller(q)
         self.move_count += 1
-        self._drive(self.true.from_controller(units))
+        self._drive(self.true.output_rad(units))
 
     def joints(self) -> np.ndarray:
         """Read the joint sensors: motor angles as the controller reports them, (5,) [rad].
@@ -93,12 +94,12 @@ class SimArm(Arm):
     def reset(self) -> None:
         """Clear a lock-up: the set points become the current motor angles (the arm stays put)."""
         self._clock.serial(sum(self._p.move_bytes), self._p.serial_bytes_per_s)
-        self._target_rad = self.true.from_controller(self._encoder_units())
+        self._target_rad = self.true.output_rad(self._encoder_units())
         self.locked = False
 
     def _encoder_units(self) -> np.ndarray:
         """Motor angles in true controller units, rounded (the encoder count)."""
-        return np.rint(self.true.to_controller(self._plant.motor_rad())).astype(np.int64)
+        return np.rint(self.true.encoder_units(self._plant.motor_rad())).astype(np.int64)
 
     def _check_unlocked(self) -> None:
         if self.locked:
@@ -143,7 +144,7 @@ class SimArm(Arm):
         """Mark the controller locked; remember why (per-joint error [units], fastest hinge)."""
         self.locked = True
         self.jams += 1
-        error_units = (target_rad - self._plant.motor_rad()) * np.asarray(self.true.units_per_rad)
+        error_units = (target_rad - self._plant.motor_rad()) * np.asarray(self.true.geometry.units_per_rad)
         self.stall = {"error_units": np.round(error_units, 2),
                       "max_speed": float(np.max(np.abs(self._plant.data.qvel)))}
 

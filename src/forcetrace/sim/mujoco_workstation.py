@@ -23,7 +23,7 @@ from forcetrace.arms import ArmDescription, default_arm
 from forcetrace.shapes import Shape
 from forcetrace.sim.clock import SimClock
 from forcetrace.sim.controller import SimArm
-from forcetrace.sim.parametric import true_geometry
+from forcetrace.sim.parametric import true_transmission
 from forcetrace.sim.plant import Plant
 from forcetrace.sim.profile import Profile
 from forcetrace.sim.sensor import SimForceSensor
@@ -47,7 +47,8 @@ class Workstation:
         self.shape = shape
         self.seed = int(seed)
         self.nominal_geometry = nominal
-        self.true_geometry = true_geometry(nominal, profile, self.seed)
+        self.transmission = true_transmission(nominal, profile, self.seed)
+        self.true_geometry = self.transmission.geometry
         self.table_origin_m = np.asarray(table_origin_m, dtype=float).reshape(2)
         self.table_top_z_m = 0.0
         self.probe_radius_m = profile.probe_radius_m
@@ -101,10 +102,10 @@ class Workstation:
     def __enter__(self) -> Workstation:
         plant = self._plant = Plant.from_spec(self.spec())
         zero_units = self.nominal_geometry.to_controller(np.zeros(5))
-        plant.set_motor_rad(self.true_geometry.from_controller(zero_units))
+        plant.set_motor_rad(self.transmission.output_rad(zero_units))
         clock = self._clock = SimClock()
         self._arm = SimArm(plant, self.profile, nominal=self.nominal_geometry,
-                           true=self.true_geometry, clock=clock)
+                           true=self.transmission, clock=clock)
         rng = np.random.default_rng([self.seed, 0x4654])  # the sensor's own stream ("FT")
         self._sensor = SimForceSensor(plant.table_load, self.profile, rng, clock)
         return self

@@ -117,6 +117,10 @@ class Profile:
             0.05-0.35 mm at the tip over seeds 0-11) stays below the compliance shrink (about
             0.55-0.75 mm at 10-15 oz) and the two together mostly stay under the 1 mm
             coverage tolerance of the metrics (11 of seeds 0-11 on the square).
+        eccentricity_sigma_units: Standard deviation of each joint's gear eccentricity, the
+            amplitude of its once-per-revolution output error [controller units] (0 = none).
+        eccentric_stage_turns: Turns of each joint's eccentric gear stage per turn of the
+            joint (waist to wrist roll); the error has this many periods per joint turn.
         serial_bytes_per_s: Robot controller serial line throughput [bytes/s] (9600 baud, 10
             bits a byte).
         move_bytes: Bytes of a move command and of its reply (five signed joint set points
@@ -165,6 +169,8 @@ class Profile:
     length_sigma_m: float = 0.0
     zero_sigma_units: float = 0.0
     gear_sigma_rel: float = 0.0
+    eccentricity_sigma_units: float = 0.0
+    eccentric_stage_turns: tuple[int, ...] = (24, 18, 18, 12, 12)
     serial_bytes_per_s: float = 960.0
     move_bytes: tuple[int, int] = (32, 30)
     joints_bytes: tuple[int, int] = (4, 32)
@@ -194,26 +200,53 @@ class Profile:
 
 IDEAL = Profile()
 
+PAPER_FORCE_READ_S = 0.15
+"""One force reading on the paper's workstation [s]: the Lord force controller's output filter
+settling after the arm has come to rest. The paper chose its 5 oz contact threshold against
+the sensor's noise; a 5 Hz output filter (time constant 32 ms) that keeps that noise down
+settles to 1 % of a step in 4.6 time constants, 0.15 s, before the 68000 takes the six 16-bit
+values from the parallel port (microseconds). A trace reads after every move; a retrace only
+watches after every second point, so this, with the 9600-baud joint report a trace reads per
+point, is most of what makes a retrace take about half the trace's time (paper, section 4).
+A stated model, not a measured figure of the paper's sensor."""
+
+PAPER_DRIVE_STIFFNESS_NM_PER_RAD = (4500.0, 2500.0, 1500.0, 110.0, 2500.0)
+"""The paper arm's drive trains [N m/rad], waist to wrist roll. "There are three joints along the
+arm in this direction, causing much more compliance in x than along the y-axis": the shoulder,
+elbow and wrist-pitch drives (each a long gear train or belt to a small motor) give the tip
+about 0.21 mm/N radially, the waist, alone across the arm, 0.02 mm/N tangentially. In series
+with the 8 N/mm probe (0.125 mm/N) the tip is about 2.95 N/mm radially and 6.9 N/mm
+tangentially at the reference pose: the radial compliance 2.3 times the tangential, so a trace
+shrinks about twice as much in x as in y near the table centre, and no direction is stiffer than
+the 8.3 N/mm the paper's fixed 0.6 mm approach step allows (eqs 76-77). With the stiff probe the
+tip is about 4.7 N/mm radially and 50 N/mm tangentially: one 0.06 mm band correction changes
+the force by about 3 N (11 oz) across the arm, more than the 5 oz band (it chatters, paper
+section 4 (iii)) and less than the 12 oz from F_jam to the watchdog."""
+
+PAPER_BACKLASH_RAD = (0.0, 2e-4, 2e-4, 0.0, 0.0)
+"""Free play of the paper arm's shoulder and elbow gears [rad]: 0.01 degree each, about 0.1 mm
+at the tip radially, "small" as the paper says of the distortion it causes."""
+
 PAPER = replace(
     IDEAL,
     name="paper",
-    # The paper's arm: the shoulder, elbow and wrist-pitch drives, which act along the arm,
-    # five times more compliant than ideal (tip about 31-35 N/mm radially with a stiff probe);
-    # the waist drive, alone across the arm, 3.5 times (120-210 N/mm tangentially): "three
-    # joints along the arm ... much more compliance in x than along the y-axis".
-    drive_stiffness_nm_per_rad=(IDEAL.drive_stiffness_nm_per_rad[0] / 3.5,)
-    + tuple(k / 5.0 for k in IDEAL.drive_stiffness_nm_per_rad[1:]),
+    drive_stiffness_nm_per_rad=PAPER_DRIVE_STIFFNESS_NM_PER_RAD,
     drive_damping_nms_per_rad=tuple(c / 2.2 for c in IDEAL.drive_damping_nms_per_rad),
-    # The same 8 N/mm probe as ideal (in series with the paper's arm about 6 N/mm radially,
-    # so one 0.6 mm approach step past first contact stays under 20 oz, eqs 76-77); named
-    # here as well, so that the paper profile's numbers never follow a change of ideal's.
+    backlash_rad=PAPER_BACKLASH_RAD,
+    # The same 8 N/mm probe as ideal (eqs 76-77); named here as well, so that the paper
+    # profile's numbers never follow a change of ideal's.
     probe_stiffness_n_per_m=8000.0,
     probe_damping_ns_per_m=20.0,
     force_noise_n=0.25 * NEWTONS_PER_OZF,
     torque_noise_nm=0.25 * NEWTONS_PER_OZF * _INCH_M,
+    sensor_read_s=PAPER_FORCE_READ_S,
     length_sigma_m=0.0001,
     zero_sigma_units=1.5,
     gear_sigma_rel=0.00015,
+    # gear eccentricity: 2 units (0.02 degree, about 0.1 mm at the tip) of once-per-revolution
+    # error of each joint's intermediate stage, the "nonlinear distortion in the radial
+    # direction" the paper names beside lengths, zeros and gear ratios
+    eccentricity_sigma_units=2.0,
 )
 
 _NAMED = {"ideal": IDEAL, "paper": PAPER}

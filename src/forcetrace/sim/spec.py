@@ -178,7 +178,11 @@ def _joint_pair(body: mujoco.MjsBody, i: int, profile: Profile) -> None:
         body.add_joint(name=f"{name}_play", type=hinge, axis=axis,
                        armature=0.1 * profile.armature_kg_m2[i],
                        damping=profile.drive_damping_nms_per_rad[i], frictionloss=0.05,
-                       range=[-play / 2, play / 2])
+                       range=[-play / 2, play / 2], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                       # the gear teeth meet hard: MuJoCo's default limit (solref 0.02 s) is a
+                       # spring of a few N m/rad, softer than the drive train behind it
+                       solref_limit=[2 * profile.timestep_s, 1.0],
+                       solimp_limit=[0.99, 0.999, 1e-5, 0.5, 2.0])
     body.add_joint(name=name, type=hinge, axis=axis, stiffness=profile.drive_stiffness_nm_per_rad[i],
                    damping=profile.drive_damping_nms_per_rad[i])
 
