@@ -173,11 +173,13 @@ def _joint_pair(body: mujoco.MjsBody, i: int, profile: Profile) -> None:
                    armature=profile.armature_kg_m2[i], damping=profile.back_emf_nms_per_rad[i])
     play = profile.backlash_rad[i]
     if play > 0.0:
-        # Free play: the link floats within +-play/2, held by gear friction when unloaded; the
-        # output gear's own inertia keeps the three same-axis hinges' mass matrix regular.
+        # Free play: the link floats within +-play/2, held by gear friction (0.3 N m, under the
+        # 0.6 N m a 3 N contact force makes about the shoulder, so a contact takes the play up;
+        # 0.05 N m let the unloaded link rattle in the play and the arm never came to rest);
+        # the output gear's own inertia keeps the three same-axis hinges' mass matrix regular.
         body.add_joint(name=f"{name}_play", type=hinge, axis=axis,
                        armature=0.1 * profile.armature_kg_m2[i],
-                       damping=profile.drive_damping_nms_per_rad[i], frictionloss=0.05,
+                       damping=profile.drive_damping_nms_per_rad[i], frictionloss=0.3,
                        range=[-play / 2, play / 2], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
                        # the gear teeth meet hard: MuJoCo's default limit (solref 0.02 s) is a
                        # spring of a few N m/rad, softer than the drive train behind it
