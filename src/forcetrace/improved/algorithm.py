@@ -23,12 +23,12 @@ from numpy.typing import ArrayLike
 from forcetrace.arm.kinematics import ArmGeometry, forward
 from forcetrace.contour import Contour, ContourPoint
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
-from forcetrace.improved.adaptive import AdaptiveStep, concave_bound_m, turn_rad
+from forcetrace.improved.adaptive import AdaptiveStep, concave_bound_m, convex_step_m, turn_rad
 from forcetrace.improved.calibration import command_q, measured_xy
 from forcetrace.improved.compensation import Compliance, ProbeSample, compensate, fit_compliance
 from forcetrace.improved.echo import EchoArm
 from forcetrace.improved.parameters import IMPROVED_CONFIG, ImprovedConfig
-from forcetrace.improved.regulation import NormalRegulator
+from forcetrace.improved.regulation import NormalRegulator, Press
 from forcetrace.improved.setup import long_joint_path, long_line_path
 from forcetrace.tracing.config import PAPER_CONFIG, TraceConfig
 from forcetrace.tracing.io import EventSink, PointSink
@@ -145,7 +145,9 @@ class ImprovedState:
         self.regulator = NormalRegulator(ic.f_desired_n, gain=ic.gain)
         self.stepper = AdaptiveStep(ic.step_min_m, ic.step_max_m, math.radians(ic.turn_per_step_deg),
                                     math.radians(ic.turn_noise_deg), ic.step_growth, ic.turn_decay,
-                                    ic.f_bound_n, f_bound_relaxed_n=ic.f_bound_relaxed_n)
+                                    ic.f_bound_n, f_bound_relaxed_n=ic.f_bound_relaxed_n,
+                                    vertical_ratio=ic.vertical_ratio, loaded_n=ic.f_guard_n,
+                                    stiffness_factor=ic.stiffness_factor)
         self.n_good = np.array([1.0, 0.0])
         self.travel_since_probe = 0.0
         self._last_normal: tuple[float, int] | None = None  # (n . dp [m], tracer.xy_moves after it)
@@ -163,10 +165,14 @@ class ImprovedState:
     def planning_stiffness(self, tracer: Tracer) -> np.ndarray:
         """Tip stiffness K = C^-1 (2, 2) [N/m] for the step bounds, with a safety factor while few
         normal directions have been probed (the estimate is then partly the isotropic prior)."""
-        k = np.linalg.inv(self.estimate(tracer).matrix_base(waist_angle(tracer.p_xy)))
         few = (self.calibrated_compliance is None
                and len(self.probe_angles) < self.improved.probe_directions_trusted)
-        return k * (self.improved.early_stiffness_factor if few else 1.0)
+        return self.identified_stiffness(tracer) * self.stepper.stiffness_factor * (
+            self.improved.early_stiffness_factor if few else 1.0)
+
+    def identified_stiffness(self, tracer: Tracer) -> np.ndarray:
+        """K = C^-1 (2, 2) [N/m] of the calibrated (or probed) compliance, at the set point."""
+        return np.linalg.inv(self.estimate(tracer).matrix_base(waist_angle(tracer.p_xy)))
 
     def normal_move(self, tracer: Tracer, target_xy: np.ndarray, f_base: np.ndarray,
                     n: np.ndarray) -> np.ndarray:
@@ -215,10 +221,8 @@ class SettleHold:
         self.state = state
 
     def start(self, tracer: Tracer, f_base_n: np.ndarray) -> np.ndarray:
-        """Settle after the first probe; the step planner starts short."""
-        f_base_n = self.settle(tracer, f_base_n)
-        self.state.stepper.shrink()
-        return f_base_n
+        """Settle after the first probe (the concave bound sizes the first step as any other)."""
+        return self.settle(tracer, f_base_n)
 
     def hold(self, tracer: Tracer, f_base_n: np.ndarray) -> np.ndarray:
         """Nothing before a record: the step's normal correction holds the force."""
@@ -252,33 +256,60 @@ class AdaptiveBlendedStep:
 
     def step(self, tracer: Tracer, f_base_n: np.ndarray) -> np.ndarray | Loss:
         """The step; out of contact already (a settle move lost it), a Loss along the last
-        in-contact normal."""
+        in-contact normal.
+
+        The step and its normal correction are planned together (`adaptive.concave_step_m`):
+        after a corner's force spike the correction backs off while the step goes on, so no
+        settle moves are needed unless no step at all would keep a corner under the bound.
+        """
         state, ic = self.state, self.state.improved
         if magnitude_xy(f_base_n) <= tracer.config.f_contact_min_n:
             n = state.n_good
             return Loss(tracer.p_xy.copy(), right_angle_step(n, 1.0), n, ic.step_min_m)
-        n, f_mag = _unit(f_base_n), magnitude_xy(f_base_n)
-        state.n_good = n
-        tangent = right_angle_step(f_base_n, 1.0)
-        f_plan = n * max(f_mag, ic.f_desired_n)
-        s = state.stepper.next_m(f_plan, tangent, state.planning_stiffness(tracer))
-        c_n = state.c_normal(tracer, f_base_n)
-        d_in = state.regulator.correction_m(f_mag, c_n, s)
+        s, tangent, press = self._plan(tracer, f_base_n)
+        if state.stepper.concave_m < ic.step_min_m:
+            f_base_n = self.settle.settle(tracer, f_base_n)
+            if magnitude_xy(f_base_n) <= tracer.config.f_contact_min_n:
+                return Loss(tracer.p_xy.copy(), right_angle_step(state.n_good, 1.0), state.n_good, ic.step_min_m)
+            s, tangent, press = self._plan(tracer, f_base_n)
+        n, f_mag, c_n = state.n_good, magnitude_xy(f_base_n), state.c_normal(tracer, f_base_n)
+        d_in = press.at(s)
         origin = tracer.p_xy.copy()
+        k_identified = state.identified_stiffness(tracer)
         tracer.move_xy(origin + s * tangent + d_in * n)
         f_new = tracer.read()
+        state.stepper.observe_stiffness(f_new[:2] - f_base_n[:2],
+                                        k_identified @ (tracer.p_xy - origin))
         if magnitude_xy(f_new) <= tracer.config.f_contact_min_n:
             return Loss(origin, tangent, n, s)
         f_new_mag = magnitude_xy(f_new)
-        state.regulator.observe(f_before_n=f_mag, f_after_n=f_new_mag, c_normal_m_per_n=c_n,
-                                commanded_in_m=d_in, step_m=s)
-        state.stepper.observe(turn_rad(n, _unit(f_new)), s)
+        turn = turn_rad(n, _unit(f_new))
+        near = abs(f_mag - ic.f_desired_n) < 2.0 * ic.settle_tolerance_n
+        if near and abs(turn) < state.stepper.corners.jump_rad:  # no corner, no back-off: a recession
+            state.regulator.observe(f_before_n=f_mag, f_after_n=f_new_mag, c_normal_m_per_n=c_n,
+                                    commanded_in_m=d_in, step_m=s)
+        state.stepper.observe(turn, s)
+        state.stepper.observe_force(f_new)
         state.travel_since_probe += s
-        if f_new_mag > ic.f_guard_n:  # a concave corner: back off to the desired force
-            tracer.event("band_correction", "force spike")
-            state.stepper.shrink()
-            f_new = self.settle.settle(tracer, f_new)
+        if f_new_mag > ic.f_guard_n:  # a concave corner: the next step backs off (planned)
+            state.stepper.corners.alert()
         return f_new
+
+    def _plan(self, tracer: Tracer, f_base_n: np.ndarray) -> tuple[float, np.ndarray, Press]:
+        """(step [m], unit tangent (2,), the step's normal correction) from force F (3,) [N]."""
+        state = self.state
+        n, f_mag = _unit(f_base_n), magnitude_xy(f_base_n)
+        state.n_good = n
+        tangent = right_angle_step(f_base_n, 1.0)
+        c_n = state.c_normal(tracer, f_base_n)
+        press = replace(state.regulator.press(f_mag, c_n), curvature_per_m=state.stepper.kappa_per_m)
+        k = state.planning_stiffness(tracer)
+        convex = math.inf
+        ic = state.improved
+        if ic.convex_always or state.stepper.kappa_per_m > 0:
+            convex = convex_step_m(f_mag, ic.f_desired_n - ic.convex_drop_n, float(n @ k @ n), ic.probe_radius_m - f_mag * c_n, press)
+        s = state.stepper.next_m(n * f_mag, tangent, k, press=press, normal_xy=n, convex_m=convex)
+        return s, tangent, press
 
 
 class BoundedBisection:
@@ -288,7 +319,13 @@ class BoundedBisection:
         self.state, self.settle = state, hold
 
     def regain(self, tracer: Tracer, loss: Loss) -> np.ndarray:
-        """Bisect between the lost step and the normal; settle once contact returns."""
+        """Bisect between the lost step and the normal; settle once contact returns if the
+        force came back above f_guard (else the next step's correction regulates it).
+
+        Each bisected step is bounded twice: from the origin (a corner there, the force F_desired
+        of the last good reading) and from where the lost step ended (a wall met there, no force
+        yet): |K (target - here)| <= the bound.
+        """
         state, ic = self.state, self.state.improved
         state.regulator.reset()
         state.stepper.shrink()
@@ -296,13 +333,15 @@ class BoundedBisection:
         direction, f_origin = loss.direction_xy, n * ic.f_desired_n
         for attempt in range(1, tracer.config.max_halvings + 1):
             direction = bisect_towards(direction, n)
-            bound = concave_bound_m(f_origin, direction, state.planning_stiffness(tracer), ic.f_bound_n)
+            k, bound_n = state.planning_stiffness(tracer), state.stepper.bound_xy_n()
+            bound = min(concave_bound_m(f_origin, direction, k, bound_n),
+                        concave_bound_m(k @ (loss.origin_xy_m - tracer.p_xy), direction, k, bound_n))
             tracer.move_xy(loss.origin_xy_m + max(min(s, bound), ic.step_min_m) * direction)
             f_new = tracer.read()
             if magnitude_xy(f_new) > tracer.config.f_contact_min_n:
                 tracer.event("recovery", f"after {attempt} bisection(s)")
                 state.stepper.observe(turn_rad(n, _unit(f_new)), s)
-                return self.settle.settle(tracer, f_new)
+                return self.settle.settle(tracer, f_new) if magnitude_xy(f_new) > ic.f_guard_n else f_new
         return self.settle.settle(tracer, tracer.not_regained(loss.origin_xy_m, n))
 
 

@@ -16,26 +16,35 @@ class ImprovedConfig:
             ("experimentally found to be 10 ounces"); compensation removes its shrink, and the
             lower force lets the concave bound allow longer steps (3 % here) with the force
             still 4.5 oz above F_contact_min.
-        f_guard_n: Above this after a step the set point backs off at once [N] (18.5 oz: a
-            step planned for f_bound_n that meets a corner lands between the two and is held
-            by the next step's normal correction, not by extra settle moves).
-        f_bound_n: Bound on the force after a concave corner [N]: 20 oz, the improved
-            algorithm's force bound on concave parts. Every step is planned for it: on parts
-            nobody tuned for (gears, crosses, slots, stars) a concave corner can come at any
-            step, and the corner watch's relaxed 25 oz let the ones it did not foresee reach
-            21.5-23.6 oz. Measured peaks on unseen family parts: at most 20.1 oz, except one
-            gear corner in each of two seeds at 20.5 oz (also with the bound at 19.5 oz, so
-            not the bound's margin; docs/results/part-families.md).
+        f_guard_n: A regained contact above this is settled by pure normal moves before the
+            next step, and the probe moves stay under it [N] (18.5 oz); after a step, a corner's
+            spike is backed off by the next step's planned normal correction instead.
+        f_bound_n: Bound on |F| (3-D) after a concave corner [N]: 19 oz, so that the improved
+            algorithm's peaks on concave parts stay under 20 oz with the sensor's noise. Every
+            step is planned for it (`adaptive.concave_step_m`): on parts nobody tuned for
+            (gears, crosses, slots, stars) a concave corner can come at any step, and the corner
+            watch's relaxed 25 oz let the ones it did not foresee reach 21.5-23.6 oz.
         f_bound_relaxed_n: The bound where `adaptive.CornerWatch` sees no corner coming [N];
             None (the default) plans every step for f_bound_n.
+        vertical_ratio: Prior of |F_z| / |F_xy| at a corner (friction of a wedged ball; measured
+            up to 0.26 on gears): the horizontal bound is f_bound / sqrt(1 + r^2).
+        stiffness_factor: Prior factor on the identified stiffness for the concave bound (a
+            wedged ball meets up to 1.22 times the calibrated stiffness on the paper profile);
+            raised by what the steps show (`adaptive.AdaptiveStep.observe_stiffness`).
+        convex_drop_n: Largest force drop below f_desired a convex corner met at a step's start
+            may cause (`adaptive.convex_step_m`) [N]: 3 oz, above F_contact_min.
+        probe_radius_m: The probe ball's radius [m]: its centre rounds a convex vertex on an arc
+            this tight (less its compression).
+        convex_always: Bound every step for a convex corner at its start; False (default) only
+            once the force direction has turned convex (a first vertex met unforeseen may lose
+            contact, which the bisection regains).
         step_min_m, step_max_m: Step length limits [m].
-        turn_per_step_deg: Largest turn of the force direction per step [deg]: 20 deg, about
-            0.9 mm round a sharp convex corner (a 3 mm ball's path), where the concave bound
-            caps the step anyway; the recorded points lie on the path whatever their spacing,
-            so it costs no accuracy, and it wins back the time the 20 oz bound takes.
+        turn_per_step_deg: Largest convex turn of the force direction per step [deg]: 20 deg,
+            about 0.9 mm round a sharp convex corner (a 3 mm ball's path); the convex bound is
+            usually shorter.
         turn_noise_deg: Turn per step explained by sensor noise (about 3 sigma of the direction
             noise at the desired force), not counted as curvature [deg].
-        step_growth: Largest ratio of consecutive steps.
+        step_growth: Ratio by which the step limit grows each step after a contact loss.
         turn_decay: Per-step decay of the remembered turn rate.
         gain: Proportional gain of the normal regulation.
         probe_m: Length of one stiffness-probe move [m].
@@ -59,8 +68,13 @@ class ImprovedConfig:
 
     f_desired_n: float = float(ozf_to_newtons(9.5))
     f_guard_n: float = float(ozf_to_newtons(18.5))
-    f_bound_n: float = float(ozf_to_newtons(20.0))
+    f_bound_n: float = float(ozf_to_newtons(19.0))
     f_bound_relaxed_n: float | None = None
+    vertical_ratio: float = 0.3
+    stiffness_factor: float = 1.25
+    convex_drop_n: float = float(ozf_to_newtons(3.0))
+    probe_radius_m: float = 0.003
+    convex_always: bool = False
     step_min_m: float = 0.0002
     step_max_m: float = 0.0012
     turn_per_step_deg: float = 20.0

@@ -14,7 +14,33 @@ the right-angle move slightly away from the object). w is learnt from each step'
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Press:
+    """The normal correction of a step as a function of its length s [m]:
+    d(s) = clip(offset_m + per_m * s + curvature_per_m / 2 * s^2, -max_m, max_m) [m] along the
+    force (into the object).
+
+    Attributes:
+        offset_m: The part that corrects the force error [m].
+        per_m: The wall-recession feed-forward per metre of step [m/m].
+        max_m: Largest |d| [m].
+        curvature_per_m: Convex curvature of the path ahead [1/m]: a step along the tangent of
+            an arc of radius R leaves it by s^2 / 2R, which the set point follows.
+    """
+
+    offset_m: float = 0.0
+    per_m: float = 0.0
+    max_m: float = math.inf
+    curvature_per_m: float = 0.0
+
+    def at(self, step_m: float) -> float:
+        """d(step_m) [m]."""
+        d = self.offset_m + self.per_m * step_m + 0.5 * self.curvature_per_m * step_m**2
+        return max(-self.max_m, min(self.max_m, d))
 
 
 @dataclass
@@ -43,8 +69,13 @@ class NormalRegulator:
             c_normal_m_per_n: Compliance along the force direction [m/N].
             step_m: Length of the coming tangential step [m].
         """
-        d = self.gain * (self.f_desired_n - f_mag_n) * c_normal_m_per_n + self.recession * step_m
-        return max(-self.max_correction_m, min(self.max_correction_m, d))
+        return self.press(f_mag_n, c_normal_m_per_n).at(step_m)
+
+    def press(self, f_mag_n: float, c_normal_m_per_n: float) -> Press:
+        """The correction of the next step as a function of its length (arguments as
+        `correction_m`): the step planner bounds the force with it."""
+        return Press(self.gain * (self.f_desired_n - f_mag_n) * c_normal_m_per_n, self.recession,
+                     self.max_correction_m)
 
     def observe(self, *, f_before_n: float, f_after_n: float, c_normal_m_per_n: float,
                 commanded_in_m: float, step_m: float) -> None:
