@@ -7,8 +7,9 @@
 Part k of a family is `forcetrace.shapes.families.family_part(family, rng)` at a
 `random_placement`, rng = default_rng([S, family index, k]): the same --seed gives the same parts.
 Each part is traced on the simulated workstation of arm seed --arm-seeds[k % len] with the
-paper's algorithm and with `improved`, from the same start (where the table search touches the
-part). `improved` uses the arm's calibration on the square (as `forcetrace calibrate --shape
+paper's algorithm and with `improved`, from the same start (where the table search, run on a
+workstation of its own, touches the part) and the same power-on pose, as `forcetrace trace
+--start X,Y --toward U,V` does. `improved` uses the arm's calibration on the square (as `forcetrace calibrate --shape
 square` makes it, one per profile and arm seed). Prints per family and profile: closed fraction,
 watchdog stops, jams, peak force (worst), time ratio improved/paper (worst), rms (worst); then
 the worst runs. Lengths in mm, forces in oz, times are workstation (simulated) seconds.
@@ -57,16 +58,15 @@ def trace_part(job: tuple[str, int, int, str, int, dict]) -> list[dict]:
 
     family, seed, k, profile, arm_seed, calibrated = job
     shape, placement = part(family, seed, k)
-    rows, start = [], None
-    for name in ("paper", "improved"):
+    with Workstation.from_profile(profile, shape=shape, seed=arm_seed) as ws:
+        search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
+                              probe_radius_m=ws.probe_radius_m, geometry=ws.nominal_geometry)
+    if search.approach is None:
+        return [dict(family=family, k=k, profile=profile, algorithm=name, closed=False,
+                     message=search.message, place=placement.text()) for name in ("paper", "improved")]
+    start, rows = search.approach, []
+    for name in ("paper", "improved"):  # each from the power-on pose, as `trace --start` does
         with Workstation.from_profile(profile, shape=shape, seed=arm_seed) as ws:
-            if start is None:
-                search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
-                                      probe_radius_m=ws.probe_radius_m, geometry=ws.nominal_geometry)
-                if search.approach is None:
-                    return [dict(family=family, k=k, profile=profile, algorithm=name, closed=False,
-                                 message=search.message, place=placement.text())]
-                start = search.approach
             setup = AlgorithmSetup(geometry=ws.nominal_geometry,
                                    calibration=calibrated if name == "improved" else None)
             outcome = run(ws, resolve(name).build(setup), start)

@@ -292,7 +292,10 @@ def test_setup_paths_respect_the_envelope_step():
 
     q_safe = inverse(np.array([0.22, 0.0, 0.09]), DEFAULT_GEOMETRY)
     path = long_joint_path(np.zeros(5), q_safe, DEFAULT_GEOMETRY)
-    assert np.allclose(path[-1], q_safe) and len(path) <= 12  # the baseline's 5 deg steps: 24
+    assert np.allclose(path[-1], q_safe) and len(path) <= 7  # the baseline's 5 deg steps: 24
+    tips = forward(np.vstack([np.zeros(5), path]), DEFAULT_GEOMETRY)
+    chords = np.linalg.norm(np.diff(tips, axis=0), axis=1)
+    assert np.all(chords <= 0.036 + 1e-9) and np.all(chords[:-1] > 0.035)  # each as long as allowed
     previous = np.zeros(5)
     for q in path:
         check_set_point(DEFAULT_ENVELOPE, q, previous, geometry=DEFAULT_GEOMETRY)
@@ -300,3 +303,51 @@ def test_setup_paths_respect_the_envelope_step():
     line = long_line_path(np.array([0.22, 0.0, 0.09]), np.array([0.264, 0.0, 0.09]))
     assert len(line) == 2 and np.allclose(line[-1], [0.264, 0.0, 0.09])
     assert np.max(np.linalg.norm(np.diff(forward(inverse(line, DEFAULT_GEOMETRY), DEFAULT_GEOMETRY), axis=0), axis=1)) <= 0.036
+
+
+def test_concave_step_keeps_a_wedged_ball_under_the_bound_with_its_correction():
+    from forcetrace.improved.adaptive import concave_step_m, wedge_force_n
+    from forcetrace.improved.regulation import Press
+    from forcetrace.units import ozf_to_newtons
+
+    k = np.array([[3000.0, 100.0], [100.0, 7000.0]])  # N/m: soft radially (x), stiff across
+    n, bound = np.array([0.0, 1.0]), float(ozf_to_newtons(18.4))
+    for t in (np.array([1.0, 0.0]), np.array([-1.0, 0.0])):
+        for f_oz, press in ((9.5, Press()), (9.5, Press(0.00005, 0.1, 0.0004)),
+                            (18.0, Press(-0.0006, 0.0, 0.0004)), (6.0, Press(0.0, 0.0, 0.0004, 300.0))):
+            f1 = n * float(ozf_to_newtons(f_oz))
+            s = concave_step_m(f1, t, n, k, bound, press)
+            assert s > 0.0
+            assert wedge_force_n(f1, s * t + press.at(s) * n, k) <= bound * (1 + 1e-6)
+            longer = 1.05 * s  # the bound is the longest such step, not just a safe one
+            assert wedge_force_n(f1, longer * t + press.at(longer) * n, k) > bound
+    # along the soft direction the step is about k_stiff / k_soft times longer than across it
+    across = concave_step_m(np.array([float(ozf_to_newtons(9.5)), 0.0]), n, np.array([1.0, 0.0]), k, bound)
+    along = concave_step_m(n * float(ozf_to_newtons(9.5)), np.array([1.0, 0.0]), n, k, bound)
+    assert along > 2.0 * across
+
+
+def test_convex_step_keeps_the_force_above_the_drop_on_the_tightest_arc():
+    from forcetrace.improved.adaptive import convex_step_m
+    from forcetrace.improved.regulation import Press
+
+    k_n, radius, f, keep = 7000.0, 0.0026, 2.6, 1.8
+    s = convex_step_m(f, keep, k_n, radius)
+    assert f + k_n * (0.0 - s**2 / (2 * radius)) == pytest.approx(keep, rel=1e-6)
+    followed = convex_step_m(f, keep, k_n, radius, Press(curvature_per_m=0.5 / radius))
+    assert followed == pytest.approx(s * np.sqrt(2.0), rel=1e-6)  # half the arc followed
+    assert convex_step_m(f, keep, k_n, radius, Press(curvature_per_m=1.0 / radius)) == np.inf
+    assert convex_step_m(1.5, keep, k_n, radius) == 0.0
+
+
+def test_stiffness_factor_is_raised_by_a_step_that_pushed_back_harder_than_identified():
+    from forcetrace.improved.adaptive import AdaptiveStep
+
+    step = AdaptiveStep(0.0002, 0.0012, np.radians(20.0), np.radians(3.0), 1.3, 0.7, 5.3,
+                        stiffness_factor=1.25)
+    step.observe_stiffness(np.array([0.5, 0.2]), np.array([3.0, 0.0]))  # sliding: less than K d
+    assert step.stiffness_factor == 1.25
+    step.observe_stiffness(np.array([4.2, 0.1]), np.array([3.0, 0.0]))  # wedged, 40 % stiffer
+    assert step.stiffness_factor == pytest.approx((np.hypot(4.2, 0.1) - 0.1) / 3.0)
+    step.observe_stiffness(np.array([0.3, 0.0]), np.array([0.2, 0.0]))  # too small to judge
+    assert step.stiffness_factor < 1.4

@@ -306,7 +306,7 @@ class AdaptiveBlendedStep:
         k = state.planning_stiffness(tracer)
         convex = math.inf
         ic = state.improved
-        if ic.convex_always or state.stepper.kappa_per_m > 0:
+        if ic.convex_always or state.stepper.kappa_per_m > 0.25 / ic.probe_radius_m:  # a vertex
             convex = convex_step_m(f_mag, ic.f_desired_n - ic.convex_drop_n, float(n @ k @ n), ic.probe_radius_m - f_mag * c_n, press)
         s = state.stepper.next_m(n * f_mag, tangent, k, press=press, normal_xy=n, convex_m=convex)
         return s, tangent, press

@@ -36,8 +36,10 @@ class ImprovedConfig:
         probe_radius_m: The probe ball's radius [m]: its centre rounds a convex vertex on an arc
             this tight (less its compression).
         convex_always: Bound every step for a convex corner at its start; False (default) only
-            once the force direction has turned convex (a first vertex met unforeseen may lose
-            contact, which the bisection regains).
+            while the force direction turns faster than a quarter of the tightest arc's rate, 1/4
+            of 1/probe_radius (a vertex being rounded; gentle curves are followed by the press's
+            curvature term, and a first vertex met unforeseen may lose contact, which the
+            bisection regains).
         step_min_m, step_max_m: Step length limits [m].
         turn_per_step_deg: Largest convex turn of the force direction per step [deg]: 20 deg,
             about 0.9 mm round a sharp convex corner (a 3 mm ball's path); the convex bound is

@@ -23,23 +23,40 @@ MAX_TIP_STEP_M = 0.036
 
 def long_joint_path(q_from: np.ndarray, q_to: np.ndarray, geometry: ArmGeometry, *,
                     max_tip_step_m: float = MAX_TIP_STEP_M, max_steps: int = 400) -> np.ndarray:
-    """The fewest equal joint-space steps from q_from to q_to whose tip chords are short enough.
+    """Set points along the straight joint-space path from q_from to q_to whose nominal tip
+    chords are each as long as max_tip_step_m allows (the last one shorter): few set points
+    where the tip moves slowly at the path's start (equal joint steps there would move it a few
+    millimetres each, 11 set points from the software zero to SAFE against 7).
 
     Args:
         q_from, q_to: Joint angles, (5,) [rad].
         geometry: Nominal geometry (the envelope measures chords with it).
         max_tip_step_m: Longest tip chord of one step [m].
-        max_steps: Give up refining beyond this many steps (then returns max_steps steps).
+        max_steps: Most set points (then the path ends at q_to with a longer last chord).
 
     Returns:
         Set points, shape (k, 5), ending at q_to.
     """
     q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
-    for n in range(1, max_steps + 1):
-        q = q_from + np.outer(np.arange(0, n + 1) / n, q_to - q_from)
-        if np.max(np.linalg.norm(np.diff(forward(q, geometry), axis=0), axis=1)) <= max_tip_step_m:
-            return q[1:]
-    return q[1:]
+
+    def tip(u: float) -> np.ndarray:
+        return forward(q_from + u * (q_to - q_from), geometry)
+
+    points, u = [], 0.0
+    while u < 1.0 and len(points) < max_steps - 1:
+        here = tip(u)
+        if np.linalg.norm(tip(1.0) - here) <= max_tip_step_m:
+            break
+        lo, hi = u, 1.0  # the farthest u' whose chord from u fits (chords grow with u' here)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if np.linalg.norm(tip(mid) - here) <= max_tip_step_m else (lo, mid)
+        if lo <= u:
+            break
+        u = lo
+        points.append(q_from + u * (q_to - q_from))
+    points.append(q_to)
+    return np.array(points)
 
 
 def long_line_path(p_from: np.ndarray, p_to: np.ndarray, *,
