@@ -42,7 +42,8 @@ def long_joint_path(q_from: np.ndarray, q_to: np.ndarray, geometry: ArmGeometry,
     def tip(u: float) -> np.ndarray:
         return forward(q_from + u * (q_to - q_from), geometry)
 
-    points, u = [], 0.0
+    points: list[np.ndarray] = []
+    u = 0.0
     while u < 1.0 and len(points) < max_steps - 1:
         here = tip(u)
         if np.linalg.norm(tip(1.0) - here) <= max_tip_step_m:
