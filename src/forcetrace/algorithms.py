@@ -65,10 +65,14 @@ def improved(setup: AlgorithmSetup) -> Algorithm:
 
     if setup.calibration is None:
         return improved_algorithm(geometry=setup.geometry, config=setup.config)
+    from forcetrace.improved.compensation import Compliance
+
+    probed = setup.calibration.get("probe_compliance")
     algorithm = improved_algorithm(
         geometry=setup.geometry, config=setup.config,
         calibration=geometry_from_parameters(dict(setup.calibration), setup.geometry),
-        compliance=compliance_from_parameters(dict(setup.calibration)))
+        compliance=compliance_from_parameters(dict(setup.calibration)),
+        probed_compliance=Compliance.from_dict(probed) if isinstance(probed, dict) else None)
     return replace(algorithm, uses_calibration=True)
 
 

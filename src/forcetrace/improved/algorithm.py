@@ -135,10 +135,11 @@ class ImprovedState:
 
     def __init__(self, improved: ImprovedConfig, compliance: Compliance | None = None, *,
                  kinematics: CalibratedKinematics | None = None,
-                 sensing: EchoSensing | None = None) -> None:
+                 sensing: EchoSensing | None = None, probed_compliance: Compliance | None = None) -> None:
         ic = self.improved = improved
         self.kinematics, self.sensing = kinematics, sensing
         self.calibrated_compliance = compliance
+        self.probed_compliance = probed_compliance
         self.compliance: Compliance | None = compliance
         self.probe_samples: list[ProbeSample] = []
         self.probe_angles: list[float] = []
@@ -149,6 +150,7 @@ class ImprovedState:
                                     vertical_ratio=ic.vertical_ratio, loaded_n=ic.f_guard_n,
                                     stiffness_factor=ic.stiffness_factor)
         self.n_good = np.array([1.0, 0.0])
+        self.f_origin_n = improved.f_desired_n  # |F_xy| where the last step started [N]
         self.travel_since_probe = 0.0
         self._last_normal: tuple[float, int] | None = None  # (n . dp [m], tracer.xy_moves after it)
 
@@ -171,8 +173,12 @@ class ImprovedState:
             self.improved.early_stiffness_factor if few else 1.0)
 
     def identified_stiffness(self, tracer: Tracer) -> np.ndarray:
-        """K = C^-1 (2, 2) [N/m] of the calibrated (or probed) compliance, at the set point."""
-        return np.linalg.inv(self.estimate(tracer).matrix_base(waist_angle(tracer.p_xy)))
+        """K = C^-1 (2, 2) [N/m] at the set point of the calibrated (or this run's probed)
+        compliance, or of the calibration's own probe moves where those found it stiffer."""
+        compliance = self.estimate(tracer)
+        if self.calibrated_compliance is not None:
+            compliance = compliance.stiffer(self.probed_compliance)
+        return np.linalg.inv(compliance.matrix_base(waist_angle(tracer.p_xy)))
 
     def normal_move(self, tracer: Tracer, target_xy: np.ndarray, f_base: np.ndarray,
                     n: np.ndarray) -> np.ndarray:
@@ -273,6 +279,7 @@ class AdaptiveBlendedStep:
                 return Loss(tracer.p_xy.copy(), right_angle_step(state.n_good, 1.0), state.n_good, ic.step_min_m)
             s, tangent, press = self._plan(tracer, f_base_n)
         n, f_mag, c_n = state.n_good, magnitude_xy(f_base_n), state.c_normal(tracer, f_base_n)
+        state.f_origin_n = f_mag
         d_in = press.at(s)
         origin = tracer.p_xy.copy()
         k_identified = state.identified_stiffness(tracer)
@@ -322,27 +329,31 @@ class BoundedBisection:
         """Bisect between the lost step and the normal; settle once contact returns if the
         force came back above f_guard (else the next step's correction regulates it).
 
-        Each bisected step is bounded twice: from the origin (a corner there, the force F_desired
-        of the last good reading) and from where the lost step ended (a wall met there, no force
+        Each bisected step is bounded twice: from the origin (a corner there, the force of the
+        last good reading, at least F_desired) and from where the lost step ended (a wall met there, no force
         yet): |K (target - here)| <= the bound.
         """
         state, ic = self.state, self.state.improved
         state.regulator.reset()
         state.stepper.shrink()
         n, s = loss.toward_xy, loss.step_m
+        # bisect from where the origin's force would have been F_desired (a loaded origin, a
+        # wedge, leaves no room for even the shortest step into it)
+        excess_n = max(state.f_origin_n - ic.f_desired_n, 0.0)
+        origin = loss.origin_xy_m - excess_n * state.c_normal(tracer, n) * n
         direction, f_origin = loss.direction_xy, n * ic.f_desired_n
         for attempt in range(1, tracer.config.max_halvings + 1):
             direction = bisect_towards(direction, n)
             k, bound_n = state.planning_stiffness(tracer), state.stepper.bound_xy_n()
             bound = min(concave_bound_m(f_origin, direction, k, bound_n),
-                        concave_bound_m(k @ (loss.origin_xy_m - tracer.p_xy), direction, k, bound_n))
-            tracer.move_xy(loss.origin_xy_m + max(min(s, bound), ic.step_min_m) * direction)
+                        concave_bound_m(k @ (origin - tracer.p_xy), direction, k, bound_n))
+            tracer.move_xy(origin + max(min(s, bound), ic.step_min_m) * direction)
             f_new = tracer.read()
             if magnitude_xy(f_new) > tracer.config.f_contact_min_n:
                 tracer.event("recovery", f"after {attempt} bisection(s)")
                 state.stepper.observe(turn_rad(n, _unit(f_new)), s)
                 return self.settle.settle(tracer, f_new) if magnitude_xy(f_new) > ic.f_guard_n else f_new
-        return self.settle.settle(tracer, tracer.not_regained(loss.origin_xy_m, n))
+        return self.settle.settle(tracer, tracer.not_regained(origin, n))
 
 
 class CompensationFinisher:
@@ -432,7 +443,8 @@ class CompensationFinisher:
 def improved_algorithm(*, geometry: ArmGeometry,
                        calibration: ArmGeometry | None = None, compliance: Compliance | None = None,
                        config: TraceConfig = PAPER_CONFIG,
-                       improved: ImprovedConfig = IMPROVED_CONFIG) -> Algorithm:
+                       improved: ImprovedConfig = IMPROVED_CONFIG,
+                       probed_compliance: Compliance | None = None) -> Algorithm:
     """The improved algorithm for one trace.
 
     Args:
@@ -442,11 +454,14 @@ def improved_algorithm(*, geometry: ArmGeometry,
             the step bounds, and no stiffness probes are made; None probes as usual.
         config: The loop's parameters (the paper's, with the approach step of ``improved``).
         improved: The improved algorithm's own parameters.
+        probed_compliance: What the calibration's probe moves measured (incremental, at rest);
+            where it is stiffer than the calibrated compliance, the step bounds use it.
     """
     config = replace(config, approach_step_m=improved.approach_step_m)
     kinematics = CalibratedKinematics(geometry, calibration)
     sensing = EchoSensing(geometry, improved.verify_joints_every)
-    state = ImprovedState(improved, compliance, kinematics=kinematics, sensing=sensing)
+    state = ImprovedState(improved, compliance, kinematics=kinematics, sensing=sensing,
+                          probed_compliance=probed_compliance)
     hold = SettleHold(state)
     return Algorithm(name="improved", config=config, kinematics=kinematics, hold=hold,
                      stepper=AdaptiveBlendedStep(state, hold), loss=BoundedBisection(state, hold),

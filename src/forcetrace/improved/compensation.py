@@ -88,6 +88,22 @@ class Compliance:
         """The largest stiffness over all directions, 1 / smallest eigenvalue [N/m]."""
         return float(1.0 / np.linalg.eigvalsh([[self.c_rr, self.c_rt], [self.c_rt, self.c_tt]])[0])
 
+    @classmethod
+    def from_dict(cls, figures: dict) -> Compliance:
+        """The compliance `as_dict` wrote (compliances in [mm/N])."""
+        return cls(figures["c_rr_mm_per_n"] * 1e-3, figures["c_rt_mm_per_n"] * 1e-3,
+                   figures["c_tt_mm_per_n"] * 1e-3, samples=int(figures.get("samples", 0)))
+
+    def stiffer(self, other: Compliance | None) -> Compliance:
+        """The less compliant of the two radially and tangentially (this one's coupling):
+        the compliance a force bound must assume when two estimates disagree."""
+        if other is None:
+            return self
+        c_rr, c_tt = min(self.c_rr, other.c_rr), min(self.c_tt, other.c_tt)
+        if c_rr * c_tt <= self.c_rt**2:
+            return self
+        return Compliance(c_rr, self.c_rt, c_tt, samples=self.samples)
+
     def as_dict(self) -> dict:
         """JSON-ready figures: compliances [mm/N] and stiffnesses [N/mm]."""
         return {"c_rr_mm_per_n": self.c_rr * 1e3, "c_rt_mm_per_n": self.c_rt * 1e3,

@@ -73,7 +73,7 @@ class ImprovedConfig:
     f_bound_n: float = float(ozf_to_newtons(19.0))
     f_bound_relaxed_n: float | None = None
     vertical_ratio: float = 0.3
-    stiffness_factor: float = 1.25
+    stiffness_factor: float = 1.15
     convex_drop_n: float = float(ozf_to_newtons(3.0))
     probe_radius_m: float = 0.003
     convex_always: bool = False
