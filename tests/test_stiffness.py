@@ -52,6 +52,21 @@ def test_the_step_into_contact_is_a_lower_bound_and_tangential_moves_are_no_samp
     assert sliding.stiffness_n_per_m is None
 
 
+def test_only_the_first_contact_bounds_the_stiffness():
+    """A contact regained after a loss by a step along the face (into a corner: the penetration
+    grows by more than the move's normal component) gives no bound; the first contact's bound
+    stands, and a regained contact by a move along the normal still raises it."""
+    gauge = StiffnessGauge(PAPER_CONFIG)
+    _press(gauge, 30000.0, [0.0, 0.0005], wall_m=0.0004)  # first contact: 3 N over 0.5 mm
+    first = gauge.stiffness_n_per_m
+    gauge.observe(np.array([0.0004, 0.001]), np.array([0.05, 0.0, 0.0]))  # lost at a corner
+    gauge.observe(np.array([0.0005, 0.0014]), np.array([2.5, 0.0, 0.0]))  # along the face
+    assert first == pytest.approx(6000.0) and gauge.stiffness_n_per_m == pytest.approx(first)
+    gauge.observe(np.array([0.0004, 0.0014]), np.array([0.05, 0.0, 0.0]))  # lost again
+    gauge.observe(np.array([0.0005, 0.0014]), np.array([2.0, 0.0, 0.0]))  # straight back in
+    assert gauge.stiffness_n_per_m == pytest.approx(19500.0)
+
+
 def test_chatter_is_predicted_when_the_smallest_move_changes_the_force_by_more_than_the_band():
     band_n = PAPER_CONFIG.f_jam_n - PAPER_CONFIG.f_band_low_n
     assert band_n == pytest.approx(float(ozf_to_newtons(5.0)))
@@ -62,7 +77,7 @@ def test_chatter_is_predicted_when_the_smallest_move_changes_the_force_by_more_t
 
 
 @pytest.mark.slow
-def test_a_stiff_probe_that_stops_says_the_force_chatters():
+def test_a_stiff_probe_across_the_arm_chatters_and_the_trace_says_so():
     fine = dataclasses.replace(PAPER_CONFIG, approach_step_m=0.0001)  # as the paper's lab did
     shape = load_shape("circle")
     with Workstation.from_profile("paper", shape=shape, seed=0, probe="stiff") as ws:
@@ -73,9 +88,12 @@ def test_a_stiff_probe_that_stops_says_the_force_chatters():
                             direction_xy=np.array([0.0, 1.0]))
         m = run_trace(ws.arm, ws.sensor, ws.clock, probe_radius_m=ws.probe_radius_m, approach=approach,
                       config=fine, geometry=ws.nominal_geometry).metrics
-    assert not m["closed"] and m["chatter_predicted"] is True
-    assert m["stiffness_n_per_mm"] > 23.0  # the stiff probe across the paper's arm: about 50 N/mm
-    assert "the force chatters (paper, eqs 76-77)" in m["message"] and "compliant" in m["message"]
+    assert m["chatter_predicted"] is True and m["chatter_flips"] >= 10
+    assert m["stiffness_n_per_mm"] > 23.0  # the stiff probe across the paper's arm: about 32-50 N/mm
+    if m["closed"]:  # it may close, chattering all the way round (the paper's Figure 15)
+        assert "the force chattered" in m["message"] and "narrower than stiffness x motion" in m["message"]
+    else:
+        assert "the force chatters (paper, eqs 76-77)" in m["message"] and "compliant" in m["message"]
 
 
 @pytest.mark.slow

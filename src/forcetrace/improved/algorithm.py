@@ -25,7 +25,8 @@ from forcetrace.contour import Contour, ContourPoint
 from forcetrace.hardware.interfaces import Arm, Clock, ForceSensor
 from forcetrace.improved.adaptive import AdaptiveStep, concave_bound_m, convex_step_m, turn_rad
 from forcetrace.improved.calibration import command_q, measured_xy
-from forcetrace.improved.compensation import Compliance, ProbeSample, compensate, fit_compliance
+from forcetrace.improved.compensation import (Compliance, CompensationError, ProbeSample, compensate,
+                                              fit_compliance)
 from forcetrace.improved.echo import EchoArm
 from forcetrace.improved.gear_trains import GearTrains
 from forcetrace.improved.parameters import IMPROVED_CONFIG, ImprovedConfig
@@ -212,8 +213,18 @@ class ImprovedState:
             self.probe_samples.append(ProbeSample(n, dp, f_new[:2] - f_base[:2],
                                                   waist_angle(tracer.p_xy), reversal))
             if self.calibrated_compliance is None:
-                self.compliance = fit_compliance(self.probe_samples)
+                self._refit()
         return f_new
+
+    def _refit(self) -> None:
+        """Refit the compliance from the probe samples; a fit that is not yet a stiffness (the
+        first move of a probe can read a force that has not changed, while the gear play is
+        still being taken up) keeps the previous estimate until the probe's other moves come in."""
+        try:
+            self.compliance = fit_compliance(self.probe_samples)
+        except CompensationError:
+            if len(self.probe_samples) >= 4:
+                raise
 
 
     def _sent_set_point(self) -> np.ndarray | None:

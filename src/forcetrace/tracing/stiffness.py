@@ -68,9 +68,14 @@ class StiffnessGauge:
         n = f / magnitude
         dn, df = float(dp @ n), float((f - f0) @ n)
         if float(np.hypot(*f0)) <= c.f_contact_min_n:
-            if dn > 1e-7 and df > 0.0:  # into contact within the move (an oblique face too):
+            # into contact within the move (an oblique face too): the penetration grew by at
+            # most dn, so K is at least df / dn. A contact regained after a loss counts only by
+            # a move along the normal: a step along the face that meets a corner pushes in by
+            # more than its dn (13.5 N/mm "bounds" on a 3-7 N/mm arm).
+            first = self.lower_bound_n_per_m is None and not self.samples
+            if dn > 1e-7 and df > 0.0 and (first or dn >= ALONG_NORMAL_COS * moved):
                 self.lower_bound_n_per_m = max(df / dn, self.lower_bound_n_per_m or 0.0)
-            return  # the penetration grew by at most dn, so K is at least df / dn
+            return
         if abs(dn) >= ALONG_NORMAL_COS * moved:
             self.samples.append((dn, df))
 
