@@ -7,7 +7,7 @@ from shapely import affinity
 from shapely.geometry import box
 
 from forcetrace.contour import Contour, ContourPoint
-from forcetrace.evaluation.metrics import contour_metrics, largest_gap_m, probe_centre_path
+from forcetrace.evaluation.metrics import COVERAGE_TOLERANCE_M, contour_metrics, largest_gap_m, probe_centre_path
 from forcetrace.tracing.runner import band_fraction
 
 OUTLINE = affinity.translate(box(-0.02, -0.02, 0.02, 0.02), 0.3, 0.0)
@@ -52,7 +52,9 @@ def test_a_missing_stretch_is_reported_as_a_gap():
     c = contour_on(path)
     c.points = c.points[:40] + c.points[60:]  # drop 20 points * 0.5 mm = 10 mm
     gap = largest_gap_m(c.p_base_m[:, :2], path) * 1e3
-    assert gap == pytest.approx(10.0 - 2 * 1.0, abs=0.6)  # the chord stays within 1 mm near its ends
+    # a stretch is missed farther than the tolerance (2 mm) from every point: the 10 mm hole
+    # minus the tolerance at each end
+    assert gap == pytest.approx(10.0 - 2 * COVERAGE_TOLERANCE_M * 1e3, abs=0.6)
 
 
 def test_force_outside_the_band_is_counted():

@@ -16,8 +16,8 @@ History of the digests:
   its contours changed once there;
 - the paper profile was re-identified once, for the paper's analysis: the radial compliance 2.3
   times the tangential (shoulder, elbow and wrist-pitch drives), 0.01 degree of backlash at the
-  shoulder and elbow, gear eccentricity, and a 0.15 s force read. The ideal profile's digest did
-  not change with it.
+  shoulder and elbow (the play viscous: gear friction there made a stick-slip limit cycle), gear
+  eccentricity, and a 0.15 s force read. The ideal profile's digest did not change with it.
 """
 
 from __future__ import annotations
@@ -36,13 +36,13 @@ from forcetrace.sweep.runone import contour_digest, run_one
 pytestmark = pytest.mark.slow
 
 GOLDEN_CLI = {
-    ("square", 0): (531, "92879a7bfa86c584d3e7b17191e35125866dbc2e5d551f5f4af5eb4f0343c83e"),
-    ("l-notch", 4): (526, "8ddd9d5b041a46e211da2b1574a37ce7472c7a10796375d0d30b41a5a049498b"),
+    ("square", 0): (531, "7c96ead5f3ba53ea4a6be8eba3855f08502ecb72cc4d3ba0e180de79ef29ed6d"),
+    ("l-notch", 4): (526, "c0b28bd7764de2e2bc7f9e36e535af58f5d186beef1627ba1c115100b719f880"),
 }
 
 GOLDEN_SWEEP = {
     RunSpec("square", "0,0,0", 1, "paper", "paper"):
-        "348aad47cee2d4e13061c02a3a6880525f87bd14dd888b9bee3116f6ab8b563e",
+        "1e62736faf1dfd3d7729570f70f4dbfe51f9ebc05fb0664343f26b7675185e6a",
     RunSpec("star", "0,0,10", 3, "ideal", "paper"):
         "05d13d26708f4c68b3e318cd45544c99818d9fe510cb28a7d47e43df24e5a9e2",
 }
