@@ -87,6 +87,19 @@ def test_the_watch_counts_as_the_batch_does_and_judges_the_papers_criterion():
     assert not ChatterWatch(low_n=2.0, high_n=4.0, motion_resolution_m=6e-5).chatters
 
 
+def test_a_long_step_into_a_corner_is_no_chatter_a_band_correction_across_the_band_is():
+    """F_min = K dx_min (eq 76): a flip made by a 0.8 mm step counts what 0.06 mm of it would have
+    made; the same flip made by a 0.06 mm band correction counts whole."""
+    corner = ChatterWatch(low_n=2.0, high_n=4.0, motion_resolution_m=6e-5)
+    band = ChatterWatch(low_n=2.0, high_n=4.0, motion_resolution_m=6e-5)
+    for i, f in enumerate((1.9, 4.8, 1.9, 4.8)):
+        corner.see(f, (0.3 + 0.0008 * i, 0.0))
+        band.see(f, (0.3 + 0.00006 * (i % 2), 0.0))
+    assert corner.flips == band.flips == 3
+    assert corner.f_min_n == pytest.approx(2.9 * 0.06 / 0.8) and not corner.chatters
+    assert band.f_min_n == pytest.approx(2.9) and band.chatters
+
+
 def test_moving_mean_keeps_a_constant_and_wraps_on_a_closed_path():
     s = np.arange(100, dtype=float)
     assert np.allclose(moving_mean(s, np.full(100, 3.0), window=10.0, closed=True), 3.0)

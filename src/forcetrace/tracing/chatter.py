@@ -77,8 +77,12 @@ class ChatterWatch:
         low_n, high_n: The band (eq 71) [N].
         motion_resolution_m: The smallest move the tracer makes to correct the force, dx_min [m].
         flips: Flips seen so far.
-        jumps_n: |change of |F|| [N] of each flip straight across the band (from one reading
-            below it to the next past it, or back).
+        jumps_n: Each flip straight across the band (from one reading below it to the next past
+            it, or back): the change of |F| scaled to the motion resolution, |dF| dx_min /
+            max(|dp|, dx_min) [N] with dp the set point's move between the two readings. A
+            band correction (|dp| = dx_min) counts its whole jump; a long step that met a corner
+            (the improved algorithm's 0.5-1 mm steps) counts what dx_min of it would have made,
+            so F_min stays K dx_min (eq 76) and a compliant arm's corner is no chatter.
     """
 
     low_n: float
@@ -89,18 +93,24 @@ class ChatterWatch:
     _state: int = 0
     _last_n: float | None = None
     _last_state: int = 0
+    _last_p: np.ndarray | None = None
 
-    def see(self, magnitude_n: float) -> bool:
-        """Take one reading |F| [N]; True if it completes a flip."""
+    def see(self, magnitude_n: float, p_xy_m: ArrayLike | None = None) -> bool:
+        """Take one reading |F| [N] at set point p_xy_m (2,) [m] in the base frame (None: the
+        move since the last reading is taken as dx_min); True if it completes a flip."""
         state = -1 if magnitude_n <= self.low_n else (1 if magnitude_n >= self.high_n else 0)
         flipped = state != 0 and self._state != 0 and state != self._state
+        p = None if p_xy_m is None else np.asarray(p_xy_m, dtype=float)[:2]
         if flipped:
             self.flips += 1
             if self._last_n is not None and self._last_state == -state:  # straight across the band
-                self.jumps_n.append(abs(magnitude_n - self._last_n))
+                moved = (self.motion_resolution_m if p is None or self._last_p is None
+                         else float(np.hypot(*(p - self._last_p))))
+                scale = self.motion_resolution_m / max(moved, self.motion_resolution_m)
+                self.jumps_n.append(abs(magnitude_n - self._last_n) * scale)
         if state != 0:
             self._state = state
-        self._last_n, self._last_state = magnitude_n, state
+        self._last_n, self._last_state, self._last_p = magnitude_n, state, p
         return flipped
 
     @property

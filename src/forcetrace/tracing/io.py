@@ -207,7 +207,7 @@ class TraceIO:
     def _watch_chatter(self, magnitude_n: float) -> None:
         """Count flips across the band; stop the trace (parked by the loop) once the force has
         chattered by the paper's criterion, often (`forcetrace.tracing.chatter.chatter_stops`)."""
-        if self.chatter.see(magnitude_n):
+        if self.chatter.see(magnitude_n, self.p_xy):
             self.result.chatter_flips = self.chatter.flips
             if self.chatter.chatters and chatter_stops(self.chatter.flips, len(self.result.contour)):
                 raise TraceStopped(TraceStatus.FAILED, f"stopped: {self.chatter.sentence()}")
