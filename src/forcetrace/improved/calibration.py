@@ -51,10 +51,12 @@ from forcetrace.improved.parameters import NNK_ECCENTRIC_STAGE_TURNS
 PARAMETERS = ("l2", "l3", "zero1", "zero2", "zero3", "gear2", "gear3")
 """The identified subset (see module doc)."""
 
-PRIOR_SCALE = np.array([0.0002, 0.0002, 3.0, 3.0, 3.0, 0.0003, 0.0003])
+PRIOR_SCALE = np.array([0.0002, 0.0002, 3.0, 3.0, 3.0, 0.0009, 0.0009])
 """Prior tolerance of each parameter: [m], [m], [units] x 3, relative gear error x 2: a length
 measured with a steel ruler (0.2 mm), a zero set by eye on a mark (3 units = 0.03 deg), a gear
-ratio from the manual (0.03 %)."""
+ratio from the manual (0.09 %: at 0.03 % the square's radial size error went into the backlash,
+0.10-0.12 mm on arm seed 11 against 0.04-0.05 on seed 4, and parts 20-30 mm off the square came
+out 0.004-0.006 mm rms worse; part_families seed 0)."""
 
 COMPLIANCE_SCALE_PRIOR = 0.3
 """Prior tolerance of the nuisance factors on the reference run's radial and tangential

@@ -48,9 +48,14 @@ def run_improved(arm: Arm, sensor: ForceSensor, clock: Clock, *, probe_radius_m:
     return run(devices, algorithm, approach, Sinks(on_point, on_event, should_abort))
 
 
-CALIBRATION_FORCES_OZ = (8.0, 13.0)
+CALIBRATION_FORCES_OZ = (6.0, 16.0)
 """Desired forces of the reference traces [oz]: two levels, so the deflection changes between
-them while the kinematics does not and the fit separates compliance from radial scale."""
+them while the kinematics does not and the fit separates compliance from radial scale. The wider
+the spread the better the compliance's change with the radius is pinned (its force-proportional
+radial shift of the whole square): 6 and 16 oz instead of 8 and 13 took the improved algorithm's
+mean rms on random parts (part_families seed 0, arm seeds 4 and 11, re-read offline) from 0.037 to
+0.032 mm; with the wider gear-ratio prior (`calibration.PRIOR_SCALE`) 0.028 traced. A third level
+(6, 11, 16) did not help (arm seed 11 worse); 5 oz and 18 oz stopped safely on the square."""
 
 
 def calibrate_on(ws: Workstation, shape: Any, *, approach: Approach | None = None, config: TraceConfig = PAPER_CONFIG,
