@@ -129,6 +129,26 @@ def test_the_search_leaves_the_part_it_touched_as_every_park_does():
     assert np.hypot(*ws.force_base()[:2]) == 0.0
 
 
+def test_a_search_that_grazes_a_part_sends_the_trace_toward_the_touched_surface():
+    """The first lane (along +x at y = 0) passes 2.6 mm from the part's lower edge: the 3 mm ball
+    grazes it, the force points across the lane (+y). A second pass along the lane could miss by
+    the arm's play; the approach starts on the lane (swept clear) and heads for the touched point."""
+    part = box(0.29, 0.0026, 0.33, 0.03)
+    ws = fake_ws(part)
+    result = search_table(ws.arm, ws.sensor, ws.clock, table_origin_m=ORIGIN, probe_radius_m=0.003, geometry=DEFAULT_GEOMETRY)
+    approach = result.approach
+    assert approach is not None and result.lanes == 1 and approach.start_xy_m[1] == pytest.approx(0.0)
+    assert approach.direction_xy[1] > 0.3  # across the lane, toward the part
+    ray = LineString([approach.start_xy_m, approach.start_xy_m + 0.02 * approach.direction_xy])
+    assert ray.intersects(part.buffer(0.002))  # 1 mm deeper than the graze: no miss by play
+    lane = LineString([approach.start_xy_m, approach.start_xy_m + np.array([0.05, 0.0])])
+    assert not lane.intersects(part.buffer(0.002))
+    head_on = fake_ws(box(0.29, -0.02, 0.33, 0.03))  # the same part met face first: along the lane
+    met = search_table(head_on.arm, head_on.sensor, head_on.clock, table_origin_m=ORIGIN, probe_radius_m=0.003,
+                       geometry=DEFAULT_GEOMETRY).approach
+    assert met is not None and np.allclose(met.direction_xy, [1.0, 0.0])
+
+
 def test_a_search_that_jams_on_the_part_backs_off_it_and_ends_at_safe():
     """A stiff probe: the search's first touch saturates the drives (lock-up). The stop resets
     the controller, reads the force it is now pressed with, backs off along it and goes to

@@ -23,7 +23,8 @@ force risen (a jam) ends the search, parked.
 On contact the probe backs off along -F and lifts to SAFE's height (`forcetrace.arm.parking`); the trace then starts a
 whole number of approach steps (about `start_back_m`) back along the lane from the contact,
 approaching along the lane, so its steps land where the search's did, and the paper's
-algorithm takes over. With no contact in any lane the arm goes to SAFE and the search
+algorithm takes over. A touch whose force is more than 60 degrees off the lane grazed the
+part's side: the approach then heads for the touched surface point (`_approach_direction`). With no contact in any lane the arm goes to SAFE and the search
 says "no object found on the force table".
 """
 
@@ -264,10 +265,13 @@ def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m:
                 search.traverse(previous_end, start)
             contact = search.sweep(start, end)
             if contact is not None:
+                f_touch = search.f_last
                 search.back_off_and_lift()
                 unit = (end - start) / np.linalg.norm(end - start)
-                approach = Approach(start_xy_m=contact - _back_m(pattern, config) * unit,
-                                    direction_xy=unit, known_clear=True)
+                start_xy = contact - _back_m(pattern, config) * unit
+                approach = Approach(start_xy_m=start_xy, known_clear=True,
+                                    direction_xy=_approach_direction(start_xy, contact, unit, f_touch,
+                                                                     probe_radius_m))
                 return SearchResult(approach, contact, count, search.moves, clock.now() - t0,
                                     search.max_force_n, f"object touched at ({1e3 * contact[0]:.1f}, "
                                     f"{1e3 * contact[1]:.1f}) mm in lane {count}", faults=dict(search.faults))
@@ -283,6 +287,34 @@ def search_table(arm: Arm, sensor: ForceSensor, clock: Clock, *, table_origin_m:
         where = "the arm is at SAFE" if _park(search) else "the arm was reset where it stopped"
         return SearchResult(None, None, count, search.moves, clock.now() - t0, search.max_force_n,
                             f"{reason}; {where}", aborted=True, faults=dict(search.faults))
+
+
+GRAZING_COS = float(np.cos(np.radians(60.0)))
+"""A touch whose force is more than 60 degrees off the lane grazed the part's side: a ball
+whose centre passes within r - 0.4 mm of a corner meets it at arcsin((r - 0.4 mm) / r) = 60
+degrees or more (r = 3 mm), a smooth side's extreme at nearly 90; a face that crosses the lane is
+met at its own angle (55.8 degrees on the sweep's reference star)."""
+
+
+def _approach_direction(start_xy_m: np.ndarray, contact_xy_m: np.ndarray, lane_unit: np.ndarray,
+                        f_touch_n: np.ndarray | None, probe_radius_m: float) -> np.ndarray:
+    """The trace's approach direction (2,) from its start on the lane.
+
+    Along the lane when the search met the part head-on (the trace's steps then land where the
+    search's did). A touch whose force (of the probe on the part, base frame, (3,) [N]) is more
+    than 60 degrees off the lane grazed the part's side, a fraction of a millimetre deep on the
+    paper profile (the ball 3 mm from the lane's line met a part whose edge was 2.9 mm from it):
+    a second pass along the same line can miss it by the arm's play. The approach then heads
+    for the touched surface point, the ball's centre plus its radius along the force.
+    """
+    if f_touch_n is None:
+        return lane_unit
+    f_xy = np.asarray(f_touch_n, dtype=float)[:2]
+    magnitude = float(np.hypot(*f_xy))
+    if magnitude == 0.0 or float(f_xy @ lane_unit) >= GRAZING_COS * magnitude:
+        return lane_unit
+    toward = contact_xy_m + probe_radius_m * f_xy / magnitude - start_xy_m
+    return toward / float(np.hypot(*toward))
 
 
 def _back_m(pattern: SearchPattern, config: TraceConfig) -> float:
