@@ -37,8 +37,8 @@ the ball held by two walls. The calibration identifies the compliance that maps 
 deflection while sliding (the secant the compensation needs); on the re-identified paper profile
 (radial compliance 2.3 times the tangential, backlash) that came out up to 20 % softer than a
 wedged ball pushes back: a step planned for 19.4 oz met a corner at 22.7 oz. The identified
-stiffness is therefore multiplied by `stiffness_factor`: a prior (1.25; the worst seen was
-1.22), raised whenever a step's force change exceeds what the identified stiffness predicts for
+stiffness is therefore multiplied by `stiffness_factor`: a prior (1.15, with the calibration's
+own probe moves used where they found the arm stiffer; the worst seen was 1.22), raised whenever a step's force change exceeds what the identified stiffness predicts for
 its whole displacement (`observe_stiffness`), so an arm stiffer than identified is learnt at its
 first corner.
 
