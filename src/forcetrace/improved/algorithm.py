@@ -40,6 +40,10 @@ from forcetrace.tracing.result import TraceResult
 from forcetrace.tracing.strategies import Algorithm, Loss, Tracer
 
 
+PROBE_MOVES = 4
+"""Moves of one stiffness probe: +d_in, 0, -d_out, 0 about the set point (`CompensationFinisher.probe`)."""
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     return np.asarray(v[:2], float) / float(np.hypot(v[0], v[1]))
 
@@ -223,9 +227,8 @@ class ImprovedState:
         try:
             self.compliance = fit_compliance(self.probe_samples)
         except CompensationError:
-            if len(self.probe_samples) >= 4:
+            if len(self.probe_samples) >= PROBE_MOVES:
                 raise
-
 
     def _sent_set_point(self) -> np.ndarray | None:
         """The last completed set point in whole counts (5,) [rad], or None (not echoing)."""

@@ -24,8 +24,9 @@ On contact the probe backs off along -F and lifts to SAFE's height (`forcetrace.
 whole number of approach steps (about `start_back_m`) back along the lane from the contact,
 approaching along the lane, so its steps land where the search's did, and the paper's
 algorithm takes over. A touch whose force is more than 60 degrees off the lane grazed the
-part's side: the approach then heads for the touched surface point (`_approach_direction`). With no contact in any lane the arm goes to SAFE and the search
-says "no object found on the force table".
+part's side: the approach then heads for the touched surface point (`_approach_direction`).
+With no contact in any lane the arm goes to SAFE and the search says "no object found on the
+force table".
 """
 
 from __future__ import annotations
