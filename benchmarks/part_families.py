@@ -2,15 +2,17 @@
 """Trace parts nobody tuned for: random parts of every family, both algorithms, both profiles.
 
     python benchmarks/part_families.py --n N --seed S [--families star,gear] [--profiles ideal,paper]
-                                       [--arm-seeds 4,11] [--jobs 2] [--json out/part_families.json]
+                                       [--arm-seeds 4,11] [--reference-places P;P;..] [--jobs 2]
+                                       [--json out/part_families.json]
 
 Part k of a family is `forcetrace.shapes.families.family_part(family, rng)` at a
 `random_placement`, rng = default_rng([S, family index, k]): the same --seed gives the same parts.
 Each part is traced on the simulated workstation of arm seed --arm-seeds[k % len] with the
 paper's algorithm and with `improved`, from the same start (where the table search, run on a
 workstation of its own, touches the part) and the same power-on pose, as `forcetrace trace
---start X,Y --toward U,V` does. `improved` uses the arm's calibration on the square (as `forcetrace calibrate --shape
-square` makes it, one per profile and arm seed). Prints per family and profile: closed fraction,
+--start X,Y --toward U,V` does. `improved` uses the arm's calibration on the square at --reference-places (as `forcetrace
+calibrate --shape square --place ...` makes it, one per profile and arm seed; default the three
+places of `forcetrace.improved.run.REFERENCE_PLACES`). Prints per family and profile: closed fraction,
 watchdog stops, jams, peak force (worst), time ratio improved/paper (worst), rms (worst); then
 the worst runs. Lengths in mm, forces in oz, times are workstation (simulated) seconds.
 """
@@ -34,17 +36,24 @@ def part(family: str, seed: int, k: int):
     return placed_part(family_part(family, rng, name=f"{family}-{seed}-{k}"), rng)
 
 
-def calibration(job: tuple[str, int]) -> tuple[tuple[str, int], dict]:
-    """The square's calibration of arm (profile, seed), in the stored form."""
-    from forcetrace.improved.run import calibrate_on
-    from forcetrace.shapes import load_shape
+def calibration(job: tuple[str, int, tuple[str, ...]]) -> tuple[tuple[str, int], dict]:
+    """The square's calibration of arm (profile, seed) at the places (DX,DY,DEG texts), in the
+    stored form: what `forcetrace calibrate --shape square --place P1 --place P2 ...` stores."""
+    from forcetrace.arm.kinematics import DEFAULT_GEOMETRY
+    from forcetrace.improved.run import fit_references, trace_reference
+    from forcetrace.shapes import parse_placement
     from forcetrace.sim import Workstation
+    from forcetrace.sim.part import load_placed_shape
 
-    profile, arm_seed = job
-    square = load_shape("square")
-    with Workstation.from_profile(profile, shape=square, seed=arm_seed) as ws:
-        fit, _ = calibrate_on(ws, square)
-    return job, fit.parameters()
+    profile, arm_seed, places = job
+    references = []
+    for where in places:
+        square = load_placed_shape("square", parse_placement(where), profile=profile, geometry=DEFAULT_GEOMETRY)
+        with Workstation.from_profile(profile, shape=square, seed=arm_seed) as ws:
+            references.append(trace_reference(ws, square))
+            nominal, probe_radius_m = ws.nominal_geometry, ws.probe_radius_m
+    fit = fit_references(references, nominal=nominal, probe_radius_m=probe_radius_m)
+    return (profile, arm_seed), fit.parameters()
 
 
 def trace_part(job: tuple[str, int, int, str, int, dict]) -> list[dict]:
@@ -140,6 +149,7 @@ def worst(rows: list[dict], count: int = 8) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from forcetrace.improved.run import REFERENCE_PLACES
     from forcetrace.shapes.families import FAMILIES
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -148,6 +158,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--families", default=",".join(FAMILIES))
     parser.add_argument("--profiles", default="ideal,paper")
     parser.add_argument("--arm-seeds", default="4,11")
+    parser.add_argument("--reference-places", default=";".join(REFERENCE_PLACES),
+                        help="where the square stands for the calibration, DX,DY,DEG;... (default: "
+                        "forcetrace.improved.run.REFERENCE_PLACES; 0,0,0 for the centre alone)")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", default="out/part_families.json")
     args = parser.parse_args(argv)
@@ -157,12 +170,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"part_families: error: unknown families {unknown}; valid: {', '.join(FAMILIES)}\n")
     profiles, arm_seeds = args.profiles.split(","), [int(s) for s in args.arm_seeds.split(",")]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        calibrations = dict(pool.map(calibration, [(p, s) for p in profiles for s in arm_seeds]))
+        places = tuple(args.reference_places.split(";"))
+        calibrations = dict(pool.map(calibration, [(p, s, places) for p in profiles for s in arm_seeds]))
         jobs = [(f, args.seed, k, p, arm_seeds[k % len(arm_seeds)], calibrations[p, arm_seeds[k % len(arm_seeds)]])
                 for f in families for k in range(args.n) for p in profiles]
         rows = [row for rs in pool.map(trace_part, jobs) for row in rs]
     summary = summary_rows(rows)
-    print(f"part families: --n {args.n} --seed {args.seed}, arm seeds {arm_seeds}")
+    print(f"part families: --n {args.n} --seed {args.seed}, arm seeds {arm_seeds}, square at {places}")
     print(markdown(summary))
     print("\nworst runs:")
     print(worst(rows))

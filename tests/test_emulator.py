@@ -243,6 +243,28 @@ def test_a_trace_over_the_serial_line_gives_the_in_process_contour():
 
 
 @pytest.mark.slow
+def test_calibrating_at_several_places_on_hardware_asks_the_operator_to_move_the_reference(tmp_path):
+    """Over serial the program cannot move the artefact: after the first place it asks on
+    stderr; with nobody there (stdin closed) it stores nothing, says why, exit 1, parked."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": SRC}
+    with running("emulate", "--shape", "square", "--profile", "paper", "--seed", "4", "--json", env=env) as emulator:
+        ports = json.loads(emulator.stdout.readline())
+        done = subprocess.run([sys.executable, "-m", "forcetrace.cli", "calibrate", "--shape", "square",
+                               "--place", "0,0,0", "--place", "0,0,45", "--profile", "paper",
+                               "--robot", f"serial:{ports['arm_port']}", "--sensor", f"serial:{ports['sensor_port']}",
+                               "--db", str(tmp_path / "s.db"), "--json", "--quiet"],
+                              stdin=subprocess.DEVNULL, capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 1, done.stderr
+    assert "set the reference square at 0,0,45" in done.stderr and "press Enter" in done.stderr
+    said = json.loads(done.stdout.strip().splitlines()[-1])
+    assert said["calibration_id"] is None and said["parked"] is True
+    assert said["message"] == "the reference was not set at 0,0,45"
+
+
+@pytest.mark.slow
 def test_forcetrace_trace_against_forcetrace_emulate_matches_the_in_process_trace(tmp_path):
     """The issue's end-to-end check, as a user runs it: `forcetrace emulate` in one process,
     `forcetrace trace --robot serial:... --sensor serial:...` (then `retrace`) in another,

@@ -171,6 +171,38 @@ def test_calibrate_command_stores_a_calibration_that_trace_improved_uses(tmp_pat
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["calibration_id"] is None
 
 
+@pytest.mark.slow
+def test_calibrating_at_several_places_holds_parts_far_from_the_table_centre(tmp_path, capsys):
+    """The square at the centre alone pins the arm's radial error at two radii; at the three
+    places of REFERENCE_PLACES (turned 45 degrees, toward and away from the base) it holds a
+    part 30 mm off the centre (an L-notch at 0.03,-0.02,52 on arm 11, paper profile) within
+    0.03 mm rms, where the centre square leaves it over 0.05 mm (0.072 when measured)."""
+    from forcetrace.improved.run import REFERENCE_PLACES
+
+    common = ["--profile", "paper", "--seed", "11"]
+    far = ["trace", "--shape", "l-notch", "--place", "0.03,-0.02,52", *common, "--algorithm", "improved", "--json"]
+    results = {}
+    for label, places in (("centre", ["0,0,0"]), ("three", list(REFERENCE_PLACES))):
+        db = str(tmp_path / f"{label}.db")
+        assert main(["calibrate", "--shape", "square", *[f"--place={p}" for p in places], *common,
+                     "--db", db, "--json", "--quiet"]) == 0
+        stored = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        assert stored["reference_places"] == places
+        assert main([*far, "--db", db, "--quiet"]) == 0
+        results[label] = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        assert results[label]["calibration_id"] == stored["calibration_id"] and results[label]["closed"]
+    assert results["three"]["rms_error_mm"] <= 0.03 < 0.05 < results["centre"]["rms_error_mm"]
+    # the shoulder's and wrist pitch's gears are fitted only from several places
+    assert "eccentricity2_cos_counts" in stored and "eccentricity4_sin_counts" in stored
+
+
+def test_several_places_need_the_improved_reference_traces(tmp_path, capsys):
+    code = main(["calibrate", "--shape", "square", "--place", "0,0,0", "--place", "0,0,45",
+                 "--algorithm", "paper", "--db", str(tmp_path / "x.db")])
+    assert code == 2
+    assert "several --place need --algorithm improved" in capsys.readouterr().err
+
+
 def _reference_at_forces(true_geometry, outline, c_local, forces_n, rng, *, radius_m=0.003, n=300):
     """Sensor angles and forces of an arm with true_geometry commanded with the NOMINAL geometry
     (so its wrist is not level), its ball on the probe path, the set point beyond it by C F."""
@@ -329,7 +361,7 @@ def test_calibration_recovers_known_gear_eccentricity_of_waist_and_elbow():
     the elbow, and shoulder and wrist ones the fit leaves alone): the fitted cosine and sine
     amplitudes of the waist and elbow within 0.3 units (a tenth of the error's size), and the
     positions of another part on the patch within 0.015 mm of the truth."""
-    from forcetrace.improved.calibration import ECCENTRIC_JOINTS
+    from forcetrace.improved.calibration import ONE_PLACE_ECCENTRIC_JOINTS
     from forcetrace.improved.parameters import NNK_ECCENTRIC_STAGE_TURNS
     from forcetrace.sim.parametric import Transmission
 
@@ -344,7 +376,7 @@ def test_calibration_recovers_known_gear_eccentricity_of_waist_and_elbow():
     # the simulator's A sin(n theta + phase) [rad] is a cos + b sin with a = A sin(phase),
     # b = A cos(phase), in counts of the joint's signed gear ratio
     signed = amplitude_units * np.asarray(DEFAULT_GEOMETRY.direction)
-    for j in ECCENTRIC_JOINTS:
+    for j in ONE_PLACE_ECCENTRIC_JOINTS:
         assert fit.eccentricity.cos_units[j] == pytest.approx(signed[j] * np.sin(phase[j]), abs=0.3)
         assert fit.eccentricity.sin_units[j] == pytest.approx(signed[j] * np.cos(phase[j]), abs=0.3)
     other = Point(0.30, 0.004).buffer(0.024)

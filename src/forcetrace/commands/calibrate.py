@@ -1,6 +1,6 @@
 """`forcetrace calibrate`: identify the arm's parametric errors from a known artefact.
 
-    forcetrace calibrate --shape REF [--place DX,DY,DEG] [--profile ideal|paper] [--seed N] [--db FILE] [--json]
+    forcetrace calibrate --shape REF [--place DX,DY,DEG ...] [--profile ideal|paper] [--seed N] [--db FILE] [--json]
                          [--robot sim|serial:PORT] [--sensor sim|serial:PORT|netft://HOST[:PORT]]
                          [--algorithm improved|NAME|PATH.py:FACTORY|MODULE:FACTORY]
 
@@ -18,6 +18,12 @@ with --json one JSON object on the last stdout line, every key with its unit: th
 the compliance's ``c_rr_mm_per_n`` ...); ``compliance`` (mm/N, N/mm); ``sigma`` keeps the
 internal names (l2 [m], zero1 [counts], c_rr [m/N], ...) as documented before.
 
+--place may be repeated: the reference is traced at each place (on the simulator the object is
+set there; on hardware the operator is asked to move it and press Enter) and the places are
+fitted together, which pins the arm's radial error over the radii they span
+(`forcetrace.improved.run.REFERENCE_PLACES`: the square at the centre, then turned 45 degrees
+25 mm toward and away from the base). ``reference_places`` in the JSON lists them.
+
 --algorithm (default improved) chooses the reference trace's algorithm. Another one (the paper's,
 a plug-in) traces the reference once and the fit is the geometry only, from its joint angles and
 whatever deflection its finisher removed (none for the paper's: the fit then absorbs the
@@ -32,8 +38,8 @@ import sys
 from forcetrace.sim.part import load_placed_shape
 from forcetrace.strictjson import dumps
 from forcetrace.terminal.interrupts import Interrupts
-from forcetrace.commands.common import (add_algorithm_option, chosen_algorithm, add_db_option, add_place_option, add_profile_options,
-                                        add_workstation_options, open_workstation,
+from forcetrace.commands.common import (add_algorithm_option, chosen_algorithm, add_db_option, add_profile_options,
+                                        add_workstation_options, open_workstation, placement,
                                         print_summary)
 from forcetrace.terminal.progress import TraceProgress, add_quiet_option
 
@@ -42,7 +48,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `calibrate` subcommand."""
     parser = subparsers.add_parser("calibrate", help="calibrate the arm on a known reference shape")
     parser.add_argument("--shape", required=True, help="the reference: a named shape or a .json/.svg file")
-    add_place_option(parser)
+    parser.add_argument("--place", type=placement, action="append", metavar="DX,DY,DEG",
+                        help="where the reference stands on the table: rotate DEG degrees CCW about "
+                        "the table origin, then shift DX, DY metres (table frame; default 0,0,0); "
+                        "repeat to trace it at several places and fit them together (on hardware "
+                        "the operator is asked to move it between places)")
     add_profile_options(parser)
     add_db_option(parser)
     add_workstation_options(parser)
@@ -68,35 +78,28 @@ def _aborted(args: argparse.Namespace, ws, interrupts: Interrupts) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Trace the reference, fit, store, report."""
+    """Trace the reference at each --place, fit, store, report."""
     from forcetrace.algorithms import arm_key_for
-    from forcetrace.improved.calibration import CalibrationError
-    from forcetrace.improved.compensation import CompensationError
-    from forcetrace.improved.run import calibrate_geometry_on, calibrate_on
+    from forcetrace.errors import UsageError
     from forcetrace.store import Library
-    from forcetrace.tracing.strategies import AlgorithmSetup
 
-    shape = load_placed_shape(args.shape, args.place, profile=args.profile, geometry=args.arm.geometry)
+    places = args.place or [placement("0,0,0")]
+    if len(places) > 1 and args.algorithm.spec != "improved":
+        raise UsageError("several --place need --algorithm improved (the joint fit of the reference "
+                         "at two forces per place); give one --place")
+    shapes = [load_placed_shape(args.shape, where, profile=args.profile, geometry=args.arm.geometry)
+              for where in places]
     with Library.open(args.db) as library:
         key = arm_key_for(args.robot, args.profile, args.seed, args.arm)
-        with Interrupts() as interrupts, open_workstation(args, shape, profile=args.profile,
-                                                          seed=args.seed) as ws:
-            try:
-                with TraceProgress(f"calibrate on {shape.name}", quiet=args.quiet) as progress:
-                    if args.algorithm.spec == "improved":
-                        fit, outcome = calibrate_on(ws, shape, on_point=progress.on_point,
-                                                    should_abort=interrupts.should_abort)
-                    else:
-                        algorithm = chosen_algorithm(args).build(AlgorithmSetup(geometry=ws.nominal_geometry))
-                        fit, outcome = calibrate_geometry_on(ws, shape, algorithm, on_point=progress.on_point,
-                                                             should_abort=interrupts.should_abort)
-            except (CalibrationError, CompensationError) as error:
-                if interrupts.received is None:  # ran, but the reference gave no fit: exit 1
-                    return _failed(args, key, shape.name, str(error), ws)
-                return _aborted(args, ws, interrupts)
+        with Interrupts() as interrupts:
+            done = _calibrated(args, key, shapes, [where.text() for where in places], interrupts)
+            if isinstance(done, int):
+                return done
+        fit, outcome = done
         calibration_id = library.save_calibration(arm_key=key, parameters=fit.parameters(),
                                                   residual_mm=fit.residual_mm)
-    summary = {"calibration_id": calibration_id, "arm_key": key, "reference_shape": shape.name,
+    summary = {"calibration_id": calibration_id, "arm_key": key, "reference_shape": shapes[0].name,
+               "reference_places": fit.extra.get("reference_places", [places[0].text()]),
                "residual_mm": fit.residual_mm, "residual_before_mm": fit.residual_before_mm,
                "points": fit.points, "iterations": fit.iterations,
                "sim_time_s": outcome.result.sim_time_s, **with_units(fit.parameters()["fitted"]),
@@ -109,8 +112,52 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         sys.stdout.write(dumps(summary) + "\n")
     else:
-        print_summary(f"calibration {calibration_id} of {key} on {shape.name}", summary)
+        print_summary(f"calibration {calibration_id} of {key} on {shapes[0].name}", summary)
     return 0
+
+
+def _calibrated(args: argparse.Namespace, key: str, shapes: list, places: list[str],
+                interrupts: Interrupts):
+    """Trace the reference at each place and fit: (Calibration, first reference trace), or the
+    exit code of a calibration that failed or was stopped (its line already written)."""
+    from forcetrace.improved.calibration import CalibrationError
+    from forcetrace.improved.compensation import CompensationError
+    from forcetrace.improved.run import calibrate_geometry_on, fit_references, trace_reference
+    from forcetrace.tracing.strategies import AlgorithmSetup
+
+    references = []
+    for number, (shape, where) in enumerate(zip(shapes, places)):
+        last = number == len(shapes) - 1
+        with open_workstation(args, shape, profile=args.profile, seed=args.seed) as ws:
+            try:
+                with TraceProgress(f"calibrate on {shape.name} at {where}", quiet=args.quiet) as progress:
+                    if args.algorithm.spec != "improved":
+                        algorithm = chosen_algorithm(args).build(AlgorithmSetup(geometry=ws.nominal_geometry))
+                        return calibrate_geometry_on(ws, shape, algorithm, on_point=progress.on_point,
+                                                     should_abort=interrupts.should_abort)
+                    references.append(trace_reference(ws, shape, on_point=progress.on_point,
+                                                      should_abort=interrupts.should_abort))
+                if last:
+                    fit = fit_references(references, nominal=ws.nominal_geometry,
+                                         probe_radius_m=ws.probe_radius_m)
+            except (CalibrationError, CompensationError) as error:
+                if interrupts.received is None:  # ran, but the reference gave no fit: exit 1
+                    return _failed(args, key, shape.name, str(error), ws)
+                return _aborted(args, ws, interrupts)
+            if not last and not _placed_by_operator(args, shapes[number + 1].name, places[number + 1]):
+                return _failed(args, key, shape.name, f"the reference was not set at {places[number + 1]}", ws)
+    fit.extra.update(reference_places=places)
+    return fit, references[0].outcomes[0]
+
+
+def _placed_by_operator(args: argparse.Namespace, name: str, where: str) -> bool:
+    """Before the reference's next place: the simulator sets it there itself; on hardware ask
+    the operator to move it and wait for Enter (False: stdin closed, the operator did not)."""
+    if args.robot == "sim":
+        return True
+    print(f"forcetrace: set the reference {name} at {where} (DX,DY,DEG on the table), then press "
+          "Enter", file=sys.stderr, flush=True)
+    return bool(sys.stdin.readline())
 
 
 FITTED_UNITS = {"l2": ("l2_change_m", 1.0), "l3": ("l3_change_m", 1.0),

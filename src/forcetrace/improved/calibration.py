@@ -23,8 +23,8 @@ that spreads a radial offset over the parameters instead of letting them run awa
 downstream is the corrected position over the traced patch, which the data do pin down.
 
 Gear eccentricity (section 4: "along with the eccentricity of the gears this will lead to
-nonlinear distortion"). Beside the geometry the fit identifies, for the waist and the elbow
-(ECCENTRIC_JOINTS says why not the shoulder and the wrist pitch), the once-per-revolution error
+nonlinear distortion"). Beside the geometry the fit identifies, for the joints that move the ball
+(ONE_PLACE_ECCENTRIC_JOINTS and ECCENTRIC_JOINTS say which), the once-per-revolution error
 of the joint's eccentric gear stage (`forcetrace.improved.gear_trains`):
 a cos(n theta) + b sin(n theta) controller units, n the stage's turns per joint turn, design data
 the fit takes as given (`turns`, by default the NNK manual's gear train,
@@ -37,9 +37,11 @@ command (`command_q`). Joint 5 (wrist roll) does not move the ball.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 from shapely.geometry import LineString, Polygon
 
 from forcetrace.arm.kinematics import ArmGeometry, forward, inverse
@@ -64,25 +66,42 @@ compliance estimates (30 %)."""
 
 NUISANCE = ("compliance_radial", "compliance_tangential")
 
-ECCENTRIC_JOINTS = (0, 2)
-"""Joints whose gear eccentricity is identified: the waist and the elbow. Over one patch at the
-tracing height the shoulder's, elbow's and wrist pitch's angles all follow the radius alone, and
-the shoulder's stage (18 turns over its 6 degrees across a 50 mm part) and the wrist pitch's (12
-turns over 12 degrees) sweep nearly the same phase per mm of radius (2.3 and 2.8 deg/mm): one
-artefact cannot tell them from each other, from the radial scale or from the backlash (which
-shrinks a part radially by a constant). Fitted, they took up the backlash (measured on the
-square, seeds 4 and 11: b 0.010-0.013 mm instead of about 0.045) and the star and L-notch came
-out 0.010-0.018 mm rms worse than with the waist and elbow alone. The elbow's stage sweeps
-6.5 deg/mm and the waist's most of a period across the part: those the data pin down. The model
-and the stored form keep all five joints."""
+ECCENTRIC_JOINTS = (0, 1, 2, 3)
+"""Joints whose gear eccentricity is identified from references at several places: all that
+move the ball (the wrist roll only turns the probe about its own axis). At the tracing height the
+shoulder's, elbow's and wrist pitch's angles all follow the radius alone, so their errors add up
+to one radial error E(r), and a reference face sees it only along its normal's radial part. The
+square at several places (`forcetrace.improved.run.REFERENCE_PLACES`: turned 45 degrees, so
+each face sees E(r) along its whole length, and shifted toward and away from the base) sees it
+over the radii parts anywhere on the table span, and then the shoulder's and wrist pitch's
+stages are what carries the fit from the reference to parts 25-55 mm from the table centre: on
+ten such parts (arm seeds 4 and 11, paper profile) the worst rms was 0.068-0.073 mm after the
+centre square with the waist and elbow alone, 0.027 mm after the three places with all four."""
+
+ONE_PLACE_ECCENTRIC_JOINTS = (0, 2)
+"""Joints whose eccentricity is identified from one reference: the waist and the elbow. A
+square set square-on to the arm sees the radial error at two radii only (its near and far
+faces): there the shoulder's stage (18 turns over its 6 degrees across a 50 mm part) and the
+wrist pitch's (12 turns over 12 degrees), which sweep nearly the same phase per mm of radius
+(2.3 and 2.8 deg/mm), cannot be told from each other, from the radial scale or from the backlash
+(which shrinks a part radially by a constant). Fitted, they follow the reference's structured
+errors (whole-count set points) and bend the arm's model just outside it (calibrated commands
+on a circle 1 mm wider than the square landed 0.084 mm rms off, against 0.03-0.07 without
+them). The elbow's stage sweeps 6.5 deg/mm and the waist's most of a period round the part:
+those one reference pins. The model and the stored form keep all five joints."""
 
 ECCENTRICITY_PARAMETERS = tuple(f"ecc{j + 1}_{part}" for j in ECCENTRIC_JOINTS for part in ("cos", "sin"))
 """The eccentricity's cosine and sine amplitudes, per joint of ECCENTRIC_JOINTS [controller units]."""
 
-ECCENTRICITY_PRIOR_UNITS = (3.0, 3.0)
-"""Prior tolerance of each amplitude, per joint of ECCENTRIC_JOINTS [controller units]: 3 units
-(0.03 deg) of once-per-revolution runout, the size of a zero set by eye, chosen here, not taken
-from the simulator."""
+ECCENTRICITY_PRIOR_UNITS = 3.0
+"""Prior tolerance of each amplitude [controller units]: 3 units (0.03 deg) of
+once-per-revolution runout, the size of a zero set by eye, chosen here, not taken from the
+simulator."""
+
+
+def eccentricity_parameters(joints: tuple[int, ...]) -> tuple[str, ...]:
+    """Names of the cosine and sine amplitudes of `joints` (0-based), ``ecc<j+1>_cos`` ..."""
+    return tuple(f"ecc{j + 1}_{part}" for j in joints for part in ("cos", "sin"))
 
 
 class CalibrationError(ForcetraceError):
@@ -100,28 +119,24 @@ def perturbed(nominal: ArmGeometry, x: np.ndarray) -> ArmGeometry:
                    units_per_rad=tuple(float(g) for g in gears))
 
 
-def eccentricity_of(e: np.ndarray, turns: tuple[int, ...]) -> Eccentricity:
-    """The eccentricity with amplitudes e (ECCENTRICITY_PARAMETERS order [controller units])
-    of stages with `turns` per joint turn (five)."""
+def eccentricity_of(e: np.ndarray, turns: tuple[int, ...],
+                    joints: tuple[int, ...] = ECCENTRIC_JOINTS) -> Eccentricity:
+    """The eccentricity with amplitudes e (`eccentricity_parameters(joints)` order [controller
+    units]) of stages with `turns` per joint turn (five)."""
     cos_units, sin_units = np.zeros(5), np.zeros(5)
-    cos_units[list(ECCENTRIC_JOINTS)] = e[0::2]
-    sin_units[list(ECCENTRIC_JOINTS)] = e[1::2]
+    cos_units[list(joints)] = e[0::2]
+    sin_units[list(joints)] = e[1::2]
     return Eccentricity(turns=tuple(turns), cos_units=tuple(float(a) for a in cos_units),
                         sin_units=tuple(float(b) for b in sin_units))
 
 
-def _model(nominal: ArmGeometry, z: np.ndarray, turns: tuple[int, ...]) -> GearTrains:
-    """The gear trains for scaled parameters z: PARAMETERS, then ECCENTRICITY_PARAMETERS (each
-    in units of its prior tolerance)."""
-    k, m = len(PARAMETERS), len(ECCENTRICITY_PARAMETERS)
+def _model(nominal: ArmGeometry, z: np.ndarray, turns: tuple[int, ...],
+           joints: tuple[int, ...]) -> GearTrains:
+    """The gear trains for scaled parameters z: PARAMETERS, then the amplitudes of `joints`
+    (each in units of its prior tolerance)."""
+    k, m = len(PARAMETERS), 2 * len(joints)
     return GearTrains(perturbed(nominal, z[:k] * PRIOR_SCALE),
-                      eccentricity_of(z[k:k + m] * _eccentricity_scale(), turns))
-
-
-def _eccentricity_scale() -> np.ndarray:
-    """Prior tolerance of each of ECCENTRICITY_PARAMETERS [controller units] (cosine and sine
-    of a joint share its ECCENTRICITY_PRIOR_UNITS)."""
-    return np.repeat(np.asarray(ECCENTRICITY_PRIOR_UNITS, float), 2)
+                      eccentricity_of(z[k:k + m] * ECCENTRICITY_PRIOR_UNITS, turns, joints))
 
 
 def tip_xy(q_rad: np.ndarray, geometry: ArmGeometry) -> np.ndarray:
@@ -193,6 +208,7 @@ class Calibration:
         sigma: 1-sigma uncertainty of each fitted parameter, by name (PARAMETERS and
             ECCENTRICITY_PARAMETERS in their units, COMPLIANCE_PARAMETERS in [m/N]).
         eccentricity: The gear eccentricity fitted with the geometry (zeros: none fitted).
+        eccentric_joints: The joints whose eccentricity was fitted (0-based).
     """
 
     geometry: ArmGeometry
@@ -205,6 +221,7 @@ class Calibration:
     compliance: Compliance | None = None
     sigma: dict = field(default_factory=dict)
     eccentricity: Eccentricity = Eccentricity()
+    eccentric_joints: tuple[int, ...] = ONE_PLACE_ECCENTRIC_JOINTS
 
     @property
     def gear_trains(self) -> GearTrains:
@@ -214,7 +231,7 @@ class Calibration:
     def parameters(self) -> dict:
         """JSON-ready: the fitted changes, the full calibrated geometry and the eccentricity."""
         g, e = self.geometry, self.eccentricity
-        eccentric = {f"ecc{j + 1}_{part}": float(values[j]) for j in ECCENTRIC_JOINTS
+        eccentric = {f"ecc{j + 1}_{part}": float(values[j]) for j in self.eccentric_joints
                      for part, values in (("cos", e.cos_units), ("sin", e.sin_units))}
         fitted = {"fitted": {**dict(zip(PARAMETERS, (float(v) for v in self.x))), **eccentric}}
         if self.compliance is not None:
@@ -298,8 +315,8 @@ def calibrate(q_sensor_rad: np.ndarray, deflection_xy_m: np.ndarray, *, outline_
               probe_radius_m: float, nominal: ArmGeometry, noise_m: float = 2e-5,
               iterations: int = 12, tol: float = 1e-4,
               turns: tuple[int, ...] = NNK_ECCENTRIC_STAGE_TURNS) -> Calibration:
-    """Fit PARAMETERS and ECCENTRICITY_PARAMETERS so the compensated reference points lie on the
-    known probe-centre path.
+    """Fit PARAMETERS and the eccentricity of ONE_PLACE_ECCENTRIC_JOINTS so the compensated
+    reference points lie on the known probe-centre path.
 
     Minimises sum(r_i^2) / noise^2 + |x / PRIOR_SCALE|^2 + |e / ECCENTRICITY_PRIOR_UNITS|^2
     + (a / COMPLIANCE_SCALE_PRIOR)^2 by Gauss-Newton with a forward-difference Jacobian; r_i is
@@ -325,7 +342,8 @@ def calibrate(q_sensor_rad: np.ndarray, deflection_xy_m: np.ndarray, *, outline_
         CalibrationError: fewer points than twice the parameters.
     """
     q = np.asarray(q_sensor_rad, float)
-    k, m = len(PARAMETERS), len(ECCENTRICITY_PARAMETERS)
+    joints = ONE_PLACE_ECCENTRIC_JOINTS
+    k, m = len(PARAMETERS), 2 * len(joints)
     if len(q) < 2 * (k + m):
         raise CalibrationError(f"{len(q)} reference points; need at least {2 * (k + m)}")
     from forcetrace.evaluation.metrics import probe_centre_path, signed_errors_m  # a known artefact
@@ -333,13 +351,13 @@ def calibrate(q_sensor_rad: np.ndarray, deflection_xy_m: np.ndarray, *, outline_
     path = probe_centre_path(outline_base, probe_radius_m)
 
     def residuals(z: np.ndarray) -> np.ndarray:
-        p = measured_xy(q, nominal, _model(nominal, z, turns))
+        p = measured_xy(q, nominal, _model(nominal, z, turns, joints))
         factors = 1.0 + z[k + m:] * COMPLIANCE_SCALE_PRIOR
         return signed_errors_m(p - _scaled_radially(deflection_xy_m, p, factors), path)
 
     before = residuals(np.zeros(k + m + len(NUISANCE)))
     z, _, it = _gauss_newton(residuals, k + m + len(NUISANCE), noise_m=noise_m, iterations=iterations, tol=tol)
-    model = _model(nominal, z, turns)
+    model = _model(nominal, z, turns, joints)
     factors = 1.0 + z[k + m:] * COMPLIANCE_SCALE_PRIOR
     return Calibration(geometry=model.geometry, x=z[:k] * PRIOR_SCALE, residual_mm=_rms_mm(residuals(z)),
                        residual_before_mm=_rms_mm(before), points=len(q), iterations=it,
@@ -365,8 +383,10 @@ BACKLASH_PRIOR_M = 0.0001
 in each of the shoulder and elbow gears gives through their levers (0.2-0.3 m); its mean is 0."""
 
 
-def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, outline_base: Polygon,
-                              probe_radius_m: float, nominal: ArmGeometry, prior: Compliance,
+def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *,
+                              outline_base: Polygon | Sequence[Polygon], probe_radius_m: float,
+                              nominal: ArmGeometry, prior: Compliance,
+                              reference_index: ArrayLike | None = None,
                               prior_rel: float = 0.3, noise_m: float = 2e-5, iterations: int = 15,
                               tol: float = 1e-4, turns: tuple[int, ...] = NNK_ECCENTRIC_STAGE_TURNS
                               ) -> Calibration:
@@ -387,13 +407,21 @@ def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, o
     the servo's dead band). The eccentricity (ECCENTRICITY_PARAMETERS, stages of `turns`) is
     the gear trains' once-per-revolution error (module doc).
 
+    Several references (the artefact traced at several places, `reference_index` saying which
+    point belongs to which outline) are fitted as one: each point's residual is its distance
+    to its own reference's path, and the parameters are shared. With one reference the
+    eccentricity of ONE_PLACE_ECCENTRIC_JOINTS is fitted, with several that of ECCENTRIC_JOINTS.
+
     Args:
         q_sensor_rad: Joint sensor angles of the reference points, shape (n, 5) [rad].
         f_xy_n: Force of the probe on the object at each point, shape (n, 2), [N] base frame.
-        outline_base: The reference shape's true outline in the base frame [m].
+        outline_base: The reference shape's true outline in the base frame [m], or one per
+            reference.
         probe_radius_m: Probe tip radius [m].
         nominal: The controller's nominal geometry.
         prior: Compliance the run's probe moves gave: the prior mean.
+        reference_index: With several outlines: the outline of each point, shape (n,), integers
+            from 0; None with one outline.
         prior_rel: Prior tolerance of each compliance term, relative to (c_rr + c_tt) / 2.
         noise_m: Expected point noise [m].
         iterations: Most Gauss-Newton steps.
@@ -408,16 +436,17 @@ def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, o
         normal matrix scaled by the residual.
 
     Raises:
-        CalibrationError: fewer points than twice the parameters.
+        CalibrationError: fewer points than twice the parameters, or a reference_index that does
+            not match the points and outlines.
     """
     q, f = np.asarray(q_sensor_rad, float), np.asarray(f_xy_n, float)
-    k, m = len(PARAMETERS), len(ECCENTRICITY_PARAMETERS)
+    several = not isinstance(outline_base, Polygon) and len(outline_base) > 1
+    joints = ECCENTRIC_JOINTS if several else ONE_PLACE_ECCENTRIC_JOINTS
+    k, m = len(PARAMETERS), 2 * len(joints)
     n = k + m + len(COMPLIANCE_PARAMETERS)
     if len(q) < 2 * n:
         raise CalibrationError(f"{len(q)} reference points; need at least {2 * n}")
-    from forcetrace.evaluation.metrics import probe_centre_path, signed_errors_m  # a known artefact
-
-    path = probe_centre_path(outline_base, probe_radius_m)
+    signed_errors = _reference_errors(outline_base, reference_index, len(q), probe_radius_m)
     c_scale = prior_rel * 0.5 * (prior.c_rr + prior.c_tt)
     c0 = np.array([prior.c_rr, prior.c_rt, prior.c_tt, 0.0, 0.0, 0.0])
     c_scales = np.array([c_scale, c_scale, c_scale, BACKLASH_PRIOR_M, COMPLIANCE_SLOPE_PRIOR,
@@ -431,18 +460,47 @@ def calibrate_with_compliance(q_sensor_rad: np.ndarray, f_xy_n: np.ndarray, *, o
                           c_rr_per_m=float(c[4]), c_tt_per_m=float(c[5]), radius_ref_m=radius_ref)
 
     def residuals(z: np.ndarray) -> np.ndarray:
-        p = measured_xy(q, nominal, _model(nominal, z, turns))
-        return signed_errors_m(p - compliance_of(z).deflection_base(f, p), path)
+        p = measured_xy(q, nominal, _model(nominal, z, turns, joints))
+        return signed_errors(p - compliance_of(z).deflection_base(f, p))
 
     before = residuals(np.zeros(n))
     z, a, it = _gauss_newton(residuals, n, noise_m=noise_m, iterations=iterations, tol=tol)
     after = residuals(z)
-    model, compliance = _model(nominal, z, turns), compliance_of(z)
-    scale = np.concatenate([PRIOR_SCALE, _eccentricity_scale(), c_scales])
+    model, compliance = _model(nominal, z, turns, joints), compliance_of(z)
+    scale = np.concatenate([PRIOR_SCALE, np.full(m, ECCENTRICITY_PRIOR_UNITS), c_scales])
     chi2 = max(float(np.mean((after / noise_m) ** 2)), 1.0)
     sigma = np.sqrt(np.diag(np.linalg.inv(a.T @ a)) * chi2) * scale
-    names = PARAMETERS + ECCENTRICITY_PARAMETERS + COMPLIANCE_PARAMETERS
+    names = PARAMETERS + eccentricity_parameters(joints) + COMPLIANCE_PARAMETERS
     return Calibration(geometry=model.geometry, x=z[:k] * PRIOR_SCALE, residual_mm=_rms_mm(after),
                        residual_before_mm=_rms_mm(before), points=len(q), iterations=it,
                        compliance=replace(compliance, samples=len(q)),
-                       sigma=dict(zip(names, (float(v) for v in sigma))), eccentricity=model.eccentricity)
+                       sigma=dict(zip(names, (float(v) for v in sigma))), eccentricity=model.eccentricity,
+                       eccentric_joints=joints)
+
+
+def _reference_errors(outline_base: Polygon | Sequence[Polygon], reference_index: ArrayLike | None,
+                      points: int, probe_radius_m: float) -> Callable[[np.ndarray], np.ndarray]:
+    """The signed distance (n,) [m] of points (n, 2) [m] to their references' probe-centre
+    paths: one outline for all, or outline ``reference_index[i]`` for point i."""
+    from forcetrace.evaluation.metrics import probe_centre_path, signed_errors_m  # a known artefact
+
+    outlines = [outline_base] if isinstance(outline_base, Polygon) else list(outline_base)
+    paths = [probe_centre_path(outline, probe_radius_m) for outline in outlines]
+    if reference_index is None:
+        if len(paths) != 1:
+            raise CalibrationError(f"{len(paths)} reference outlines need a reference_index per point")
+        return lambda p: signed_errors_m(p, paths[0])
+    index = np.asarray(reference_index)
+    if index.shape != (points,) or not np.issubdtype(index.dtype, np.integer) \
+            or index.min() < 0 or index.max() >= len(paths):
+        raise CalibrationError(f"reference_index must give each of the {points} points an outline "
+                               f"from 0 to {len(paths) - 1}")
+    groups = [(index == i, path) for i, path in enumerate(paths)]
+
+    def signed(p: np.ndarray) -> np.ndarray:
+        out = np.empty(len(p))
+        for members, path in groups:
+            out[members] = signed_errors_m(p[members], path)
+        return out
+
+    return signed

@@ -1,5 +1,6 @@
 """The improved algorithm for callers that hold an arm, a sensor and a clock (`run_improved`,
-through `forcetrace.tracing.pipeline.run`), and its calibration on a known artefact (`calibrate_on`).
+through `forcetrace.tracing.pipeline.run`), and its calibration on a known artefact (`calibrate_on`; at several places
+`trace_reference` then `fit_references`).
 
 Accuracy is added afterwards by `forcetrace.evaluation.metrics.score_outcome`: there the main figures
 (``rms_error_mm`` ...) are those of the COMPENSATED probe-centre points, ``raw_*`` those of the
@@ -11,7 +12,7 @@ outline here (calibration on a known artefact), through `forcetrace.evaluation.m
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -58,12 +59,55 @@ mean rms on random parts (part_families seed 0, arm seeds 4 and 11, re-read offl
 (6, 11, 16) did not help (arm seed 11 worse); 5 oz and 18 oz stopped safely on the square."""
 
 
-def calibrate_on(ws: Workstation, shape: Any, *, approach: Approach | None = None, config: TraceConfig = PAPER_CONFIG,
-                 improved: ImprovedConfig = IMPROVED_CONFIG,
-                 forces_oz: tuple[float, ...] = CALIBRATION_FORCES_OZ, on_point=None, on_event=None,
-                 should_abort=None):
-    """Trace the reference `shape` (known outline, known table position) at each desired force
-    and fit the geometry and the tip compliance together (`calibrate_with_compliance`).
+REFERENCE_PLACES = ("0,0,0", "-0.025,0,45", "0.025,0,45")
+"""Where to set the square for the several-place calibration (`forcetrace calibrate --shape
+square --place ... --place ...`), DX,DY,DEG in the table frame: at the table centre square-on,
+then turned 45 degrees 25 mm toward the base and 25 mm away from it. The arm's radial error
+follows the radius alone (shoulder, elbow and wrist-pitch gears, `calibration.ECCENTRIC_JOINTS`)
+and a face sees it only along its normal's radial part: square-on, the square shows it at two
+radii; turned, each face shows it along its whole length, and the two shifts stretch that over
+the 110 mm of radius that parts placed anywhere on the table span. On ten parts 25-55 mm from the
+centre (arm seeds 4 and 11, paper profile) the worst rms after the centre square alone was
+0.068-0.073 mm, after these three places 0.027 mm."""
+
+
+@dataclass(frozen=True)
+class ReferenceTraces:
+    """The reference artefact traced at each calibration force at one place on the table.
+
+    Attributes:
+        name: The reference shape's name.
+        outline_base: Its true outline in the base frame [m] (known: an artefact).
+        q_rad: Joint sensor angles of every recorded point of every force level, shape (n, 5) [rad].
+        f_xy_n: Force of the probe on the object at each point, shape (n, 2), [N] base frame.
+        deflection_xy_m: Deflection the first trace's finisher removed, shape (m, 2) [m] (the
+            geometry-only fit's input when there is one force level).
+        compliance: The first trace's probe-measured compliance.
+        outcomes: The traces, one per force level.
+        forces_oz: The desired force of each trace [oz].
+    """
+
+    name: str
+    outline_base: Any
+    q_rad: np.ndarray
+    f_xy_n: np.ndarray
+    deflection_xy_m: np.ndarray
+    compliance: Compliance
+    outcomes: tuple[TraceOutcome, ...]
+    forces_oz: tuple[float, ...]
+
+    @property
+    def sim_time_s(self) -> float:
+        """Workstation time of its traces [s]."""
+        return float(sum(o.result.sim_time_s for o in self.outcomes))
+
+
+def trace_reference(ws: Workstation, shape: Any, *, approach: Approach | None = None,
+                    config: TraceConfig = PAPER_CONFIG, improved: ImprovedConfig = IMPROVED_CONFIG,
+                    forces_oz: tuple[float, ...] = CALIBRATION_FORCES_OZ, on_point=None, on_event=None,
+                    should_abort=None) -> ReferenceTraces:
+    """Trace the reference `shape` (known outline, known table position) with the improved
+    tracer at each desired force.
 
     The start is the operator's `approach` or, if None, the table search's: even here the known
     outline only measures (the fit, and the reference trace's scores), it does not steer.
@@ -73,30 +117,18 @@ def calibrate_on(ws: Workstation, shape: Any, *, approach: Approach | None = Non
             ``probe_radius_m``, ``nominal_geometry``).
         shape: The reference artefact on the table (placed; outline in the table frame).
         approach: Where the reference traces start, or None to search the table.
-        forces_oz: Desired contact force of each reference trace [oz]; one level gives the
-            geometry-only fit (`calibrate`) with the probe-measured compliance.
+        forces_oz: Desired contact force of each reference trace [oz].
         should_abort: Polled by each reference trace; True ends it (aborted, parked).
 
-    Returns:
-        (Calibration, TraceOutcome of the first reference trace).
-
     Raises:
-        CalibrationError: a reference trace did not close or gave too few points.
+        CalibrationError: the reference was not found, or a trace did not close.
     """
     from forcetrace.evaluation.metrics import Truth, score_outcome
-    from forcetrace.improved.calibration import CalibrationError, calibrate, calibrate_with_compliance
-    from forcetrace.tracing.runner import search_start
-
+    from forcetrace.improved.calibration import CalibrationError
     from forcetrace.tracing.runner import check_tall_enough
 
     check_tall_enough(shape.height_m, ws.probe_radius_m, config=config)
-    if approach is None:
-        search = search_start(ws.arm, ws.sensor, ws.clock, table_origin_m=ws.table_origin_m,
-                              probe_radius_m=ws.probe_radius_m, config=config,
-                              geometry=ws.nominal_geometry)
-        if search.approach is None:
-            raise CalibrationError(f"the reference {shape.name} was not found: {search.message}")
-        approach = search.approach
+    approach = approach or _found(ws, shape, config)
     truth = Truth.of_shape(shape, ws.table_origin_m)
     outcomes, compliances = [], []
     for force_oz in forces_oz:
@@ -110,20 +142,76 @@ def calibrate_on(ws: Workstation, shape: Any, *, approach: Approach | None = Non
                                    f"close: {outcome.result.message}")
         outcomes.append(outcome)
         compliances.append(compliance)
-    first, recorded = outcomes[0].result, [o.result.as_recorded for o in outcomes]
-    q = np.vstack([contour.q_rad for contour in recorded])
-    kwargs: dict[str, Any] = dict(outline_base=truth.outline_base, probe_radius_m=ws.probe_radius_m,
-                                  nominal=ws.nominal_geometry)
-    if len(outcomes) == 1:
-        deflection = recorded[0].p_base_m[:, :2] - first.contour.p_base_m[:, :2]
-        fit = calibrate(q, deflection, **kwargs)
+    recorded = [o.result.as_recorded for o in outcomes]
+    first = outcomes[0].result
+    return ReferenceTraces(name=shape.name, outline_base=truth.outline_base,
+                           q_rad=np.vstack([contour.q_rad for contour in recorded]),
+                           f_xy_n=np.vstack([contour.f_base_n[:, :2] for contour in recorded]),
+                           deflection_xy_m=recorded[0].p_base_m[:, :2] - first.contour.p_base_m[:, :2],
+                           compliance=compliances[0], outcomes=tuple(outcomes),
+                           forces_oz=tuple(forces_oz))
+
+
+def fit_references(references: list[ReferenceTraces], *, nominal: ArmGeometry,
+                   probe_radius_m: float) -> Calibration:
+    """Fit the geometry, gear eccentricity and tip compliance to reference traces: jointly
+    (`calibrate_with_compliance`) when each was traced at several forces, the geometry alone
+    with the probe-measured compliance (`calibrate`) for one reference at one force.
+
+    Args:
+        references: The reference at one or more places (the compliance prior is the first's).
+        nominal: The controller's nominal geometry.
+        probe_radius_m: Probe tip radius [m].
+
+    Raises:
+        CalibrationError: no reference, or several references traced at one force each.
+    """
+    from forcetrace.improved.calibration import CalibrationError, calibrate, calibrate_with_compliance
+
+    if not references:
+        raise CalibrationError("no reference traces to fit")
+    levels = {len(ref.outcomes) for ref in references}
+    if levels == {1}:
+        if len(references) > 1:
+            raise CalibrationError("several reference places need two force levels each")
+        only = references[0]
+        fit = calibrate(only.q_rad, only.deflection_xy_m, outline_base=only.outline_base,
+                        probe_radius_m=probe_radius_m, nominal=nominal)
     else:
-        f = np.vstack([contour.f_base_n[:, :2] for contour in recorded])
-        fit = calibrate_with_compliance(q, f, prior=compliances[0], **kwargs)
-    fit.extra.update(reference_shape=shape.name, forces_oz=list(forces_oz),
-                     probe_compliance=compliances[0].as_dict(),
-                     reference_sim_time_s=float(sum(o.result.sim_time_s for o in outcomes)))
-    return fit, outcomes[0]
+        index = np.concatenate([np.full(len(ref.q_rad), i) for i, ref in enumerate(references)])
+        fit = calibrate_with_compliance(np.vstack([ref.q_rad for ref in references]),
+                                        np.vstack([ref.f_xy_n for ref in references]),
+                                        outline_base=[ref.outline_base for ref in references],
+                                        reference_index=index, prior=references[0].compliance,
+                                        probe_radius_m=probe_radius_m, nominal=nominal)
+    fit.extra.update(reference_shape=references[0].name, forces_oz=list(references[0].forces_oz),
+                     references=len(references),
+                     probe_compliance=references[0].compliance.as_dict(),
+                     reference_sim_time_s=float(sum(ref.sim_time_s for ref in references)))
+    return fit
+
+
+def calibrate_on(ws: Workstation, shape: Any, *, approach: Approach | None = None, config: TraceConfig = PAPER_CONFIG,
+                 improved: ImprovedConfig = IMPROVED_CONFIG,
+                 forces_oz: tuple[float, ...] = CALIBRATION_FORCES_OZ, on_point=None, on_event=None,
+                 should_abort=None):
+    """Trace the reference `shape` at one place at each desired force (`trace_reference`) and
+    fit the geometry and the tip compliance together (`fit_references`).
+
+    Args: as `trace_reference`; one force level gives the geometry-only fit (`calibrate`) with
+        the probe-measured compliance.
+
+    Returns:
+        (Calibration, TraceOutcome of the first reference trace).
+
+    Raises:
+        CalibrationError: a reference trace did not close or gave too few points.
+    """
+    reference = trace_reference(ws, shape, approach=approach, config=config, improved=improved,
+                                forces_oz=forces_oz, on_point=on_point, on_event=on_event,
+                                should_abort=should_abort)
+    fit = fit_references([reference], nominal=ws.nominal_geometry, probe_radius_m=ws.probe_radius_m)
+    return fit, reference.outcomes[0]
 
 
 def calibrate_geometry_on(ws: Workstation, shape: Any, algorithm: Algorithm, *,
