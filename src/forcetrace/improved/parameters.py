@@ -12,10 +12,15 @@ class ImprovedConfig:
     """Parameters of the improved algorithm (the paper's TraceConfig supplies the rest).
 
     Attributes:
-        f_desired_n: Desired contact force [N]: 9.5 oz, just under the paper's desired 10 oz
+        f_desired_n: Desired contact force [N]: 9 oz, under the paper's desired 10 oz
             ("experimentally found to be 10 ounces"); compensation removes its shrink, and the
-            lower force lets the concave bound allow longer steps (3 % here) with the force
-            still 4.5 oz above F_contact_min.
+            lower force leaves a step into a concave corner more of the way to f_bound (its
+            force can grow by sqrt(f_bound^2 - F^2), F the force it starts from), with the
+            force still 4 oz above F_contact_min (a convex drop of convex_drop_n leaves 1 oz).
+            9.5 oz left one gear of 44 random parts at 20.2 oz and another at 0.504 of the
+            paper's time (part_families seeds 2026 and 9001, arm seeds 4 and 11, after the
+            three-place calibration); 9 oz: at most 19.0 oz and 0.49, rms at most 0.028 mm
+            (seed 100: 20.3 -> 18.5 oz, 0.49 -> 0.47).
         f_guard_n: A regained contact above this is settled by pure normal moves before the
             next step, and the probe moves stay under it [N] (18.5 oz); after a step, a corner's
             spike is backed off by the next step's planned normal correction instead.
@@ -68,7 +73,7 @@ class ImprovedConfig:
             it under 17 oz for about 1 s more per trace.
     """
 
-    f_desired_n: float = float(ozf_to_newtons(9.5))
+    f_desired_n: float = float(ozf_to_newtons(9.0))
     f_guard_n: float = float(ozf_to_newtons(18.5))
     f_bound_n: float = float(ozf_to_newtons(19.0))
     f_bound_relaxed_n: float | None = None
