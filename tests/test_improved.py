@@ -503,3 +503,35 @@ def test_stiffness_factor_is_raised_by_a_step_that_pushed_back_harder_than_ident
     assert step.stiffness_factor == pytest.approx((np.hypot(4.2, 0.1) - 0.1) / 3.0)
     step.observe_stiffness(np.array([0.3, 0.0]), np.array([0.2, 0.0]))  # too small to judge
     assert step.stiffness_factor < 1.4
+
+
+def test_no_stiffness_is_learnt_while_the_step_grows_back_after_a_contact_loss():
+    """After a loss the gears' play is taken up again over the first steps: their force change
+    is not the stiffness's, so the factor waits until the step limit has grown back."""
+    from forcetrace.improved.adaptive import AdaptiveStep
+
+    step = AdaptiveStep(0.0002, 0.0012, np.radians(20.0), np.radians(3.0), 1.3, 0.7, 5.3,
+                        stiffness_factor=1.15)
+    step.shrink()
+    step.observe_stiffness(np.array([4.2, 0.0]), np.array([3.0, 0.0]))
+    assert step.stiffness_factor == 1.15
+    tangent, k = np.array([0.0, 1.0]), np.diag([3000.0, 7000.0])
+    while step.ramp_m is not None:
+        step.next_m(np.array([2.6, 0.0]), tangent, k)
+    step.observe_stiffness(np.array([4.2, 0.0]), np.array([3.0, 0.0]))
+    assert step.stiffness_factor == pytest.approx((4.2 - 0.1) / 3.0)
+
+
+def test_a_regained_contact_is_bounded_for_the_gears_play():
+    """The regain's bisected steps leave room for the play 2b along the radius that a free
+    arm may have let go: |K 2b e_r|, none without a calibrated backlash."""
+    from types import SimpleNamespace
+
+    from forcetrace.improved.algorithm import BoundedBisection
+    from forcetrace.improved.compensation import Compliance
+
+    k = np.diag([3000.0, 7000.0])
+    tracer = SimpleNamespace(p_xy=np.array([0.0, 0.30]))  # waist at 90 deg: radial is +y
+    with_play = BoundedBisection(SimpleNamespace(calibrated_compliance=Compliance(3e-4, 0.0, 1.5e-4, backlash_m=6e-5)), None)
+    assert with_play.play_force_n(tracer, k) == pytest.approx(7000.0 * 2 * 6e-5)
+    assert BoundedBisection(SimpleNamespace(calibrated_compliance=None), None).play_force_n(tracer, k) == 0.0

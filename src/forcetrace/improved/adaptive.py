@@ -240,7 +240,15 @@ class AdaptiveStep:
         """Raise stiffness_factor to what a step showed: its force change df ((2,) [N]) against
         the change K * displacement the identified stiffness predicts for a probe that did not
         slide ((2,) [N]). A sliding probe shows less than K * displacement, a wedged one all of
-        it: the ratio is a lower bound of the stiffness's error along the step."""
+        it: the ratio is a lower bound of the stiffness's error along the step.
+
+        Not while the step grows back after a contact loss (``ramp_m`` set): out of contact the
+        gears' play is free and the viscous play is still being taken up over the first steps,
+        which adds a force change no stiffness explains (a first step after a regain read
+        1.23-1.43 times K * displacement, and the raised factor shortened every later step: a
+        star took 0.52 of the paper's time, part_families seed 4242)."""
+        if self.ramp_m is not None:
+            return
         planned = float(np.linalg.norm(planned_df_xy_n))
         if planned > 10.0 * self.force_noise_n:
             seen = (float(np.linalg.norm(df_xy_n)) - self.force_noise_n) / planned

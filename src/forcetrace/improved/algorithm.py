@@ -347,7 +347,8 @@ class BoundedBisection:
 
         Each bisected step is bounded twice: from the origin (a corner there, the force of the
         last good reading, at least F_desired) and from where the lost step ended (a wall met there, no force
-        yet): |K (target - here)| <= the bound.
+        yet): |K (target - here)| <= the bound, less the force the gears' play can add
+        (`play_force_n`).
         """
         state, ic = self.state, self.state.improved
         state.regulator.reset()
@@ -360,7 +361,8 @@ class BoundedBisection:
         direction, f_origin = loss.direction_xy, n * ic.f_desired_n
         for attempt in range(1, tracer.config.max_halvings + 1):
             direction = bisect_towards(direction, n)
-            k, bound_n = state.planning_stiffness(tracer), state.stepper.bound_xy_n()
+            k = state.planning_stiffness(tracer)
+            bound_n = max(state.stepper.bound_xy_n() - self.play_force_n(tracer, k), ic.f_desired_n)
             bound = min(concave_bound_m(f_origin, direction, k, bound_n),
                         concave_bound_m(k @ (origin - tracer.p_xy), direction, k, bound_n))
             tracer.move_xy(origin + max(min(s, bound), ic.step_min_m) * direction)
@@ -370,6 +372,21 @@ class BoundedBisection:
                 state.stepper.observe(turn_rad(n, _unit(f_new)), s)
                 return self.settle.settle(tracer, f_new) if magnitude_xy(f_new) > ic.f_guard_n else f_new
         return self.settle.settle(tracer, tracer.not_regained(origin, n))
+
+
+    def play_force_n(self, tracer: Tracer, stiffness_xy: np.ndarray) -> float:
+        """The force [N] the shoulder's and elbow's play can add when contact is regained: out
+        of contact the play is free, so the ball may meet the wall up to the whole play 2b
+        (b the calibrated backlash, `compensation.Compliance.backlash_m`) nearer than the loaded
+        compliance says, along the radial direction: |K 2b e_r|, K (2, 2) [N/m]. 0 without a
+        calibrated backlash. Two of 176 traces peaked on a regain (20.0 and 19.4 oz, the bound
+        19 oz) before this allowance (part_families seeds 4242 and 31337, paper profile)."""
+        compliance = self.state.calibrated_compliance
+        if compliance is None or compliance.backlash_m <= 0.0:
+            return 0.0
+        theta1 = waist_angle(tracer.p_xy)
+        radial = np.array([math.cos(theta1), math.sin(theta1)])
+        return float(np.linalg.norm(stiffness_xy @ (2.0 * compliance.backlash_m * radial)))
 
 
 class CompensationFinisher:
