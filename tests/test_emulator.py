@@ -265,6 +265,39 @@ def test_calibrating_at_several_places_on_hardware_asks_the_operator_to_move_the
 
 
 @pytest.mark.slow
+def test_an_interrupt_while_the_operator_is_asked_to_move_the_reference_stops_parked(tmp_path):
+    """Ctrl-C while calibrate waits for the operator (stdin open, no Enter): it does not hang
+    on the terminal; it ends aborted, parked, nothing stored, exit 1."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": SRC}
+    with running("emulate", "--shape", "square", "--profile", "paper", "--seed", "4", "--json", env=env) as emulator:
+        ports = json.loads(emulator.stdout.readline())
+        process = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "calibrate", "--shape", "square",
+                                    "--place", "0,0,0", "--place", "0,0,45", "--profile", "paper",
+                                    "--robot", f"serial:{ports['arm_port']}", "--sensor", f"serial:{ports['sensor_port']}",
+                                    "--db", str(tmp_path / "s.db"), "--json", "--quiet"],
+                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                   text=True, env=env)
+        try:
+            asked = ""
+            while "press Enter" not in asked:
+                line = process.stderr.readline()
+                assert line, "calibrate ended before asking for the next place"
+                asked += line
+            process.send_signal(signal.SIGINT)
+            out, _ = process.communicate(timeout=60)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    assert process.returncode == 1
+    said = json.loads(out.strip().splitlines()[-1])
+    assert said["status"] == "aborted" and said["parked"] is True and said["calibration_id"] is None
+
+
+@pytest.mark.slow
 def test_forcetrace_trace_against_forcetrace_emulate_matches_the_in_process_trace(tmp_path):
     """The issue's end-to-end check, as a user runs it: `forcetrace emulate` in one process,
     `forcetrace trace --robot serial:... --sensor serial:...` (then `retrace`) in another,

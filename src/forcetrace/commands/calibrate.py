@@ -144,20 +144,28 @@ def _calibrated(args: argparse.Namespace, key: str, shapes: list, places: list[s
                 if interrupts.received is None:  # ran, but the reference gave no fit: exit 1
                     return _failed(args, key, shape.name, str(error), ws)
                 return _aborted(args, ws, interrupts)
-            if not last and not _placed_by_operator(args, shapes[number + 1].name, places[number + 1]):
+            if not last and not _placed_by_operator(args, shapes[number + 1].name, places[number + 1], interrupts):
+                if interrupts.received is not None:
+                    return _aborted(args, ws, interrupts)
                 return _failed(args, key, shape.name, f"the reference was not set at {places[number + 1]}", ws)
     fit.extra.update(reference_places=places)
     return fit, references[0].outcomes[0]
 
 
-def _placed_by_operator(args: argparse.Namespace, name: str, where: str) -> bool:
+def _placed_by_operator(args: argparse.Namespace, name: str, where: str, interrupts: Interrupts) -> bool:
     """Before the reference's next place: the simulator sets it there itself; on hardware ask
-    the operator to move it and wait for Enter (False: stdin closed, the operator did not)."""
+    the operator to move it and wait for Enter (False: stdin closed, or a signal came first)."""
+    import select
+
     if args.robot == "sim":
         return True
     print(f"forcetrace: set the reference {name} at {where} (DX,DY,DEG on the table), then press "
           "Enter", file=sys.stderr, flush=True)
-    return bool(sys.stdin.readline())
+    while interrupts.received is None:
+        ready, _, _ = select.select([sys.stdin], [], [], 0.2)
+        if ready:
+            return bool(sys.stdin.readline())
+    return False
 
 
 FITTED_UNITS = {"l2": ("l2_change_m", 1.0), "l3": ("l3_change_m", 1.0),
