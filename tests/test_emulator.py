@@ -242,21 +242,28 @@ def test_a_trace_over_the_serial_line_gives_the_in_process_contour():
     assert served.sim_time_s == pytest.approx(direct.sim_time_s, rel=0.01)
 
 
+def _calibrate_at_two_places(ports: dict, tmp_path) -> list[str]:
+    """`forcetrace calibrate` of the square at the centre and turned 45 degrees, over the
+    emulator's serial ports `ports` (its --json line), into a library in tmp_path."""
+    import sys
+
+    return [sys.executable, "-m", "forcetrace.cli", "calibrate", "--shape", "square",
+            "--place", "0,0,0", "--place", "0,0,45", "--profile", "paper",
+            "--robot", f"serial:{ports['arm_port']}", "--sensor", f"serial:{ports['sensor_port']}",
+            "--db", str(tmp_path / "s.db"), "--json", "--quiet"]
+
+
 @pytest.mark.slow
 def test_calibrating_at_several_places_on_hardware_asks_the_operator_to_move_the_reference(tmp_path):
     """Over serial the program cannot move the artefact: after the first place it asks on
     stderr; with nobody there (stdin closed) it stores nothing, says why, exit 1, parked."""
     import subprocess
-    import sys
 
     env = {**os.environ, "PYTHONPATH": SRC}
     with running("emulate", "--shape", "square", "--profile", "paper", "--seed", "4", "--json", env=env) as emulator:
         ports = json.loads(emulator.stdout.readline())
-        done = subprocess.run([sys.executable, "-m", "forcetrace.cli", "calibrate", "--shape", "square",
-                               "--place", "0,0,0", "--place", "0,0,45", "--profile", "paper",
-                               "--robot", f"serial:{ports['arm_port']}", "--sensor", f"serial:{ports['sensor_port']}",
-                               "--db", str(tmp_path / "s.db"), "--json", "--quiet"],
-                              stdin=subprocess.DEVNULL, capture_output=True, text=True, env=env, timeout=300)
+        done = subprocess.run(_calibrate_at_two_places(ports, tmp_path), stdin=subprocess.DEVNULL,
+                              capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 1, done.stderr
     assert "set the reference square at 0,0,45" in done.stderr and "press Enter" in done.stderr
     said = json.loads(done.stdout.strip().splitlines()[-1])
@@ -269,17 +276,12 @@ def test_an_interrupt_while_the_operator_is_asked_to_move_the_reference_stops_pa
     """Ctrl-C while calibrate waits for the operator (stdin open, no Enter): it does not hang
     on the terminal; it ends aborted, parked, nothing stored, exit 1."""
     import subprocess
-    import sys
 
     env = {**os.environ, "PYTHONPATH": SRC}
     with running("emulate", "--shape", "square", "--profile", "paper", "--seed", "4", "--json", env=env) as emulator:
         ports = json.loads(emulator.stdout.readline())
-        process = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", "calibrate", "--shape", "square",
-                                    "--place", "0,0,0", "--place", "0,0,45", "--profile", "paper",
-                                    "--robot", f"serial:{ports['arm_port']}", "--sensor", f"serial:{ports['sensor_port']}",
-                                    "--db", str(tmp_path / "s.db"), "--json", "--quiet"],
-                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                   text=True, env=env)
+        process = subprocess.Popen(_calibrate_at_two_places(ports, tmp_path), stdin=subprocess.PIPE,
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         try:
             asked = ""
             while "press Enter" not in asked:
