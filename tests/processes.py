@@ -16,10 +16,10 @@ SRC = str(Path(__file__).resolve().parents[1] / "src")
 
 
 @contextlib.contextmanager
-def running(*args: str, env: dict) -> Iterator[subprocess.Popen]:
-    """`python -m forcetrace.cli ARGS` with stdout and stderr piped (text); killed and reaped
-    on the way out if it is still running then."""
-    process = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", *args],
+def running(*args: str, env: dict, stdin=None) -> Iterator[subprocess.Popen]:
+    """`python -m forcetrace.cli ARGS` with stdout and stderr piped (text), stdin as given
+    (None: inherited); killed and reaped on the way out if it is still running then."""
+    process = subprocess.Popen([sys.executable, "-m", "forcetrace.cli", *args], stdin=stdin,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     try:
         yield process

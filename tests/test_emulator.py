@@ -243,11 +243,10 @@ def test_a_trace_over_the_serial_line_gives_the_in_process_contour():
 
 
 def _calibrate_at_two_places(ports: dict, tmp_path) -> list[str]:
-    """`forcetrace calibrate` of the square at the centre and turned 45 degrees, over the
-    emulator's serial ports `ports` (its --json line), into a library in tmp_path."""
-    import sys
-
-    return [sys.executable, "-m", "forcetrace.cli", "calibrate", "--shape", "square",
+    """The arguments of `forcetrace calibrate` of the square at the centre and turned 45
+    degrees, over the emulator's serial ports `ports` (its --json line), into a library in
+    tmp_path."""
+    return ["calibrate", "--shape", "square",
             "--place", "0,0,0", "--place", "0,0,45", "--profile", "paper",
             "--robot", f"serial:{ports['arm_port']}", "--sensor", f"serial:{ports['sensor_port']}",
             "--db", str(tmp_path / "s.db"), "--json", "--quiet"]
@@ -262,11 +261,11 @@ def test_calibrating_at_several_places_on_hardware_asks_the_operator_to_move_the
     env = {**os.environ, "PYTHONPATH": SRC}
     with running("emulate", "--shape", "square", "--profile", "paper", "--seed", "4", "--json", env=env) as emulator:
         ports = json.loads(emulator.stdout.readline())
-        done = subprocess.run(_calibrate_at_two_places(ports, tmp_path), stdin=subprocess.DEVNULL,
-                              capture_output=True, text=True, env=env, timeout=300)
-    assert done.returncode == 1, done.stderr
-    assert "set the reference square at 0,0,45" in done.stderr and "press Enter" in done.stderr
-    said = json.loads(done.stdout.strip().splitlines()[-1])
+        with running(*_calibrate_at_two_places(ports, tmp_path), env=env, stdin=subprocess.DEVNULL) as process:
+            out, err = process.communicate(timeout=300)
+    assert process.returncode == 1, err
+    assert "set the reference square at 0,0,45" in err and "press Enter" in err
+    said = json.loads(out.strip().splitlines()[-1])
     assert said["calibration_id"] is None and said["parked"] is True
     assert said["message"] == "the reference was not set at 0,0,45"
 
@@ -280,9 +279,7 @@ def test_an_interrupt_while_the_operator_is_asked_to_move_the_reference_stops_pa
     env = {**os.environ, "PYTHONPATH": SRC}
     with running("emulate", "--shape", "square", "--profile", "paper", "--seed", "4", "--json", env=env) as emulator:
         ports = json.loads(emulator.stdout.readline())
-        process = subprocess.Popen(_calibrate_at_two_places(ports, tmp_path), stdin=subprocess.PIPE,
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-        try:
+        with running(*_calibrate_at_two_places(ports, tmp_path), env=env, stdin=subprocess.PIPE) as process:
             asked = ""
             while "press Enter" not in asked:
                 line = process.stderr.readline()
@@ -290,10 +287,6 @@ def test_an_interrupt_while_the_operator_is_asked_to_move_the_reference_stops_pa
                 asked += line
             process.send_signal(signal.SIGINT)
             out, _ = process.communicate(timeout=60)
-        finally:
-            if process.poll() is None:
-                process.kill()
-                process.wait()
     assert process.returncode == 1
     said = json.loads(out.strip().splitlines()[-1])
     assert said["status"] == "aborted" and said["parked"] is True and said["calibration_id"] is None
